@@ -10,7 +10,7 @@
 //! struct Gains { k1: f64 }
 //! let err = rowpilot_config::from_str::<Gains>("k1 = \"fast\"", "gains.toml").unwrap_err();
 //! let text = err.to_string();
-//! assert!(text.contains("gains.toml") && text.contains("line 1") && text.contains("k1"));
+//! assert!(text.starts_with("gains.toml:1:") && text.contains("`k1`"), "{text}");
 //! ```
 
 use serde::de::DeserializeOwned;
