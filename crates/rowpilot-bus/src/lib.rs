@@ -695,15 +695,11 @@ pub struct ImagePublisher<S: Service> {
 }
 
 impl<S: Service> ImagePublisher<S> {
-    /// Loans `header.step × header.height` bytes of shared memory, lets `fill` write the pixels in place, and
-    /// sends. `header.seq` is set by the publisher (a running count). Returns the sequence number sent.
+    /// Loans `header.step × header.height` bytes of shared memory for one image. Write the pixels in place with
+    /// [`LoanedImage::pixels_mut`], then [`LoanedImage::send`]. `header.seq` is set by the publisher.
     ///
-    /// `fill` must write every byte: the slice holds whatever a previous frame left in the reused chunk.
-    pub fn publish_with(
-        &mut self,
-        mut header: ImageHeader,
-        fill: impl FnOnce(&mut [u8]),
-    ) -> Result<u64, BusError> {
+    /// The slice holds whatever a previous frame left in the reused chunk: the producer must write every byte.
+    pub fn loan(&mut self, mut header: ImageHeader) -> Result<LoanedImage<'_, S>, BusError> {
         let len = header.payload_len().ok_or_else(|| BusError::BadImage {
             topic: self.name.clone(),
             reason: "step × height overflows".into(),
@@ -722,22 +718,61 @@ impl<S: Service> ImagePublisher<S> {
         *sample.user_header_mut() = header;
         // SAFETY: u8 has no invalid bit patterns, and the chunk lies in a shared-memory segment that the kernel
         // zero-filled when it was created; a reused chunk holds the bytes of an earlier frame. Every byte is
-        // therefore initialised memory, and `fill` overwrites the whole slice before it is sent.
-        let mut sample = unsafe { sample.assume_init() };
-        fill(sample.payload_mut());
-        sample
-            .send()
-            .map_err(|e| io_err(&self.name, "send image", e))?;
-        self.notifier
-            .notify()
-            .map_err(|e| io_err(&self.name, "notify", e))?;
-        self.seq += 1;
-        Ok(header.seq)
+        // therefore initialised memory; the producer overwrites the slice before sending.
+        let sample = unsafe { sample.assume_init() };
+        Ok(LoanedImage {
+            sample,
+            owner: self,
+        })
+    }
+
+    /// Loans an image, lets `fill` write the pixels in place, and sends it. Returns the sequence number.
+    pub fn publish_with(
+        &mut self,
+        header: ImageHeader,
+        fill: impl FnOnce(&mut [u8]),
+    ) -> Result<u64, BusError> {
+        let mut img = self.loan(header)?;
+        fill(img.pixels_mut());
+        img.send()
     }
 
     /// The service name.
     pub fn name(&self) -> &str {
         &self.name
+    }
+}
+
+/// An image loaned from shared memory, being written in place.
+pub struct LoanedImage<'a, S: Service> {
+    sample: iceoryx2::sample_mut::SampleMut<S, [u8], ImageHeader>,
+    owner: &'a mut ImagePublisher<S>,
+}
+
+impl<S: Service> LoanedImage<'_, S> {
+    /// The pixel bytes to write (`step × height`).
+    pub fn pixels_mut(&mut self) -> &mut [u8] {
+        self.sample.payload_mut()
+    }
+
+    /// Sets the stamp (e.g. the exposure time, known only once the frame is complete).
+    pub fn set_stamp_ns(&mut self, stamp_ns: u64) {
+        self.sample.user_header_mut().stamp_ns = stamp_ns;
+    }
+
+    /// Sends the image and notifies subscribers. Returns its sequence number.
+    pub fn send(self) -> Result<u64, BusError> {
+        let seq = self.sample.user_header().seq;
+        let owner = self.owner;
+        self.sample
+            .send()
+            .map_err(|e| io_err(&owner.name, "send image", e))?;
+        owner
+            .notifier
+            .notify()
+            .map_err(|e| io_err(&owner.name, "notify", e))?;
+        owner.seq += 1;
+        Ok(seq)
     }
 }
 
