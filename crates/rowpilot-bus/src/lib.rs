@@ -238,6 +238,7 @@ impl<S: Service> Bus<S> {
             publisher,
             notifier,
             name: s,
+            service,
         })
     }
 
@@ -600,6 +601,7 @@ pub struct Publisher<S: Service, T: WireType> {
     publisher: iceoryx2::port::publisher::Publisher<S, T, ()>,
     notifier: Notifier<S>,
     name: String,
+    service: iceoryx2::service::port_factory::publish_subscribe::PortFactory<S, T, ()>,
 }
 
 impl<S: Service, T: WireType> Publisher<S, T> {
@@ -622,6 +624,11 @@ impl<S: Service, T: WireType> Publisher<S, T> {
     /// The service name.
     pub fn name(&self) -> &str {
         &self.name
+    }
+
+    /// Subscribers currently connected.
+    pub fn subscriber_count(&self) -> usize {
+        self.service.dynamic_config().number_of_subscribers()
     }
 }
 
