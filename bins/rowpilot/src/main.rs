@@ -1,1 +1,144 @@
-fn main(){}
+//! `rowpilot`: the command line. Thin: parse arguments, load configuration, call into the crates.
+
+mod config;
+
+use clap::{Args, Parser, Subcommand};
+use config::SystemConfig;
+use rowpilot_bus::{Bus, BusConfig, Ipc};
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::time::Duration;
+
+/// Camera-guided row following for field robots.
+#[derive(Parser, Debug)]
+#[command(name = "rowpilot", version, about, long_about = None)]
+struct Cli {
+    /// System configuration file (default: the embedded sim-assets/config/rowpilot.toml).
+    #[arg(long, global = true)]
+    config: Option<PathBuf>,
+    #[command(subcommand)]
+    command: Option<Command>,
+}
+
+#[derive(Subcommand, Debug)]
+enum Command {
+    /// Recordings: inspect and record MCAP files.
+    #[command(subcommand)]
+    Log(LogCommand),
+    /// Check configuration files: parse, validate, and report the first error with file, line and key.
+    CheckConfig {
+        /// Files to check.
+        files: Vec<PathBuf>,
+    },
+}
+
+#[derive(Subcommand, Debug)]
+enum LogCommand {
+    /// Topics, message counts, duration and truncation of a recording.
+    Info {
+        /// The MCAP file.
+        file: PathBuf,
+        /// Print JSON instead of a table.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Record every rowpilot topic of a namespace until Ctrl-C (or --duration).
+    Record(RecordArgs),
+}
+
+#[derive(Args, Debug)]
+struct RecordArgs {
+    /// Output file.
+    #[arg(long, short)]
+    out: PathBuf,
+    /// Bus namespace (default: ROWPILOT_NS, then the configuration).
+    #[arg(long)]
+    ns: Option<String>,
+    /// Stop after this many seconds.
+    #[arg(long)]
+    duration: Option<f64>,
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    rowpilot_bus::init_iceoryx2_logging();
+    match run(cli) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("rowpilot: {e}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+fn run(cli: Cli) -> Result<(), Box<dyn std::error::Error>> {
+    let cfg = SystemConfig::load(cli.config.as_deref())?;
+    match cli.command {
+        None => {
+            println!(
+                "rowpilot {}: the foundation is in place (bus, recorder, configuration).\n\
+                 The whole-field simulation run that `cargo run --release` will start is not built yet.\n\
+                 Try `rowpilot --help`.",
+                env!("CARGO_PKG_VERSION")
+            );
+            Ok(())
+        }
+        Some(Command::CheckConfig { files }) => {
+            for f in &files {
+                SystemConfig::load(Some(f))?;
+                println!("{}: ok", f.display());
+            }
+            Ok(())
+        }
+        Some(Command::Log(LogCommand::Info { file, json })) => log_info(&file, json),
+        Some(Command::Log(LogCommand::Record(a))) => {
+            let namespace = a
+                .ns
+                .or_else(|| std::env::var("ROWPILOT_NS").ok())
+                .unwrap_or(cfg.bus.namespace.clone());
+            let duration = match a.duration {
+                Some(d) if d.is_finite() && d > 0.0 => Some(Duration::from_secs_f64(d)),
+                Some(d) => return Err(format!("--duration must be a positive number of seconds, got {d}").into()),
+                None => None,
+            };
+            let bus = Bus::<Ipc>::new(&BusConfig { node_name: "recorder".into(), namespace: namespace.clone() })?;
+            let rec = rowpilot_log::Recorder::create(&a.out, cfg.recorder_options())?;
+            eprintln!("recording namespace `{namespace}` to {} (Ctrl-C to stop)", a.out.display());
+            let stats = rowpilot_log::record::run(&bus, rec, duration)?;
+            eprintln!("{}: {} messages, stopped: {:?}", a.out.display(), stats.messages, stats.exit);
+            Ok(())
+        }
+    }
+}
+
+fn log_info(file: &std::path::Path, json: bool) -> Result<(), Box<dyn std::error::Error>> {
+    let info = rowpilot_log::read_info(file)?;
+    if json {
+        let v = serde_json::json!({
+            "file": info.file,
+            "bytes": info.bytes,
+            "messages": info.messages,
+            "duration_s": info.duration_s(),
+            "start_ns": info.start_ns,
+            "end_ns": info.end_ns,
+            "truncated": info.truncated,
+            "channels": info.channels.iter().map(|c| serde_json::json!({
+                "topic": c.topic, "schema": c.schema, "encoding": c.encoding, "count": c.count,
+            })).collect::<Vec<_>>(),
+        });
+        println!("{}", serde_json::to_string_pretty(&v)?);
+        return Ok(());
+    }
+    println!("file:      {} ({} bytes)", info.file.display(), info.bytes);
+    println!("messages:  {}", info.messages);
+    println!("duration:  {:.3} s", info.duration_s());
+    match &info.truncated {
+        None => println!("complete:  yes (summary and footer present)"),
+        Some(why) => println!("truncated: {why}"),
+    }
+    println!("{:<28} {:>8}  {:<10} schema", "topic", "count", "encoding");
+    for c in &info.channels {
+        println!("{:<28} {:>8}  {:<10} {}", c.topic, c.count, c.encoding, c.schema);
+    }
+    Ok(())
+}

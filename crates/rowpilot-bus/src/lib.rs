@@ -844,3 +844,8 @@ impl<S: Service> HasPeers<S> for ImageSubscriber<S> {
         &self.peers
     }
 }
+
+/// Sets iceoryx2's log level from `IOX2_LOG_LEVEL`, defaulting to errors only (binaries call this once).
+pub fn init_iceoryx2_logging() {
+    iceoryx2::prelude::set_log_level_from_env_or(LogLevel::Error);
+}
