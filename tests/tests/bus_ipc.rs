@@ -8,11 +8,22 @@ use std::process::{Child, Command};
 use std::time::{Duration, Instant};
 
 fn namespace(test: &str) -> String {
-    format!("{test}_{}_{}", std::process::id(), std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).unwrap().as_nanos() % 1_000_000_007)
+    format!(
+        "{test}_{}_{}",
+        std::process::id(),
+        std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .unwrap()
+            .as_nanos()
+            % 1_000_000_007
+    )
 }
 
 fn peer(args: &[&str]) -> Child {
-    Command::new(env!("CARGO_BIN_EXE_bus-peer")).args(args).spawn().expect("spawn bus-peer")
+    Command::new(env!("CARGO_BIN_EXE_bus-peer"))
+        .args(args)
+        .spawn()
+        .expect("spawn bus-peer")
 }
 
 fn signal(child: &Child, sig: i32) {
@@ -23,7 +34,11 @@ fn signal(child: &Child, sig: i32) {
 #[test]
 fn every_640x480_frame_arrives_intact_in_another_process() {
     let ns = namespace("frames");
-    let bus = Bus::<Ipc>::new(&BusConfig { node_name: "frames-rx".into(), namespace: ns.clone() }).unwrap();
+    let bus = Bus::<Ipc>::new(&BusConfig {
+        node_name: "frames-rx".into(),
+        namespace: ns.clone(),
+    })
+    .unwrap();
     let frames = bus.image_subscriber(&TEST_FRAMES).unwrap();
     let acks = bus.publisher::<StepDone>(&SIM_STEP_DONE).unwrap();
     const N: u64 = 120;
@@ -32,7 +47,10 @@ fn every_640x480_frame_arrives_intact_in_another_process() {
     let mut next = 0u64;
     let start = Instant::now();
     while next < N {
-        assert!(start.elapsed() < Duration::from_secs(60), "stalled at frame {next}");
+        assert!(
+            start.elapsed() < Duration::from_secs(60),
+            "stalled at frame {next}"
+        );
         let Some(img) = frames.take().unwrap() else {
             frames_wait(&frames);
             continue;
@@ -41,9 +59,17 @@ fn every_640x480_frame_arrives_intact_in_another_process() {
         assert_eq!(h.seq, next, "frames must arrive in order, none missing");
         assert_eq!((h.width, h.height, h.step), (WIDTH, HEIGHT, WIDTH * 3));
         fill_frame(h.seq, &mut expected);
-        assert_eq!(checksum(img.pixels()), checksum(&expected), "frame {next} corrupted");
+        assert_eq!(
+            checksum(img.pixels()),
+            checksum(&expected),
+            "frame {next} corrupted"
+        );
         drop(img);
-        acks.send(&StepDone { step: h.seq, ..Default::default() }).unwrap();
+        acks.send(&StepDone {
+            step: h.seq,
+            ..Default::default()
+        })
+        .unwrap();
         next += 1;
     }
     assert!(child.wait().unwrap().success());
@@ -57,7 +83,11 @@ fn frames_wait(frames: &rowpilot_bus::ImageSubscriber<Ipc>) {
 #[test]
 fn subscriber_is_told_within_its_deadline_when_the_publisher_stops() {
     let ns = namespace("deadline");
-    let bus = Bus::<Ipc>::new(&BusConfig { node_name: "deadline-rx".into(), namespace: ns.clone() }).unwrap();
+    let bus = Bus::<Ipc>::new(&BusConfig {
+        node_name: "deadline-rx".into(),
+        namespace: ns.clone(),
+    })
+    .unwrap();
     let sub = bus.subscriber::<RowPose>(&ROW_POSE).unwrap();
     let mut child = peer(&["heartbeat", &ns, "10"]);
     let deadline = Duration::from_millis(150);
@@ -66,34 +96,49 @@ fn subscriber_is_told_within_its_deadline_when_the_publisher_stops() {
     let mut last_data = Instant::now();
     let mut noticed = None;
     let mut left = false;
-    bus.run(&[Trigger::Deadline(&sub, deadline), Trigger::Interval(Duration::from_secs(20))], |w| match w {
-        Wake::Data(_) => {
-            while sub.take().unwrap().is_some() {
-                received += 1;
-                last_data = Instant::now();
+    bus.run(
+        &[
+            Trigger::Deadline(&sub, deadline),
+            Trigger::Interval(Duration::from_secs(20)),
+        ],
+        |w| match w {
+            Wake::Data(_) => {
+                while sub.take().unwrap().is_some() {
+                    received += 1;
+                    last_data = Instant::now();
+                }
+                if received >= 20 && stopped_at.is_none() {
+                    signal(&child, libc::SIGINT);
+                    stopped_at = Some(Instant::now());
+                }
+                Flow::Continue
             }
-            if received >= 20 && stopped_at.is_none() {
-                signal(&child, libc::SIGINT);
-                stopped_at = Some(Instant::now());
+            Wake::PeerLeft(_) => {
+                left = true;
+                Flow::Continue
             }
-            Flow::Continue
-        }
-        Wake::PeerLeft(_) => {
-            left = true;
-            Flow::Continue
-        }
-        Wake::DeadlineMissed(_) if stopped_at.is_some() => {
-            noticed = Some(last_data.elapsed());
-            Flow::Stop
-        }
-        Wake::Tick(_) => panic!("no deadline miss within 20 s"),
-        _ => Flow::Continue,
-    })
+            Wake::DeadlineMissed(_) if stopped_at.is_some() => {
+                noticed = Some(last_data.elapsed());
+                Flow::Stop
+            }
+            Wake::Tick(_) => panic!("no deadline miss within 20 s"),
+            _ => Flow::Continue,
+        },
+    )
     .unwrap();
-    assert!(child.wait().unwrap().success(), "the peer exits cleanly on SIGINT");
+    assert!(
+        child.wait().unwrap().success(),
+        "the peer exits cleanly on SIGINT"
+    );
     let silent_for = noticed.expect("deadline missed");
-    assert!(silent_for >= deadline, "told only after the deadline: {silent_for:?}");
-    assert!(silent_for < deadline * 4, "told within the deadline (plus scheduling slack): {silent_for:?}");
+    assert!(
+        silent_for >= deadline,
+        "told only after the deadline: {silent_for:?}"
+    );
+    assert!(
+        silent_for < deadline * 4,
+        "told within the deadline (plus scheduling slack): {silent_for:?}"
+    );
     assert!(received >= 20);
     // A clean exit drops the notifier, which the event service reports.
     assert!(left, "the clean exit of the publisher was reported");
@@ -102,7 +147,11 @@ fn subscriber_is_told_within_its_deadline_when_the_publisher_stops() {
 #[test]
 fn killed_peer_is_detected() {
     let ns = namespace("killed");
-    let bus = Bus::<Ipc>::new(&BusConfig { node_name: "killed-rx".into(), namespace: ns.clone() }).unwrap();
+    let bus = Bus::<Ipc>::new(&BusConfig {
+        node_name: "killed-rx".into(),
+        namespace: ns.clone(),
+    })
+    .unwrap();
     let sub = bus.subscriber::<RowPose>(&ROW_POSE).unwrap();
     let mut child = peer(&["heartbeat", &ns, "5"]);
     // Wait for data so we know the peer is up.
@@ -112,20 +161,30 @@ fn killed_peer_is_detected() {
     child.wait().unwrap();
     let start = Instant::now();
     let mut died = false;
-    bus.run(&[Trigger::Deadline(&sub, Duration::from_millis(100)), Trigger::Interval(Duration::from_secs(10))], |w| match w {
-        Wake::Data(_) => {
-            while sub.take().unwrap().is_some() {}
-            Flow::Continue
-        }
-        Wake::PeerDied(_) => {
-            died = true;
-            Flow::Stop
-        }
-        Wake::Tick(_) => Flow::Stop,
-        _ => Flow::Continue,
-    })
+    bus.run(
+        &[
+            Trigger::Deadline(&sub, Duration::from_millis(100)),
+            Trigger::Interval(Duration::from_secs(10)),
+        ],
+        |w| match w {
+            Wake::Data(_) => {
+                while sub.take().unwrap().is_some() {}
+                Flow::Continue
+            }
+            Wake::PeerDied(_) => {
+                died = true;
+                Flow::Stop
+            }
+            Wake::Tick(_) => Flow::Stop,
+            _ => Flow::Continue,
+        },
+    )
     .unwrap();
     assert!(died, "death of the publisher was reported");
     assert!(start.elapsed() < Duration::from_secs(5));
-    assert_eq!(sub.publisher_count(), 0, "the dead publisher was cleaned up");
+    assert_eq!(
+        sub.publisher_count(),
+        0,
+        "the dead publisher was cleaned up"
+    );
 }

@@ -56,18 +56,32 @@ impl Default for RecorderSection {
 
 impl Validate for SystemConfig {
     fn validate(&self) -> Result<(), (String, String)> {
-        if self.bus.namespace.is_empty() || self.bus.namespace.contains(|c: char| c.is_whitespace() || c == '/') {
-            return Err(("bus.namespace".into(), "must be a non-empty word without spaces or '/'".into()));
+        if self.bus.namespace.is_empty()
+            || self
+                .bus
+                .namespace
+                .contains(|c: char| c.is_whitespace() || c == '/')
+        {
+            return Err((
+                "bus.namespace".into(),
+                "must be a non-empty word without spaces or '/'".into(),
+            ));
         }
         self.recorder
             .compression
             .parse::<rowpilot_log::Compression>()
             .map_err(|e| ("recorder.compression".to_string(), e))?;
         if self.recorder.chunk_size_bytes < 1024 {
-            return Err(("recorder.chunk_size_bytes".into(), "must be at least 1024".into()));
+            return Err((
+                "recorder.chunk_size_bytes".into(),
+                "must be at least 1024".into(),
+            ));
         }
         if !(self.recorder.flush_interval_s.is_finite() && self.recorder.flush_interval_s > 0.0) {
-            return Err(("recorder.flush_interval_s".into(), "must be a positive number of seconds".into()));
+            return Err((
+                "recorder.flush_interval_s".into(),
+                "must be a positive number of seconds".into(),
+            ));
         }
         Ok(())
     }
@@ -78,7 +92,10 @@ impl SystemConfig {
     pub fn load(path: Option<&std::path::Path>) -> Result<Self, rowpilot_config::ConfigError> {
         match path {
             Some(p) => rowpilot_config::load_validated(p),
-            None => rowpilot_config::from_str_validated(DEFAULT_TOML, "<embedded sim-assets/config/rowpilot.toml>"),
+            None => rowpilot_config::from_str_validated(
+                DEFAULT_TOML,
+                "<embedded sim-assets/config/rowpilot.toml>",
+            ),
         }
     }
 
@@ -103,10 +120,17 @@ mod tests {
 
     #[test]
     fn bad_values_name_the_key() {
-        let e = rowpilot_config::from_str_validated::<SystemConfig>("[recorder]\ncompression = \"gzip\"\n", "x.toml")
-            .unwrap_err();
+        let e = rowpilot_config::from_str_validated::<SystemConfig>(
+            "[recorder]\ncompression = \"gzip\"\n",
+            "x.toml",
+        )
+        .unwrap_err();
         assert_eq!(e.key(), Some("recorder.compression"));
-        let e = rowpilot_config::from_str_validated::<SystemConfig>("[bus]\nnamespce = \"a\"\n", "x.toml").unwrap_err();
+        let e = rowpilot_config::from_str_validated::<SystemConfig>(
+            "[bus]\nnamespce = \"a\"\n",
+            "x.toml",
+        )
+        .unwrap_err();
         assert!(e.to_string().starts_with("x.toml:2:"), "{e}");
     }
 }

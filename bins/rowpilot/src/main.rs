@@ -92,20 +92,35 @@ fn run(cli: Cli) -> Result<(), Box<dyn std::error::Error>> {
         }
         Some(Command::Log(LogCommand::Info { file, json })) => log_info(&file, json),
         Some(Command::Log(LogCommand::Record(a))) => {
-            let namespace = a
-                .ns
-                .or_else(|| std::env::var("ROWPILOT_NS").ok())
-                .unwrap_or(cfg.bus.namespace.clone());
+            let namespace =
+                a.ns.or_else(|| std::env::var("ROWPILOT_NS").ok())
+                    .unwrap_or(cfg.bus.namespace.clone());
             let duration = match a.duration {
                 Some(d) if d.is_finite() && d > 0.0 => Some(Duration::from_secs_f64(d)),
-                Some(d) => return Err(format!("--duration must be a positive number of seconds, got {d}").into()),
+                Some(d) => {
+                    return Err(format!(
+                        "--duration must be a positive number of seconds, got {d}"
+                    )
+                    .into());
+                }
                 None => None,
             };
-            let bus = Bus::<Ipc>::new(&BusConfig { node_name: "recorder".into(), namespace: namespace.clone() })?;
+            let bus = Bus::<Ipc>::new(&BusConfig {
+                node_name: "recorder".into(),
+                namespace: namespace.clone(),
+            })?;
             let rec = rowpilot_log::Recorder::create(&a.out, cfg.recorder_options())?;
-            eprintln!("recording namespace `{namespace}` to {} (Ctrl-C to stop)", a.out.display());
+            eprintln!(
+                "recording namespace `{namespace}` to {} (Ctrl-C to stop)",
+                a.out.display()
+            );
             let stats = rowpilot_log::record::run(&bus, rec, duration)?;
-            eprintln!("{}: {} messages, stopped: {:?}", a.out.display(), stats.messages, stats.exit);
+            eprintln!(
+                "{}: {} messages, stopped: {:?}",
+                a.out.display(),
+                stats.messages,
+                stats.exit
+            );
             Ok(())
         }
     }
@@ -138,7 +153,10 @@ fn log_info(file: &std::path::Path, json: bool) -> Result<(), Box<dyn std::error
     }
     println!("{:<28} {:>8}  {:<10} schema", "topic", "count", "encoding");
     for c in &info.channels {
-        println!("{:<28} {:>8}  {:<10} {}", c.topic, c.count, c.encoding, c.schema);
+        println!(
+            "{:<28} {:>8}  {:<10} {}",
+            c.topic, c.count, c.encoding, c.schema
+        );
     }
     Ok(())
 }

@@ -21,7 +21,10 @@ const H: u32 = 480;
 const TOPIC: Topic = Topic {
     name: "bench/frames",
     type_name: ImageHeader::TYPE_NAME,
-    qos: Qos { buffer: 4, ..IMAGE_QOS },
+    qos: Qos {
+        buffer: 4,
+        ..IMAGE_QOS
+    },
 };
 
 fn main() {
@@ -37,8 +40,13 @@ fn main() {
         .and_then(|i| args.get(i + 1))
         .and_then(|s| s.parse().ok())
         .unwrap_or(5000usize);
-    println!("640x480x3 frame latency, publisher -> subscriber in another process ({frames} frames each)");
-    println!("{:<8} {:>9} {:>9} {:>9} {:>9}", "mode", "p50 µs", "p90 µs", "p99 µs", "max µs");
+    println!(
+        "640x480x3 frame latency, publisher -> subscriber in another process ({frames} frames each)"
+    );
+    println!(
+        "{:<8} {:>9} {:>9} {:>9} {:>9}",
+        "mode", "p50 µs", "p90 µs", "p99 µs", "max µs"
+    );
     for mode in ["poll", "event"] {
         let mut lat = parent(mode, frames);
         lat.sort_unstable();
@@ -56,7 +64,11 @@ fn main() {
 
 fn parent(mode: &str, frames: usize) -> Vec<u64> {
     let ns = format!("bench{}_{mode}", std::process::id());
-    let bus = Bus::<Ipc>::new(&BusConfig { node_name: "lat-pub".into(), namespace: ns.clone() }).unwrap();
+    let bus = Bus::<Ipc>::new(&BusConfig {
+        node_name: "lat-pub".into(),
+        namespace: ns.clone(),
+    })
+    .unwrap();
     let mut p = bus.image_publisher(&TOPIC, (W * H * 3) as usize).unwrap();
     let acks = bus.subscriber::<StepDone>(&SIM_STEP_DONE).unwrap();
     let mut child = std::process::Command::new(std::env::current_exe().unwrap())
@@ -66,7 +78,10 @@ fn parent(mode: &str, frames: usize) -> Vec<u64> {
     // Wait until the child's acknowledgement publisher exists, i.e. it is subscribed.
     let start = Instant::now();
     while acks.publisher_count() == 0 {
-        assert!(start.elapsed() < Duration::from_secs(10), "child did not start");
+        assert!(
+            start.elapsed() < Duration::from_secs(10),
+            "child did not start"
+        );
         std::thread::sleep(Duration::from_millis(5));
     }
     let header = ImageHeader {
@@ -97,13 +112,24 @@ fn parent(mode: &str, frames: usize) -> Vec<u64> {
         }
     }
     // Tell the child to stop: a frame with height 1.
-    p.publish_with(ImageHeader { height: 1, ..header }, |px| px.fill(0)).unwrap();
+    p.publish_with(
+        ImageHeader {
+            height: 1,
+            ..header
+        },
+        |px| px.fill(0),
+    )
+    .unwrap();
     child.wait().unwrap();
     lat
 }
 
 fn child(ns: &str, mode: &str) {
-    let bus = Bus::<Ipc>::new(&BusConfig { node_name: "lat-sub".into(), namespace: ns.into() }).unwrap();
+    let bus = Bus::<Ipc>::new(&BusConfig {
+        node_name: "lat-sub".into(),
+        namespace: ns.into(),
+    })
+    .unwrap();
     let sub = bus.image_subscriber(&TOPIC).unwrap();
     let ack = bus.publisher::<StepDone>(&SIM_STEP_DONE).unwrap();
     let _ = StepDone::TYPE_NAME;
@@ -127,7 +153,11 @@ fn child(ns: &str, mode: &str) {
         if h.height == 1 {
             return;
         }
-        ack.send(&StepDone { step: h.seq, stamp_ns: now.saturating_sub(h.stamp_ns), ..Default::default() })
-            .unwrap();
+        ack.send(&StepDone {
+            step: h.seq,
+            stamp_ns: now.saturating_sub(h.stamp_ns),
+            ..Default::default()
+        })
+        .unwrap();
     }
 }

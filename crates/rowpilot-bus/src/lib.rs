@@ -30,6 +30,9 @@ use std::time::Duration;
 
 pub mod lockstep;
 
+type ImageServiceFactory<S> =
+    iceoryx2::service::port_factory::publish_subscribe::PortFactory<S, [u8], ImageHeader>;
+
 /// Shared-memory transport between processes.
 pub type Ipc = ipc::Service;
 /// In-process transport (unit tests).
@@ -274,16 +277,7 @@ impl<S: Service> Bus<S> {
         })
     }
 
-    fn image_service(
-        &self,
-        topic: &Topic,
-    ) -> Result<
-        (
-            String,
-            iceoryx2::service::port_factory::publish_subscribe::PortFactory<S, [u8], ImageHeader>,
-        ),
-        BusError,
-    > {
+    fn image_service(&self, topic: &Topic) -> Result<(String, ImageServiceFactory<S>), BusError> {
         if topic.type_name != ImageHeader::TYPE_NAME {
             return Err(BusError::Port {
                 topic: topic.name.into(),
@@ -308,7 +302,11 @@ impl<S: Service> Bus<S> {
     }
 
     /// A publisher of camera images of at most `max_bytes` (larger images grow the segment on demand).
-    pub fn image_publisher(&self, topic: &Topic, max_bytes: usize) -> Result<ImagePublisher<S>, BusError> {
+    pub fn image_publisher(
+        &self,
+        topic: &Topic,
+        max_bytes: usize,
+    ) -> Result<ImagePublisher<S>, BusError> {
         let (s, service) = self.image_service(topic)?;
         let publisher = service
             .publisher_builder()
@@ -711,12 +709,10 @@ impl<S: Service> ImagePublisher<S> {
             topic: self.name.clone(),
             reason: "step × height overflows".into(),
         })?;
-        header
-            .validate(len)
-            .map_err(|reason| BusError::BadImage {
-                topic: self.name.clone(),
-                reason,
-            })?;
+        header.validate(len).map_err(|reason| BusError::BadImage {
+            topic: self.name.clone(),
+            reason,
+        })?;
         header.seq = self.seq;
         let mut sample = self
             .publisher

@@ -10,7 +10,11 @@ use std::time::Duration;
 
 fn bus(name: &str) -> Bus<Local> {
     static N: AtomicU32 = AtomicU32::new(0);
-    let ns = format!("t{}_{}", std::process::id(), N.fetch_add(1, Ordering::Relaxed));
+    let ns = format!(
+        "t{}_{}",
+        std::process::id(),
+        N.fetch_add(1, Ordering::Relaxed)
+    );
     Bus::new(&BusConfig {
         node_name: name.into(),
         namespace: ns,
@@ -72,7 +76,12 @@ fn images_are_written_in_place_and_validated() {
         assert_eq!(img.header().seq, frame as u64);
         assert_eq!(img.header().stamp_ns, 42);
         assert_eq!(img.pixels().len(), 64 * 48 * 3);
-        assert!(img.pixels().iter().enumerate().all(|(i, b)| *b == (i as u8).wrapping_add(frame)));
+        assert!(
+            img.pixels()
+                .iter()
+                .enumerate()
+                .all(|(i, b)| *b == (i as u8).wrapping_add(frame))
+        );
     }
     // A header that does not describe a valid image is refused before anything is loaned.
     let bad = ImageHeader { step: 3, ..h };
@@ -86,12 +95,19 @@ fn node_loop_wakes_on_data_ticks_and_deadlines() {
     let b = bus("loop");
     let p = b.publisher::<VelocityCommand>(&CONTROLLER_INPUTS).unwrap();
     let s = b.subscriber::<VelocityCommand>(&CONTROLLER_INPUTS).unwrap();
-    p.send(&VelocityCommand { u_mps: 0.5, ..Default::default() }).unwrap();
+    p.send(&VelocityCommand {
+        u_mps: 0.5,
+        ..Default::default()
+    })
+    .unwrap();
     let mut got = Vec::new();
     let mut deadlines = 0;
     let exit = b
         .run(
-            &[Trigger::Deadline(&s, Duration::from_millis(30)), Trigger::Interval(Duration::from_millis(5))],
+            &[
+                Trigger::Deadline(&s, Duration::from_millis(30)),
+                Trigger::Interval(Duration::from_millis(5)),
+            ],
             |w| {
                 match w {
                     Wake::Data(0) => {
@@ -102,7 +118,11 @@ fn node_loop_wakes_on_data_ticks_and_deadlines() {
                     Wake::DeadlineMissed(0) => deadlines += 1,
                     _ => {}
                 }
-                if deadlines >= 2 { Flow::Stop } else { Flow::Continue }
+                if deadlines >= 2 {
+                    Flow::Stop
+                } else {
+                    Flow::Continue
+                }
             },
         )
         .unwrap();
@@ -122,10 +142,13 @@ fn lockstep_runs_stages_in_order() {
         let ns = ns.clone();
         let order = order.clone();
         handles.push(std::thread::spawn(move || {
-            let fb = Bus::<Local>::new(&BusConfig { node_name: format!("f{stage}"), namespace: ns }).unwrap();
+            let fb = Bus::<Local>::new(&BusConfig {
+                node_name: format!("f{stage}"),
+                namespace: ns,
+            })
+            .unwrap();
             let f = Follower::new(&fb, stage).unwrap();
-            loop {
-                let Some(t) = f.next_tick(Duration::from_secs(5)).unwrap() else { break };
+            while let Some(t) = f.next_tick(Duration::from_secs(5)).unwrap() {
                 if t.shutdown == 1 {
                     break;
                 }
@@ -135,7 +158,9 @@ fn lockstep_runs_stages_in_order() {
         }));
     }
     let mut leader = Leader::new(&b, &[1, 1]).unwrap();
-    leader.wait_for_followers(&b, Duration::from_secs(5)).unwrap();
+    leader
+        .wait_for_followers(&b, Duration::from_secs(5))
+        .unwrap();
     for k in 0..20u64 {
         assert_eq!(leader.step(Stamp(k * 1000)).unwrap(), k);
     }

@@ -72,7 +72,10 @@ pub trait Validate {
 }
 
 /// Parses `text` (named `origin` in errors) into `T`.
-pub fn from_str<T: DeserializeOwned>(text: &str, origin: impl AsRef<Path>) -> Result<T, ConfigError> {
+pub fn from_str<T: DeserializeOwned>(
+    text: &str,
+    origin: impl AsRef<Path>,
+) -> Result<T, ConfigError> {
     let file = origin.as_ref().to_path_buf();
     let de = match toml::Deserializer::parse(text) {
         Ok(de) => de,
@@ -90,11 +93,12 @@ pub fn from_str_validated<T: DeserializeOwned + Validate>(
     origin: impl AsRef<Path>,
 ) -> Result<T, ConfigError> {
     let v: T = from_str(text, origin.as_ref())?;
-    v.validate().map_err(|(key, message)| ConfigError::Rejected {
-        file: origin.as_ref().to_path_buf(),
-        key,
-        message,
-    })?;
+    v.validate()
+        .map_err(|(key, message)| ConfigError::Rejected {
+            file: origin.as_ref().to_path_buf(),
+            key,
+            message,
+        })?;
     Ok(v)
 }
 
@@ -109,7 +113,9 @@ pub fn load<T: DeserializeOwned>(path: impl AsRef<Path>) -> Result<T, ConfigErro
 }
 
 /// Reads, parses and validates the file at `path`.
-pub fn load_validated<T: DeserializeOwned + Validate>(path: impl AsRef<Path>) -> Result<T, ConfigError> {
+pub fn load_validated<T: DeserializeOwned + Validate>(
+    path: impl AsRef<Path>,
+) -> Result<T, ConfigError> {
     let path = path.as_ref();
     let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Io {
         file: path.to_path_buf(),
@@ -119,12 +125,15 @@ pub fn load_validated<T: DeserializeOwned + Validate>(path: impl AsRef<Path>) ->
 }
 
 fn invalid(file: &Path, text: &str, key: String, e: &toml::de::Error) -> ConfigError {
-    let (line, column) = e
-        .span()
-        .map(|s| line_col(text, s.start))
-        .unwrap_or((0, 0));
+    let (line, column) = e.span().map(|s| line_col(text, s.start)).unwrap_or((0, 0));
     // toml's message may span lines with a snippet; the first line is the reason.
-    let message = e.message().lines().next().unwrap_or("invalid").trim().to_string();
+    let message = e
+        .message()
+        .lines()
+        .next()
+        .unwrap_or("invalid")
+        .trim()
+        .to_string();
     ConfigError::Invalid {
         file: file.to_path_buf(),
         line,
@@ -176,7 +185,8 @@ mod tests {
 
     #[test]
     fn good_file_parses_with_defaults() {
-        let v: Outer = from_str("speed_mps = 0.5\n[controller]\nname = \"tanh\"\n", "a.toml").unwrap();
+        let v: Outer =
+            from_str("speed_mps = 0.5\n[controller]\nname = \"tanh\"\n", "a.toml").unwrap();
         assert_eq!(v.controller.k3, 5.0);
     }
 
@@ -185,7 +195,9 @@ mod tests {
         let text = "speed_mps = 0.5\n\n[controller]\nname = \"tanh\"\nk3 = \"five\"\n";
         let e = from_str::<Outer>(text, "robot.toml").unwrap_err();
         match &e {
-            ConfigError::Invalid { file, line, key, .. } => {
+            ConfigError::Invalid {
+                file, line, key, ..
+            } => {
                 assert_eq!(file, Path::new("robot.toml"));
                 assert_eq!(*line, 5);
                 assert_eq!(key, "controller.k3");
@@ -216,7 +228,9 @@ mod tests {
 
     #[test]
     fn validation_and_io_errors_name_the_file() {
-        let e = from_str_validated::<Outer>("speed_mps = -1\n[controller]\nname = \"x\"\n", "v.toml").unwrap_err();
+        let e =
+            from_str_validated::<Outer>("speed_mps = -1\n[controller]\nname = \"x\"\n", "v.toml")
+                .unwrap_err();
         assert_eq!(e.to_string(), "v.toml: key `speed_mps`: must be positive");
         let e = load::<Outer>("/nonexistent/dir/x.toml").unwrap_err();
         assert!(e.to_string().contains("/nonexistent/dir/x.toml"));

@@ -64,11 +64,7 @@ impl Pose2 {
     /// The inverse transform.
     pub fn inverse(&self) -> Pose2 {
         let (s, c) = self.yaw.sin_cos();
-        Pose2::new(
-            -c * self.x - s * self.y,
-            s * self.x - c * self.y,
-            -self.yaw,
-        )
+        Pose2::new(-c * self.x - s * self.y, s * self.x - c * self.y, -self.yaw)
     }
 
     /// Maps a point from this pose's child frame to its parent frame.
@@ -92,11 +88,7 @@ impl Pose2 {
 
     /// From a nalgebra isometry.
     pub fn from_isometry(iso: &Isometry2<f64>) -> Self {
-        Pose2::new(
-            iso.translation.x,
-            iso.translation.y,
-            iso.rotation.angle(),
-        )
+        Pose2::new(iso.translation.x, iso.translation.y, iso.rotation.angle())
     }
 
     /// As a 3-D pose on the ground plane (z = 0).

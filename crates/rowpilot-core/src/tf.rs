@@ -203,9 +203,18 @@ mod tests {
         assert_eq!(tf.lookup(Stamp(5)), Err(LookupError::Empty));
         tf.insert(Stamp(10), Pose2::new(0.0, 0.0, 0.0)).unwrap();
         tf.insert(Stamp(20), Pose2::new(1.0, 0.0, 0.0)).unwrap();
-        assert!(matches!(tf.lookup(Stamp(5)), Err(LookupError::TooOld { .. })));
-        assert!(matches!(tf.lookup(Stamp(25)), Err(LookupError::InFuture { .. })));
-        assert_eq!(tf.insert(Stamp(20), Pose2::IDENTITY), Err(InsertError::OutOfOrder(20)));
+        assert!(matches!(
+            tf.lookup(Stamp(5)),
+            Err(LookupError::TooOld { .. })
+        ));
+        assert!(matches!(
+            tf.lookup(Stamp(25)),
+            Err(LookupError::InFuture { .. })
+        ));
+        assert_eq!(
+            tf.insert(Stamp(20), Pose2::IDENTITY),
+            Err(InsertError::OutOfOrder(20))
+        );
         assert_eq!(
             tf.insert(Stamp(30), Pose2::new(f64::NAN, 0.0, 0.0)),
             Err(InsertError::NotFinite)
@@ -228,7 +237,8 @@ mod tests {
     fn ring_drops_oldest() {
         let mut tf = TransformBuffer::new(3);
         for i in 0..10u64 {
-            tf.insert(Stamp(i * 10), Pose2::new(i as f64, 0.0, 0.0)).unwrap();
+            tf.insert(Stamp(i * 10), Pose2::new(i as f64, 0.0, 0.0))
+                .unwrap();
         }
         assert_eq!(tf.len(), 3);
         assert!(tf.lookup(Stamp(60)).is_err());

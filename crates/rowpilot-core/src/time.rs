@@ -158,9 +158,6 @@ mod tests {
         assert_eq!(Stamp::from_secs_f64(-3.0), Stamp::ZERO);
         assert!((Stamp(3_000).secs_since(Stamp(1_000)) - 2e-6).abs() < 1e-18);
         assert!((Stamp(1_000).secs_since(Stamp(3_000)) + 2e-6).abs() < 1e-18);
-        assert_eq!(
-            Stamp(5).saturating_duration_since(Stamp(9)),
-            Duration::ZERO
-        );
+        assert_eq!(Stamp(5).saturating_duration_since(Stamp(9)), Duration::ZERO);
     }
 }

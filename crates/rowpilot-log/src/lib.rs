@@ -18,8 +18,8 @@
 
 use foxglove::Encode;
 use foxglove::schemas::{
-    Color, FrameTransform, ImageAnnotations, Point2, PointsAnnotation, Pose, PoseInFrame, Quaternion, RawImage,
-    Timestamp, Vector3,
+    Color, FrameTransform, ImageAnnotations, Point2, PointsAnnotation, Pose, PoseInFrame,
+    Quaternion, RawImage, Timestamp, Vector3,
 };
 use mcap::records::MessageHeader;
 use rowpilot_core::{Frame, Pose3};
@@ -84,7 +84,9 @@ impl std::str::FromStr for Compression {
             "none" => Ok(Compression::None),
             "lz4" => Ok(Compression::Lz4),
             "zstd" => Ok(Compression::Zstd),
-            other => Err(format!("unknown compression `{other}` (expected none, lz4 or zstd)")),
+            other => Err(format!(
+                "unknown compression `{other}` (expected none, lz4 or zstd)"
+            )),
         }
     }
 }
@@ -219,7 +221,12 @@ impl Recorder {
         Ok(())
     }
 
-    fn write_foxglove<T: Encode>(&mut self, topic: &str, msg: &T, log_time_ns: u64) -> Result<(), LogError> {
+    fn write_foxglove<T: Encode>(
+        &mut self,
+        topic: &str,
+        msg: &T,
+        log_time_ns: u64,
+    ) -> Result<(), LogError> {
         let schema = T::get_schema().ok_or_else(|| LogError::Encode {
             topic: topic.into(),
             reason: "no schema".into(),
@@ -261,11 +268,18 @@ impl Recorder {
     /// The protobuf message is assembled in a reused buffer: the header fields are encoded by the Foxglove
     /// schema, and the pixel field (tag 6) is appended directly from `pixels`, so nothing but that one copy
     /// happens per frame.
-    pub fn write_image(&mut self, topic: &str, header: &ImageHeader, pixels: &[u8]) -> Result<(), LogError> {
-        let enc = header.validate(pixels.len()).map_err(|reason| LogError::Encode {
-            topic: topic.into(),
-            reason,
-        })?;
+    pub fn write_image(
+        &mut self,
+        topic: &str,
+        header: &ImageHeader,
+        pixels: &[u8],
+    ) -> Result<(), LogError> {
+        let enc = header
+            .validate(pixels.len())
+            .map_err(|reason| LogError::Encode {
+                topic: topic.into(),
+                reason,
+            })?;
         let n = header.payload_len().unwrap_or(0);
         let meta = RawImage {
             timestamp: Some(stamp(header.stamp_ns)),
@@ -283,7 +297,13 @@ impl Recorder {
             topic: topic.into(),
             reason: "no schema".into(),
         })?;
-        let ch = self.channel(topic, &schema.name, &schema.encoding, &schema.data, "protobuf")?;
+        let ch = self.channel(
+            topic,
+            &schema.name,
+            &schema.encoding,
+            &schema.data,
+            "protobuf",
+        )?;
         self.buf.clear();
         meta.encode(&mut self.buf).map_err(|e| LogError::Encode {
             topic: topic.into(),
@@ -306,7 +326,13 @@ impl Recorder {
     }
 
     /// Writes `pose` (child in `frame`) as `foxglove.PoseInFrame`.
-    pub fn write_pose(&mut self, topic: &str, stamp_ns: u64, frame: Frame, pose: &Pose3) -> Result<(), LogError> {
+    pub fn write_pose(
+        &mut self,
+        topic: &str,
+        stamp_ns: u64,
+        frame: Frame,
+        pose: &Pose3,
+    ) -> Result<(), LogError> {
         let (position, orientation) = vec_quat(pose);
         let msg = PoseInFrame {
             timestamp: Some(stamp(stamp_ns)),
@@ -362,11 +388,25 @@ impl Recorder {
         };
         let mut points = vec![line_list(
             rows,
-            Color { r: 0.1, g: 0.6, b: 1.0, a: 1.0 },
+            Color {
+                r: 0.1,
+                g: 0.6,
+                b: 1.0,
+                a: 1.0,
+            },
             2.0,
         )];
         if let Some(c) = center {
-            points.push(line_list(&[c], Color { r: 1.0, g: 0.2, b: 0.1, a: 1.0 }, 4.0));
+            points.push(line_list(
+                &[c],
+                Color {
+                    r: 1.0,
+                    g: 0.2,
+                    b: 0.1,
+                    a: 1.0,
+                },
+                4.0,
+            ));
         }
         let msg = ImageAnnotations {
             timestamp: Some(stamp(stamp_ns)),
@@ -428,7 +468,11 @@ fn vec_quat(p: &Pose3) -> (Vector3, Quaternion) {
     let t = p.translation.vector;
     let q = p.rotation.quaternion();
     (
-        Vector3 { x: t.x, y: t.y, z: t.z },
+        Vector3 {
+            x: t.x,
+            y: t.y,
+            z: t.z,
+        },
         Quaternion {
             x: q.i,
             y: q.j,

@@ -95,11 +95,13 @@ pub fn read_messages(
     } else {
         mcap::read::Options::IgnoreEndMagic.into()
     };
-    let stream = mcap::MessageStream::new_with_options(&buf, options).map_err(|e| LogError::Mcap {
-        file: path.to_path_buf(),
-        reason: e.to_string(),
-    })?;
-    let mut truncated = (!complete).then(|| "no footer: the recorder did not finish (killed?)".to_string());
+    let stream =
+        mcap::MessageStream::new_with_options(&buf, options).map_err(|e| LogError::Mcap {
+            file: path.to_path_buf(),
+            reason: e.to_string(),
+        })?;
+    let mut truncated =
+        (!complete).then(|| "no footer: the recorder did not finish (killed?)".to_string());
     for m in stream {
         match m {
             Ok(m) => {
@@ -108,7 +110,12 @@ pub fn read_messages(
                 }
                 f(RecordedMessage {
                     topic: m.channel.topic.clone(),
-                    schema: m.channel.schema.as_ref().map(|s| s.name.clone()).unwrap_or_default(),
+                    schema: m
+                        .channel
+                        .schema
+                        .as_ref()
+                        .map(|s| s.name.clone())
+                        .unwrap_or_default(),
                     encoding: m.channel.message_encoding.clone(),
                     log_time_ns: m.log_time,
                     data: m.data.into_owned(),

@@ -8,7 +8,9 @@
 use crate::{LogError, Recorder};
 use iceoryx2::port::listener::Listener;
 use iceoryx2::prelude::{Service, SynchronousMultiplexing};
-use rowpilot_bus::{Bus, BusError, Exit, Flow, HasPeers, ImageSubscriber, PeerTracker, Subscriber, Trigger, Wake};
+use rowpilot_bus::{
+    Bus, BusError, Exit, Flow, HasPeers, ImageSubscriber, PeerTracker, Subscriber, Trigger, Wake,
+};
 use rowpilot_core::{Frame, Pose2};
 use rowpilot_msgs::topics::{self, Topic};
 use rowpilot_msgs::*;
@@ -128,7 +130,11 @@ fn sources<S: Service + 'static>(bus: &Bus<S>) -> Result<Vec<Box<dyn Source<S>>>
     })];
     v.push(json::<S, RowPose>(bus, &ROW_POSE, row_pose_3d)?);
     v.push(json::<S, RowEstimate>(bus, &ROW_ESTIMATE, row_estimate_3d)?);
-    v.push(json::<S, VelocityCommand>(bus, &CONTROLLER_INPUTS, nothing)?);
+    v.push(json::<S, VelocityCommand>(
+        bus,
+        &CONTROLLER_INPUTS,
+        nothing,
+    )?);
     v.push(json::<S, VelocityCommand>(bus, &TELEOP, nothing)?);
     v.push(json::<S, WheelSpeeds>(bus, &WHEEL_COMMANDS, nothing)?);
     v.push(json::<S, WheelSpeeds>(bus, &WHEEL_SPEEDS, nothing)?);
@@ -152,7 +158,10 @@ where
     Listener<S>: SynchronousMultiplexing,
 {
     let srcs = sources(bus)?;
-    let mut triggers: Vec<Trigger<'_, S>> = srcs.iter().map(|s| Trigger::Data(s as &dyn HasPeers<S>)).collect();
+    let mut triggers: Vec<Trigger<'_, S>> = srcs
+        .iter()
+        .map(|s| Trigger::Data(s as &dyn HasPeers<S>))
+        .collect();
     triggers.push(Trigger::Interval(Duration::from_millis(100)));
     let start = Instant::now();
     let mut failure: Option<RecordError> = None;

@@ -21,16 +21,39 @@ fn write_sample(path: &std::path::Path, n: u64, options: RecorderOptions) -> Rec
     let mut rec = Recorder::create(path, options).unwrap();
     for i in 0..n {
         let t = 1_000_000_000 + i * 10_000_000;
-        rec.write_json("/row/pose", &RowPose { stamp_ns: t, x_m: i as f64, valid: 1, ..Default::default() })
-            .unwrap();
-        let odom = WheelOdometry { stamp_ns: t, x_m: 0.1 * i as f64, ..Default::default() };
+        rec.write_json(
+            "/row/pose",
+            &RowPose {
+                stamp_ns: t,
+                x_m: i as f64,
+                valid: 1,
+                ..Default::default()
+            },
+        )
+        .unwrap();
+        let odom = WheelOdometry {
+            stamp_ns: t,
+            x_m: 0.1 * i as f64,
+            ..Default::default()
+        };
         rec.write_json("/odom", &odom).unwrap();
-        rec.write_transform(t, Frame::Odom, Frame::BaseLink, &Pose2::new(odom.x_m, 0.0, 0.0).to_pose3())
-            .unwrap();
+        rec.write_transform(
+            t,
+            Frame::Odom,
+            Frame::BaseLink,
+            &Pose2::new(odom.x_m, 0.0, 0.0).to_pose3(),
+        )
+        .unwrap();
         let px: Vec<u8> = (0..96).map(|k| (k as u64 + i) as u8).collect();
-        rec.write_image("/camera/image_raw", &header(t), &px).unwrap();
-        rec.write_row_annotations("/camera/rows", t, &[[0.0, 4.0, 3.0, 0.0]], Some([4.0, 4.0, 4.0, 0.0]))
+        rec.write_image("/camera/image_raw", &header(t), &px)
             .unwrap();
+        rec.write_row_annotations(
+            "/camera/rows",
+            t,
+            &[[0.0, 4.0, 3.0, 0.0]],
+            Some([4.0, 4.0, 4.0, 0.0]),
+        )
+        .unwrap();
     }
     rec
 }
@@ -48,8 +71,15 @@ fn round_trip_decodes_every_message() {
     assert_eq!(count("/row/pose"), 50);
     assert_eq!(count("/tf"), 50);
     assert!((info.duration_s() - 0.49).abs() < 1e-9);
-    let rp = info.channels.iter().find(|c| c.topic == "/row/pose").unwrap();
-    assert_eq!((rp.schema.as_str(), rp.encoding.as_str()), ("rowpilot.msgs.RowPose.v1", "json"));
+    let rp = info
+        .channels
+        .iter()
+        .find(|c| c.topic == "/row/pose")
+        .unwrap();
+    assert_eq!(
+        (rp.schema.as_str(), rp.encoding.as_str()),
+        ("rowpilot.msgs.RowPose.v1", "json")
+    );
 
     let mut poses = Vec::new();
     read_messages(&path, Some("/row/pose"), |m| {
@@ -76,7 +106,10 @@ fn round_trip_decodes_every_message() {
 
     read_messages(&path, Some("/tf"), |m| {
         let tf = foxglove::schemas::FrameTransform::decode(m.data.as_slice()).unwrap();
-        assert_eq!((tf.parent_frame_id.as_str(), tf.child_frame_id.as_str()), ("odom", "base_link"));
+        assert_eq!(
+            (tf.parent_frame_id.as_str(), tf.child_frame_id.as_str()),
+            ("odom", "base_link")
+        );
     })
     .unwrap();
     read_messages(&path, Some("/camera/rows"), |m| {
@@ -92,7 +125,10 @@ fn a_truncated_file_reads_up_to_its_last_complete_chunk() {
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("full.mcap");
     // Close a chunk every 50 ms of log time (5 iterations).
-    let opts = RecorderOptions { flush_interval_ns: 50_000_000, ..Default::default() };
+    let opts = RecorderOptions {
+        flush_interval_ns: 50_000_000,
+        ..Default::default()
+    };
     write_sample(&path, 100, opts).finish().unwrap();
     let bytes = std::fs::read(&path).unwrap();
     let full = read_info(&path).unwrap().messages;
@@ -106,7 +142,11 @@ fn a_truncated_file_reads_up_to_its_last_complete_chunk() {
         let why = info.truncated.expect("reported as truncated");
         assert!(why.contains("no footer"), "{why}");
         // A cut inside the summary section loses no message; a cut in the data section loses the open chunk.
-        assert!(info.messages > 0 && info.messages <= full, "{frac}: {}", info.messages);
+        assert!(
+            info.messages > 0 && info.messages <= full,
+            "{frac}: {}",
+            info.messages
+        );
         if frac < 0.9 {
             assert!(info.messages < full, "{frac}: {}", info.messages);
         }
@@ -116,7 +156,11 @@ fn a_truncated_file_reads_up_to_its_last_complete_chunk() {
         assert_eq!(got[..], all[..got.len()]);
         // Chunks close every 50 ms of log time, so at most about one chunk (26 messages) is lost before the cut.
         let cut_all = ((all.len() as f64 * frac) as usize).min(all.len());
-        assert!(got.len() + 30 >= cut_all, "{frac}: read {} of about {cut_all}", got.len());
+        assert!(
+            got.len() + 30 >= cut_all,
+            "{frac}: read {} of about {cut_all}",
+            got.len()
+        );
     }
 }
 
@@ -130,7 +174,9 @@ fn garbage_is_an_error_not_a_panic() {
     assert!(read_info(dir.path().join("missing.mcap")).is_err());
     // A valid start followed by garbage: truncated, no panic.
     let good = dir.path().join("good.mcap");
-    write_sample(&good, 3, RecorderOptions::default()).finish().unwrap();
+    write_sample(&good, 3, RecorderOptions::default())
+        .finish()
+        .unwrap();
     let mut bytes = std::fs::read(&good).unwrap();
     bytes.truncate(40);
     bytes.extend_from_slice(&[0xff; 100]);
@@ -143,5 +189,8 @@ fn garbage_is_an_error_not_a_panic() {
 fn bad_image_is_refused() {
     let dir = tempfile::tempdir().unwrap();
     let mut rec = Recorder::create(dir.path().join("b.mcap"), RecorderOptions::default()).unwrap();
-    assert!(rec.write_image("/camera/image_raw", &header(1), &[0u8; 10]).is_err());
+    assert!(
+        rec.write_image("/camera/image_raw", &header(1), &[0u8; 10])
+            .is_err()
+    );
 }

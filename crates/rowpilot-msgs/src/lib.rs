@@ -378,7 +378,10 @@ mod tests {
     #[test]
     fn type_names_are_versioned_and_match_iceoryx2() {
         for (name, schema) in all_wire_types() {
-            assert!(name.starts_with("rowpilot.msgs.") && name.ends_with(".v1"), "{name}");
+            assert!(
+                name.starts_with("rowpilot.msgs.") && name.ends_with(".v1"),
+                "{name}"
+            );
             assert!(schema.starts_with('{') && schema.ends_with('}'));
         }
         // The name iceoryx2 sees is the one we declared.
@@ -418,7 +421,8 @@ mod tests {
         assert!(MotorStatus::json_schema().contains("\"encoder_counts\":{\"type\":\"array\""));
         // Every schema is valid JSON and lists exactly the serialised fields.
         for (name, schema) in all_wire_types() {
-            let s: serde_json::Value = serde_json::from_str(&schema).unwrap_or_else(|e| panic!("{name}: {e}"));
+            let s: serde_json::Value =
+                serde_json::from_str(&schema).unwrap_or_else(|e| panic!("{name}: {e}"));
             assert!(s["properties"].is_object(), "{name}");
         }
         let schema: serde_json::Value = serde_json::from_str(&RowPose::json_schema()).unwrap();
