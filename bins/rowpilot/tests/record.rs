@@ -156,7 +156,7 @@ fn ctrl_c_finalises_the_recording() {
     );
     let info = info_json(&out);
     assert!(info["truncated"].is_null(), "{info}");
-    // Small messages are queued 16 deep per topic and drained on every wake-up: none is lost.
+    // Small messages are queued 64 deep per topic and drained on every wake-up: none is lost.
     assert_eq!(count(&info, "/row/pose"), c.poses);
     assert_eq!(count(&info, "/odom"), c.odom);
     assert_eq!(

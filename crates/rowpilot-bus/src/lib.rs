@@ -30,6 +30,8 @@ use std::time::Duration;
 
 pub mod lockstep;
 
+type PubSubFactory<S, T> =
+    iceoryx2::service::port_factory::publish_subscribe::PortFactory<S, T, ()>;
 type ImageServiceFactory<S> =
     iceoryx2::service::port_factory::publish_subscribe::PortFactory<S, [u8], ImageHeader>;
 
@@ -212,8 +214,10 @@ impl<S: Service> Bus<S> {
             .map_err(|e| port_err(&s, "open event service", e))
     }
 
-    /// A publisher of a fixed-size message.
-    pub fn publisher<T: WireType>(&self, topic: &Topic) -> Result<Publisher<S, T>, BusError> {
+    fn pubsub_service<T: WireType>(
+        &self,
+        topic: &Topic,
+    ) -> Result<(String, PubSubFactory<S, T>), BusError> {
         check_type::<T>(topic)?;
         let (s, n) = self.name(topic)?;
         let service = self
@@ -227,6 +231,12 @@ impl<S: Service> Bus<S> {
             .enable_safe_overflow(true)
             .open_or_create()
             .map_err(|e| port_err(&s, "open publish-subscribe service", e))?;
+        Ok((s, service))
+    }
+
+    /// A publisher of a fixed-size message.
+    pub fn publisher<T: WireType>(&self, topic: &Topic) -> Result<Publisher<S, T>, BusError> {
+        let (s, service) = self.pubsub_service::<T>(topic)?;
         let publisher = service
             .publisher_builder()
             .create()
@@ -247,19 +257,7 @@ impl<S: Service> Bus<S> {
 
     /// A subscriber of a fixed-size message.
     pub fn subscriber<T: WireType>(&self, topic: &Topic) -> Result<Subscriber<S, T>, BusError> {
-        check_type::<T>(topic)?;
-        let (s, n) = self.name(topic)?;
-        let service = self
-            .node
-            .service_builder(&n)
-            .publish_subscribe::<T>()
-            .history_size(topic.qos.history)
-            .subscriber_max_buffer_size(topic.qos.buffer)
-            .max_publishers(topic.qos.max_publishers)
-            .max_subscribers(topic.qos.max_subscribers)
-            .enable_safe_overflow(true)
-            .open_or_create()
-            .map_err(|e| port_err(&s, "open publish-subscribe service", e))?;
+        let (s, service) = self.pubsub_service::<T>(topic)?;
         let subscriber = service
             .subscriber_builder()
             .buffer_size(topic.qos.buffer)
@@ -599,7 +597,7 @@ pub struct Publisher<S: Service, T: WireType> {
     publisher: iceoryx2::port::publisher::Publisher<S, T, ()>,
     notifier: Notifier<S>,
     name: String,
-    service: iceoryx2::service::port_factory::publish_subscribe::PortFactory<S, T, ()>,
+    service: PubSubFactory<S, T>,
 }
 
 impl<S: Service, T: WireType> Publisher<S, T> {
@@ -634,7 +632,7 @@ impl<S: Service, T: WireType> Publisher<S, T> {
 pub struct Subscriber<S: Service, T: WireType> {
     subscriber: iceoryx2::port::subscriber::Subscriber<S, T, ()>,
     peers: PeerTracker<S>,
-    _service: iceoryx2::service::port_factory::publish_subscribe::PortFactory<S, T, ()>,
+    _service: PubSubFactory<S, T>,
 }
 
 impl<S: Service, T: WireType> Subscriber<S, T> {

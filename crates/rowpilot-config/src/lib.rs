@@ -105,11 +105,7 @@ pub fn from_str_validated<T: DeserializeOwned + Validate>(
 /// Reads and parses the file at `path`.
 pub fn load<T: DeserializeOwned>(path: impl AsRef<Path>) -> Result<T, ConfigError> {
     let path = path.as_ref();
-    let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Io {
-        file: path.to_path_buf(),
-        source,
-    })?;
-    from_str(&text, path)
+    from_str(&read(path)?, path)
 }
 
 /// Reads, parses and validates the file at `path`.
@@ -117,11 +113,14 @@ pub fn load_validated<T: DeserializeOwned + Validate>(
     path: impl AsRef<Path>,
 ) -> Result<T, ConfigError> {
     let path = path.as_ref();
-    let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Io {
+    from_str_validated(&read(path)?, path)
+}
+
+fn read(path: &Path) -> Result<String, ConfigError> {
+    std::fs::read_to_string(path).map_err(|source| ConfigError::Io {
         file: path.to_path_buf(),
         source,
-    })?;
-    from_str_validated(&text, path)
+    })
 }
 
 fn invalid(file: &Path, text: &str, key: String, e: &toml::de::Error) -> ConfigError {

@@ -221,12 +221,8 @@ impl Recorder {
         Ok(())
     }
 
-    fn write_foxglove<T: Encode>(
-        &mut self,
-        topic: &str,
-        msg: &T,
-        log_time_ns: u64,
-    ) -> Result<(), LogError> {
+    /// Registers the channel of a Foxglove message type and encodes `msg` into the reused buffer.
+    fn encode_foxglove<T: Encode>(&mut self, topic: &str, msg: &T) -> Result<u16, LogError> {
         let schema = T::get_schema().ok_or_else(|| LogError::Encode {
             topic: topic.into(),
             reason: "no schema".into(),
@@ -243,6 +239,16 @@ impl Recorder {
             topic: topic.into(),
             reason: e.to_string(),
         })?;
+        Ok(ch)
+    }
+
+    fn write_foxglove<T: Encode>(
+        &mut self,
+        topic: &str,
+        msg: &T,
+        log_time_ns: u64,
+    ) -> Result<(), LogError> {
+        let ch = self.encode_foxglove(topic, msg)?;
         self.write_raw(ch, log_time_ns)
     }
 
@@ -293,22 +299,7 @@ impl Recorder {
             step: header.step,
             data: Default::default(),
         };
-        let schema = RawImage::get_schema().ok_or_else(|| LogError::Encode {
-            topic: topic.into(),
-            reason: "no schema".into(),
-        })?;
-        let ch = self.channel(
-            topic,
-            &schema.name,
-            &schema.encoding,
-            &schema.data,
-            "protobuf",
-        )?;
-        self.buf.clear();
-        meta.encode(&mut self.buf).map_err(|e| LogError::Encode {
-            topic: topic.into(),
-            reason: e.to_string(),
-        })?;
+        let ch = self.encode_foxglove(topic, &meta)?;
         // Field 6 (`data`), wire type 2 (length-delimited).
         self.buf.push((6 << 3) | 2);
         let mut len = n as u64;

@@ -25,10 +25,11 @@ pub struct Qos {
     pub deadline_ms: u64,
 }
 
-/// QoS for streams of small control messages.
+/// QoS for streams of small control messages. The queue is deep enough (0.64 s at 100 Hz) that a recorder
+/// stalled by a busy machine loses nothing; control nodes read the newest sample anyway.
 pub const CONTROL_QOS: Qos = Qos {
     history: 1,
-    buffer: 16,
+    buffer: 64,
     max_publishers: 4,
     max_subscribers: 16,
     deadline_ms: 300,
