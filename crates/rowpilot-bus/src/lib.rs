@@ -214,6 +214,23 @@ impl<S: Service> Bus<S> {
             .map_err(|e| port_err(&s, "open event service", e))
     }
 
+    /// The notifier a publisher wakes its subscribers with.
+    fn data_notifier(&self, topic: &Topic) -> Result<Notifier<S>, BusError> {
+        self.event_service(topic)?
+            .notifier_builder()
+            .default_event_id(EventId::new(EVENT_DATA))
+            .create()
+            .map_err(|e| port_err(&self.service_name(topic), "create notifier", e))
+    }
+
+    /// The listener a subscriber sleeps on.
+    fn listener(&self, topic: &Topic) -> Result<Listener<S>, BusError> {
+        self.event_service(topic)?
+            .listener_builder()
+            .create()
+            .map_err(|e| port_err(&self.service_name(topic), "create listener", e))
+    }
+
     fn pubsub_service<T: WireType>(
         &self,
         topic: &Topic,
@@ -241,12 +258,7 @@ impl<S: Service> Bus<S> {
             .publisher_builder()
             .create()
             .map_err(|e| port_err(&s, "create publisher", e))?;
-        let notifier = self
-            .event_service(topic)?
-            .notifier_builder()
-            .default_event_id(EventId::new(EVENT_DATA))
-            .create()
-            .map_err(|e| port_err(&s, "create notifier", e))?;
+        let notifier = self.data_notifier(topic)?;
         Ok(Publisher {
             publisher,
             notifier,
@@ -263,15 +275,11 @@ impl<S: Service> Bus<S> {
             .buffer_size(topic.qos.buffer)
             .create()
             .map_err(|e| port_err(&s, "create subscriber", e))?;
-        let events = self.event_service(topic)?;
-        let listener = events
-            .listener_builder()
-            .create()
-            .map_err(|e| port_err(&s, "create listener", e))?;
+        let listener = self.listener(topic)?;
         Ok(Subscriber {
             subscriber,
             peers: PeerTracker::new(listener, s),
-            _service: service,
+            service,
         })
     }
 
@@ -312,12 +320,7 @@ impl<S: Service> Bus<S> {
             .allocation_strategy(AllocationStrategy::PowerOfTwo)
             .create()
             .map_err(|e| port_err(&s, "create image publisher", e))?;
-        let notifier = self
-            .event_service(topic)?
-            .notifier_builder()
-            .default_event_id(EventId::new(EVENT_DATA))
-            .create()
-            .map_err(|e| port_err(&s, "create notifier", e))?;
+        let notifier = self.data_notifier(topic)?;
         Ok(ImagePublisher {
             publisher,
             notifier,
@@ -334,11 +337,7 @@ impl<S: Service> Bus<S> {
             .buffer_size(topic.qos.buffer)
             .create()
             .map_err(|e| port_err(&s, "create image subscriber", e))?;
-        let listener = self
-            .event_service(topic)?
-            .listener_builder()
-            .create()
-            .map_err(|e| port_err(&s, "create listener", e))?;
+        let listener = self.listener(topic)?;
         Ok(ImageSubscriber {
             subscriber,
             peers: PeerTracker::new(listener, s),
@@ -632,7 +631,7 @@ impl<S: Service, T: WireType> Publisher<S, T> {
 pub struct Subscriber<S: Service, T: WireType> {
     subscriber: iceoryx2::port::subscriber::Subscriber<S, T, ()>,
     peers: PeerTracker<S>,
-    _service: PubSubFactory<S, T>,
+    service: PubSubFactory<S, T>,
 }
 
 impl<S: Service, T: WireType> Subscriber<S, T> {
@@ -674,7 +673,7 @@ impl<S: Service, T: WireType> Subscriber<S, T> {
 
     /// Publishers currently connected to the topic (dead ones count until cleaned up).
     pub fn publisher_count(&self) -> usize {
-        self._service.dynamic_config().number_of_publishers()
+        self.service.dynamic_config().number_of_publishers()
     }
 
     /// The service name.
