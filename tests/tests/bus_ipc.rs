@@ -182,6 +182,13 @@ fn killed_peer_is_detected() {
     .unwrap();
     assert!(died, "death of the publisher was reported");
     assert!(start.elapsed() < Duration::from_secs(5));
+    // Another node (here: another test's loop) may be cleaning the same dead node concurrently; the
+    // publisher's entry disappears once that cleanup completes.
+    let t = Instant::now();
+    while sub.publisher_count() != 0 && t.elapsed() < Duration::from_secs(5) {
+        bus.cleanup_dead_peers();
+        std::thread::sleep(Duration::from_millis(10));
+    }
     assert_eq!(
         sub.publisher_count(),
         0,
