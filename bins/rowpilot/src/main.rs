@@ -1,6 +1,7 @@
 //! `rowpilot`: the command line. Thin: parse arguments, load configuration, call into the crates.
 
 mod config;
+mod detect;
 
 use clap::{Args, Parser, Subcommand};
 use config::SystemConfig;
@@ -25,6 +26,8 @@ enum Command {
     /// Recordings: inspect and record MCAP files.
     #[command(subcommand)]
     Log(LogCommand),
+    /// Detect crop rows in images; writes DIR/<stem>.json (and an overlay PNG with --overlay).
+    Detect(detect::DetectArgs),
     /// Check configuration files: parse, validate, and report the first error with file, line and key.
     CheckConfig {
         /// Files to check.
@@ -91,6 +94,7 @@ fn run(cli: Cli) -> Result<(), Box<dyn std::error::Error>> {
             Ok(())
         }
         Some(Command::Log(LogCommand::Info { file, json })) => log_info(&file, json),
+        Some(Command::Detect(a)) => detect::run(&a),
         Some(Command::Log(LogCommand::Record(a))) => {
             let namespace =
                 a.ns.or_else(|| std::env::var("ROWPILOT_NS").ok())

@@ -1,0 +1,112 @@
+//! `rowpilot detect <image|dir>... --out DIR [--overlay]`: the format `crdld_eval.py` scores.
+
+use clap::Args;
+use rowpilot_vision::{RgbView, VpConfig, VpDetector};
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+/// Arguments of `rowpilot detect`.
+#[derive(Args, Debug)]
+pub struct DetectArgs {
+    /// Images (JPEG or PNG) or directories of images.
+    #[arg(required = true)]
+    pub inputs: Vec<PathBuf>,
+    /// Output directory.
+    #[arg(long, short)]
+    pub out: PathBuf,
+    /// Detector: only `ours` so far.
+    #[arg(long, default_value = "ours")]
+    pub method: String,
+    /// Also write <stem>.png with the rows drawn.
+    #[arg(long)]
+    pub overlay: bool,
+}
+
+fn collect(inputs: &[PathBuf]) -> Result<Vec<PathBuf>, String> {
+    let mut files = Vec::new();
+    for p in inputs {
+        if p.is_dir() {
+            let mut v: Vec<PathBuf> = std::fs::read_dir(p)
+                .map_err(|e| format!("{}: {e}", p.display()))?
+                .filter_map(|e| e.ok().map(|e| e.path()))
+                .filter(|f| {
+                    f.extension()
+                        .and_then(|x| x.to_str())
+                        .is_some_and(|x| matches!(x.to_ascii_lowercase().as_str(), "jpg" | "jpeg" | "png"))
+                })
+                .collect();
+            v.sort();
+            files.extend(v);
+        } else if p.is_file() {
+            files.push(p.clone());
+        } else {
+            return Err(format!("{}: no such file or directory", p.display()));
+        }
+    }
+    Ok(files)
+}
+
+/// Runs the detector on every input.
+pub fn run(a: &DetectArgs) -> Result<(), Box<dyn std::error::Error>> {
+    if a.method != "ours" {
+        return Err(format!("--method {}: only `ours` is available so far", a.method).into());
+    }
+    let files = collect(&a.inputs)?;
+    std::fs::create_dir_all(&a.out).map_err(|e| format!("{}: {e}", a.out.display()))?;
+    let mut det = VpDetector::new(VpConfig::default());
+    let (mut n, mut failed, mut total_ms) = (0usize, 0usize, 0.0f64);
+    for f in &files {
+        match detect_one(&mut det, f, &a.out, a.overlay) {
+            Ok(ms) => {
+                n += 1;
+                total_ms += ms;
+            }
+            Err(e) => {
+                failed += 1;
+                eprintln!("rowpilot detect: {}: {e}", f.display());
+            }
+        }
+    }
+    eprintln!(
+        "{n} images, {failed} unreadable, mean detection time {:.3} ms",
+        if n > 0 { total_ms / n as f64 } else { 0.0 }
+    );
+    if n == 0 && failed > 0 {
+        return Err("no image could be read".into());
+    }
+    Ok(())
+}
+
+fn detect_one(det: &mut VpDetector, file: &Path, out: &Path, overlay: bool) -> Result<f64, String> {
+    let img = image::open(file).map_err(|e| e.to_string())?.to_rgb8();
+    let (w, h) = (img.width() as usize, img.height() as usize);
+    let view = RgbView::packed(img.as_raw(), w, h).map_err(|e| e.to_string())?;
+    let t0 = Instant::now();
+    let d = det.detect(view);
+    let ms = t0.elapsed().as_secs_f64() * 1e3;
+    let stem = file.file_stem().and_then(|s| s.to_str()).unwrap_or("image");
+    let json = serde_json::json!({
+        "rows": d.rows.iter().map(|s| s.to_array()).collect::<Vec<_>>(),
+        "center": d.center.map(|s| s.to_array()),
+        "width": w,
+        "height": h,
+        "time_ms": ms,
+        "quality": d.quality,
+        "vanishing_point": d.vanishing_point,
+    });
+    let path = out.join(format!("{stem}.json"));
+    std::fs::write(&path, json.to_string()).map_err(|e| format!("{}: {e}", path.display()))?;
+    if overlay {
+        let mut buf = img.into_raw();
+        for r in &d.rows {
+            rowpilot_vision::draw::line(&mut buf, w, h, r.to_array(), [40, 140, 255], 2);
+        }
+        if let Some(c) = d.center {
+            rowpilot_vision::draw::line(&mut buf, w, h, c.to_array(), [255, 40, 20], 4);
+        }
+        let png = out.join(format!("{stem}.png"));
+        image::save_buffer(&png, &buf, w as u32, h as u32, image::ColorType::Rgb8)
+            .map_err(|e| format!("{}: {e}", png.display()))?;
+    }
+    Ok(ms)
+}

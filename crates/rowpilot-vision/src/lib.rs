@@ -1,0 +1,23 @@
+//! # rowpilot-vision: crop-row detection in pure Rust
+//!
+//! The thesis's pipeline (chapter 2, sections 5.3–5.5, 8.1, 8.3) and a detector of our own, with no OpenCV and
+//! no I/O: images come in as borrowed views (from an iceoryx2 sample, a numpy array or a decoded file), work
+//! buffers are owned by the detector and reused, so a detection allocates nothing after the first frame of a size.
+//!
+//! * [`image`]: borrowed RGB8 / Gray8 views with strides, and owned planes.
+//! * [`color`]: RGB→HSV (OpenCV's 8-bit ranges, H in [0, 180)), excess green ExG = 2g − r − b and ExG − ExR.
+//! * [`threshold`]: fixed, Otsu, and the inverse adaptive mean threshold (eq. 8.1) on an integral image.
+//! * [`vp`]: rowpilot's own detector: every row is a line through one vanishing point; the vanishing point is
+//!   the one that makes the plants' bottom-row intercepts most concentrated; rows are the peaks of that
+//!   distribution, the centre row is refined by a band least-squares fit (the idea of the thesis's Method 2).
+
+pub mod color;
+pub mod draw;
+pub mod image;
+pub mod lines;
+pub mod threshold;
+pub mod vp;
+
+pub use image::{GrayImage, GrayView, ImageError, RgbView};
+pub use lines::Segment;
+pub use vp::{Detection, VpConfig, VpDetector};

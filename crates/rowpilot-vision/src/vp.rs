@@ -1,0 +1,427 @@
+//! rowpilot's own row detector: all rows through one vanishing point.
+//!
+//! The thesis's detectors (5.5) find lines one by one with Hough and then pick the middle class. Tiny plants,
+//! gaps and weeds break single lines but not the structure of the field: on flat ground the rows are parallel,
+//! so in the camera image they are lines through one vanishing point V (2.3.6). This detector fits that model
+//! to the whole image at once:
+//!
+//! 1. **Plants.** The image is reduced to cells of `cell × cell` pixels; a cell's excess green ExG = 2G − R − B
+//!    (colour.rs) is its mean. Cells above the Otsu threshold of the ExG histogram (never below
+//!    `min_exg`) are plant evidence, weighted by how far above.
+//! 2. **Vanishing point.** For a candidate V every plant cell (x, y) below V is projected along the ray from V
+//!    to the bottom image row: x_b = V_x + (x − V_x)(Y − V_y)/(y − V_y). When V is right, the cells of one row
+//!    all land on the same x_b, so the weighted histogram of x_b is concentrated; the score is Σh² / Σw (a
+//!    wrong V smears every row). V is searched on a polar grid around the bottom centre (angle ψ from the
+//!    vertical, log-spaced distance r, so near-parallel rows with V far away are covered), then refined twice
+//!    on finer local grids. Each projected cell is weighted by (y − V_y)/(Y − V_y), the inverse of the
+//!    magnification of its position error, so the far field does not dominate.
+//! 3. **Rows.** The peaks of the smoothed x_b histogram are the rows; each is the line from V through
+//!    (x_b, Y). Rows are undirected by construction.
+//! 4. **Centre row.** Among rows whose lowest image point lies in the bottom quarter, the one crossing the
+//!    bottom row closest to the image centre (the row under the robot). It is refined by a weighted total least
+//!    squares fit of the plant cells in a band around it (the thesis's Method 2 idea, 5.5.1), so a slightly
+//!    wrong V or a curved row does not bias it; the refined line replaces the model line only if it stays
+//!    within `max_refine_deg` of it.
+//!
+//! Buffers are kept in the detector and reused: no allocation per frame after the first of a size.
+
+use crate::color::exg;
+use crate::image::RgbView;
+use crate::lines::{Segment, fit_tls};
+use crate::threshold::otsu;
+
+/// Parameters of the vanishing-point detector. Lengths are in pixels of the input image unless noted.
+#[derive(Clone, Debug, PartialEq)]
+pub struct VpConfig {
+    /// Target number of cells across the shorter image side.
+    pub cells_across: usize,
+    /// Lowest ExG threshold (cell mean) that counts as a plant.
+    pub min_exg: i32,
+    /// Cap on a cell's weight (ExG above threshold), so big bright leaves do not dominate.
+    pub max_weight: f32,
+    /// Fraction of the image height at the top whose cells do not vote.
+    pub top_skip: f64,
+    /// Largest angle of V from the vertical through the bottom centre (degrees).
+    pub psi_max_deg: f64,
+    /// Angular steps of the coarse grid.
+    pub psi_steps: usize,
+    /// V must lie above this fraction of the image height (it is near the horizon, above the plants).
+    pub vp_max_y: f64,
+    /// Nearest V, as a multiple of the image height.
+    pub r_min: f64,
+    /// Farthest V, as a multiple of the image height.
+    pub r_max: f64,
+    /// Distance steps of the coarse grid (log-spaced).
+    pub r_steps: usize,
+    /// Histogram bin width at the bottom row, as a fraction of the image width.
+    pub bin_frac: f64,
+    /// A peak is a row if it is at least this fraction of the highest peak.
+    pub peak_rel: f32,
+    /// Half-width of the refinement band, as a fraction of the row spacing.
+    pub band_frac: f64,
+    /// The refined centre line is kept only within this angle of the model line (degrees).
+    pub max_refine_deg: f64,
+}
+
+impl Default for VpConfig {
+    fn default() -> Self {
+        VpConfig {
+            cells_across: 128,
+            min_exg: 10,
+            max_weight: 40.0,
+            top_skip: 0.3,
+            psi_max_deg: 60.0,
+            vp_max_y: 0.2,
+            psi_steps: 31,
+            r_min: 0.4,
+            r_max: 20.0,
+            r_steps: 14,
+            bin_frac: 1.0 / 96.0,
+            peak_rel: 0.3,
+            band_frac: 0.3,
+            max_refine_deg: 4.0,
+        }
+    }
+}
+
+/// What a detector found.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Detection {
+    /// Every row found, as segments in image pixels.
+    pub rows: Vec<Segment>,
+    /// The centre row, if any.
+    pub center: Option<Segment>,
+    /// The vanishing point (px), if the model was fitted.
+    pub vanishing_point: Option<[f64; 2]>,
+    /// Detection quality in [0, 1] (concentration of the plants on the rows).
+    pub quality: f64,
+}
+
+#[derive(Clone, Copy, Debug, Default)]
+struct Cell {
+    x: f32,
+    y: f32,
+    w: f32,
+}
+
+/// The detector with its reusable buffers.
+#[derive(Clone, Debug, Default)]
+pub struct VpDetector {
+    /// Parameters.
+    pub config: VpConfig,
+    exg: Vec<i32>,
+    hist_exg: Vec<u64>,
+    cells: Vec<Cell>,
+    hist: Vec<f32>,
+    smooth: Vec<f32>,
+    peaks: Vec<(f64, f32)>,
+}
+
+struct Frame {
+    w: f64,
+    h: f64,
+    bottom: f64,
+    xmin: f64,
+    bin: f64,
+    nbins: usize,
+}
+
+impl VpDetector {
+    /// A detector with the given parameters.
+    pub fn new(config: VpConfig) -> Self {
+        VpDetector { config, ..Default::default() }
+    }
+
+    /// Detects the rows in `img`.
+    pub fn detect(&mut self, img: RgbView<'_>) -> Detection {
+        let (w, h) = (img.width(), img.height());
+        let cell = (w.min(h) / self.config.cells_across.max(1)).max(1);
+        self.plant_cells(img, cell);
+        if self.cells.len() < 8 {
+            return Detection::default();
+        }
+        let fr = Frame {
+            w: w as f64,
+            h: h as f64,
+            bottom: h as f64 - 1.0,
+            xmin: -(w as f64),
+            bin: (w as f64 * self.config.bin_frac).max(1.0),
+            nbins: 0,
+        };
+        let fr = Frame { nbins: ((3.0 * fr.w) / fr.bin).ceil() as usize + 1, ..fr };
+        let total: f32 = self.cells.iter().map(|c| c.w).sum();
+
+        // Coarse polar grid, then two local refinements.
+        let cfg = self.config.clone();
+        let psi_max = cfg.psi_max_deg.to_radians();
+        let dpsi = 2.0 * psi_max / (cfg.psi_steps.max(2) - 1) as f64;
+        let (lr0, lr1) = ((cfg.r_min * fr.h).ln(), (cfg.r_max * fr.h).ln());
+        let dlr = (lr1 - lr0) / (cfg.r_steps.max(2) - 1) as f64;
+        let mut best = (f32::MIN, 0.0, lr1);
+        let vy_max = cfg.vp_max_y * fr.h;
+        for i in 0..cfg.psi_steps {
+            let psi = -psi_max + i as f64 * dpsi;
+            for j in 0..cfg.r_steps {
+                let lr = lr0 + j as f64 * dlr;
+                let vp = vp_of(&fr, psi, lr.exp());
+                if vp[1] > vy_max {
+                    continue;
+                }
+                let s = self.score(&fr, vp, total);
+                if s > best.0 {
+                    best = (s, psi, lr);
+                }
+            }
+        }
+        let (mut sp, mut sr) = (dpsi, dlr);
+        for _ in 0..3 {
+            sp /= 2.5;
+            sr /= 2.5;
+            let (_, p0, r0) = best;
+            for i in -2i32..=2 {
+                for j in -2i32..=2 {
+                    let (psi, lr) = (p0 + i as f64 * sp, r0 + j as f64 * sr);
+                    let vp = vp_of(&fr, psi, lr.exp());
+                    if vp[1] > vy_max || psi.abs() > psi_max {
+                        continue;
+                    }
+                    let s = self.score(&fr, vp, total);
+                    if s > best.0 {
+                        best = (s, psi, lr);
+                    }
+                }
+            }
+        }
+        let vp = vp_of(&fr, best.1, best.2.exp());
+        self.score(&fr, vp, total);
+        self.find_peaks(&fr);
+        if self.peaks.is_empty() {
+            return Detection::default();
+        }
+        let spacing = median_gap(&self.peaks).unwrap_or(fr.w / 6.0);
+        let rows: Vec<Segment> = self.peaks.iter().map(|&(xb, _)| row_segment(&fr, vp, xb)).collect();
+
+        // Centre row: eligible rows reach the bottom quarter; closest bottom crossing to the centre.
+        let xc = (fr.w - 1.0) / 2.0;
+        let center_xb = self
+            .peaks
+            .iter()
+            .map(|&(xb, _)| xb)
+            .filter(|&xb| lowest_y(&fr, vp, xb) >= 0.75 * fr.h - 1.0)
+            .min_by(|a, b| (a - xc).abs().total_cmp(&(b - xc).abs()));
+        let center = center_xb.map(|xb| self.refine(&fr, vp, xb, spacing));
+        Detection {
+            rows,
+            center,
+            vanishing_point: Some(vp),
+            quality: (best.0 as f64).clamp(0.0, 1.0),
+        }
+    }
+
+    /// The score of a vanishing point for `img` (for diagnostics and tests).
+    pub fn score_at(&mut self, img: RgbView<'_>, vp: [f64; 2]) -> f32 {
+        let (w, h) = (img.width(), img.height());
+        let cell = (w.min(h) / self.config.cells_across.max(1)).max(1);
+        self.plant_cells(img, cell);
+        let fr = Frame { w: w as f64, h: h as f64, bottom: h as f64 - 1.0, xmin: -(w as f64), bin: (w as f64 * self.config.bin_frac).max(1.0), nbins: 0 };
+        let fr = Frame { nbins: ((3.0 * fr.w) / fr.bin).ceil() as usize + 1, ..fr };
+        let total: f32 = self.cells.iter().map(|c| c.w).sum();
+        self.score(&fr, vp, total)
+    }
+
+    fn plant_cells(&mut self, img: RgbView<'_>, cell: usize) {
+        let (gw, gh) = (img.width() / cell, img.height() / cell);
+        self.exg.clear();
+        self.exg.resize(gw * gh, 0);
+        for gy in 0..gh {
+            for dy in 0..cell {
+                let row = img.row(gy * cell + dy);
+                for gx in 0..gw {
+                    let px = &row[gx * cell * 3..(gx + 1) * cell * 3];
+                    let mut acc = 0i32;
+                    for p in px.chunks_exact(3) {
+                        acc += exg(p[0], p[1], p[2]);
+                    }
+                    self.exg[gy * gw + gx] += acc;
+                }
+            }
+        }
+        let n = (cell * cell) as i32;
+        self.hist_exg.clear();
+        self.hist_exg.resize(511, 0);
+        for v in self.exg.iter_mut() {
+            *v /= n;
+            self.hist_exg[(*v + 255).clamp(0, 510) as usize] += 1;
+        }
+        let t = otsu(&self.hist_exg).map_or(self.config.min_exg, |t| t as i32 - 255).max(self.config.min_exg);
+        self.cells.clear();
+        let c = cell as f32;
+        // The far field, where the rows converge into one green band, says little about where they converge:
+        // only the lower part of the image votes.
+        let gy0 = (self.config.top_skip * gh as f64) as usize;
+        for gy in gy0..gh {
+            for gx in 0..gw {
+                let v = self.exg[gy * gw + gx];
+                if v > t {
+                    self.cells.push(Cell {
+                        x: (gx as f32 + 0.5) * c - 0.5,
+                        y: (gy as f32 + 0.5) * c - 0.5,
+                        w: ((v - t) as f32).min(self.config.max_weight),
+                    });
+                }
+            }
+        }
+    }
+
+    /// Fills `hist` with the weighted bottom-row intercepts for V and returns Σh²/Σw of the smoothed histogram.
+    fn score(&mut self, fr: &Frame, vp: [f64; 2], total: f32) -> f32 {
+        self.hist.clear();
+        self.hist.resize(fr.nbins, 0.0);
+        let (vx, vy) = (vp[0] as f32, vp[1] as f32);
+        let yb = fr.bottom as f32;
+        let span = yb - vy;
+        let inv_bin = 1.0 / fr.bin as f32;
+        let xmin = fr.xmin as f32;
+        let eps = 0.02 * span;
+        for c in &self.cells {
+            let dy = c.y - vy;
+            if dy <= eps {
+                continue;
+            }
+            let t = span / dy;
+            let xb = vx + (c.x - vx) * t;
+            let b = (xb - xmin) * inv_bin;
+            if b >= 0.0 && b < (fr.nbins - 1) as f32 {
+                // Linear split between two bins keeps the score smooth in V.
+                let i = b as usize;
+                let f = b - i as f32;
+                let wt = c.w;
+                self.hist[i] += wt * (1.0 - f);
+                self.hist[i + 1] += wt * f;
+            }
+        }
+        let mut s2 = 0.0f32;
+        let mut prev = 0.0f32;
+        let (mut m0, mut m1) = (0.0f32, 0.0f32);
+        for i in 0..fr.nbins {
+            let cur = self.hist[i];
+            let next = if i + 1 < fr.nbins { self.hist[i + 1] } else { 0.0 };
+            let v = 0.25 * prev + 0.5 * cur + 0.25 * next;
+            s2 += v * v;
+            prev = cur;
+            m0 += cur;
+            m1 += cur * i as f32;
+        }
+        if m0 <= 0.0 || total <= 0.0 {
+            return 0.0;
+        }
+        // Scale invariance: a wrong V also stretches or squeezes the whole histogram, and squeezing alone
+        // raises Σh². Multiplying by the mean absolute deviation (in bins) cancels a pure change of scale, so
+        // what is left rewards rows, not compression.
+        let mean = m1 / m0;
+        let mad: f32 = self.hist.iter().enumerate().map(|(i, &h)| h * (i as f32 - mean).abs()).sum::<f32>() / m0;
+        s2 / total * mad.max(1.0) * (m0 / total)
+    }
+
+    fn find_peaks(&mut self, fr: &Frame) {
+        let n = self.hist.len();
+        self.smooth.clear();
+        self.smooth.resize(n, 0.0);
+        let k = [1.0f32, 4.0, 6.0, 4.0, 1.0];
+        for i in 0..n {
+            let mut acc = 0.0;
+            for (j, kj) in k.iter().enumerate() {
+                let idx = i as isize + j as isize - 2;
+                if idx >= 0 && (idx as usize) < n {
+                    acc += kj * self.hist[idx as usize];
+                }
+            }
+            self.smooth[i] = acc / 16.0;
+        }
+        let max = self.smooth.iter().copied().fold(0.0f32, f32::max);
+        self.peaks.clear();
+        if max <= 0.0 {
+            return;
+        }
+        let reach = 3usize;
+        for i in 1..n.saturating_sub(1) {
+            let v = self.smooth[i];
+            if v < self.config.peak_rel * max {
+                continue;
+            }
+            let lo = i.saturating_sub(reach);
+            let hi = (i + reach).min(n - 1);
+            let is_max = (lo..=hi).all(|j| j == i || self.smooth[j] < v || (self.smooth[j] == v && j > i));
+            if !is_max {
+                continue;
+            }
+            // Parabolic sub-bin position.
+            let (a, b, c) = (self.smooth[i - 1], v, self.smooth[i + 1]);
+            let den = a - 2.0 * b + c;
+            let off = if den.abs() > 1e-12 { 0.5 * (a - c) / den } else { 0.0 };
+            let xb = fr.xmin + (i as f64 + off.clamp(-0.5, 0.5) as f64) * fr.bin;
+            self.peaks.push((xb, v));
+        }
+    }
+
+    fn refine(&self, fr: &Frame, vp: [f64; 2], xb: f64, spacing: f64) -> Segment {
+        let model = row_segment(fr, vp, xb);
+        let band = (self.config.band_frac * spacing).max(2.0 * fr.bin);
+        let (vx, vy) = (vp[0], vp[1]);
+        let span = fr.bottom - vy;
+        let pts = self.cells.iter().filter_map(|c| {
+            let dy = c.y as f64 - vy;
+            if dy <= 0.02 * span {
+                return None;
+            }
+            let cxb = vx + (c.x as f64 - vx) * span / dy;
+            ((cxb - xb).abs() < band).then_some((c.x as f64, c.y as f64, c.w as f64))
+        });
+        let Some((m, d)) = fit_tls(pts) else { return model };
+        if d[1].abs() < 1e-6 {
+            return model;
+        }
+        let fitted = Segment { x1: m[0] - d[0] / d[1] * m[1], y1: 0.0, x2: m[0] + d[0] / d[1] * (fr.bottom - m[1]), y2: fr.bottom };
+        let diff = (fitted.angle_to_vertical_deg() - model.angle_to_vertical_deg()).abs();
+        let shift = fitted.x_at(fr.bottom).map_or(f64::INFINITY, |x| (x - xb).abs());
+        if diff <= self.config.max_refine_deg && shift <= band { fitted } else { model }
+    }
+}
+
+fn vp_of(fr: &Frame, psi: f64, r: f64) -> [f64; 2] {
+    [(fr.w - 1.0) / 2.0 + r * psi.sin(), fr.bottom - r * psi.cos()]
+}
+
+/// The row line from V through (xb, bottom) as a segment from the bottom row to the top of its visible part.
+fn row_segment(fr: &Frame, vp: [f64; 2], xb: f64) -> Segment {
+    let y_top = vp[1].max(0.0);
+    let t = (y_top - fr.bottom) / (vp[1] - fr.bottom);
+    Segment { x1: xb, y1: fr.bottom, x2: xb + t * (vp[0] - xb), y2: y_top }
+}
+
+/// The lowest y at which the row line is inside the image.
+fn lowest_y(fr: &Frame, vp: [f64; 2], xb: f64) -> f64 {
+    if (0.0..=fr.w - 1.0).contains(&xb) {
+        return fr.bottom;
+    }
+    let edge = if xb < 0.0 { 0.0 } else { fr.w - 1.0 };
+    // Where the line from (xb, bottom) to V crosses x = edge.
+    let dx = vp[0] - xb;
+    if dx.abs() < 1e-9 {
+        return f64::NEG_INFINITY;
+    }
+    let t = (edge - xb) / dx;
+    if !(0.0..=1.0).contains(&t) {
+        return f64::NEG_INFINITY;
+    }
+    fr.bottom + t * (vp[1] - fr.bottom)
+}
+
+fn median_gap(peaks: &[(f64, f32)]) -> Option<f64> {
+    if peaks.len() < 2 {
+        return None;
+    }
+    let mut gaps: Vec<f64> = peaks.windows(2).map(|p| p[1].0 - p[0].0).collect();
+    gaps.sort_by(f64::total_cmp);
+    Some(gaps[gaps.len() / 2])
+}
