@@ -17,6 +17,9 @@ pub struct DetectArgs {
     /// Detector: only `ours` so far.
     #[arg(long, default_value = "ours")]
     pub method: String,
+    /// Detector configuration (TOML, keys of the detector's configuration; default: built in).
+    #[arg(long)]
+    pub config: Option<PathBuf>,
     /// Also write <stem>.png with the rows drawn.
     #[arg(long)]
     pub overlay: bool,
@@ -30,9 +33,9 @@ fn collect(inputs: &[PathBuf]) -> Result<Vec<PathBuf>, String> {
                 .map_err(|e| format!("{}: {e}", p.display()))?
                 .filter_map(|e| e.ok().map(|e| e.path()))
                 .filter(|f| {
-                    f.extension()
-                        .and_then(|x| x.to_str())
-                        .is_some_and(|x| matches!(x.to_ascii_lowercase().as_str(), "jpg" | "jpeg" | "png"))
+                    f.extension().and_then(|x| x.to_str()).is_some_and(|x| {
+                        matches!(x.to_ascii_lowercase().as_str(), "jpg" | "jpeg" | "png")
+                    })
                 })
                 .collect();
             v.sort();
@@ -53,7 +56,11 @@ pub fn run(a: &DetectArgs) -> Result<(), Box<dyn std::error::Error>> {
     }
     let files = collect(&a.inputs)?;
     std::fs::create_dir_all(&a.out).map_err(|e| format!("{}: {e}", a.out.display()))?;
-    let mut det = VpDetector::new(VpConfig::default());
+    let cfg: VpConfig = match &a.config {
+        Some(p) => rowpilot_config::load(p)?,
+        None => VpConfig::default(),
+    };
+    let mut det = VpDetector::new(cfg);
     let (mut n, mut failed, mut total_ms) = (0usize, 0usize, 0.0f64);
     for f in &files {
         match detect_one(&mut det, f, &a.out, a.overlay) {

@@ -14,8 +14,9 @@ use std::time::Duration;
 #[derive(Parser, Debug)]
 #[command(name = "rowpilot", version, about, long_about = None)]
 struct Cli {
-    /// System configuration file (default: the embedded sim-assets/config/rowpilot.toml).
-    #[arg(long, global = true)]
+    /// System configuration file (default: the embedded sim-assets/config/rowpilot.toml); give it before the
+    /// subcommand.
+    #[arg(long)]
     config: Option<PathBuf>,
     #[command(subcommand)]
     command: Option<Command>,

@@ -32,18 +32,30 @@ pub enum ImageError {
     },
 }
 
-fn check(len: usize, width: usize, height: usize, stride: usize, bpp: usize) -> Result<(), ImageError> {
+fn check(
+    len: usize,
+    width: usize,
+    height: usize,
+    stride: usize,
+    bpp: usize,
+) -> Result<(), ImageError> {
     if width == 0 || height == 0 {
         return Err(ImageError::Empty { width, height });
     }
-    let row = width.checked_mul(bpp).ok_or(ImageError::Short { len, need: usize::MAX })?;
+    let row = width.checked_mul(bpp).ok_or(ImageError::Short {
+        len,
+        need: usize::MAX,
+    })?;
     if stride < row {
         return Err(ImageError::Stride { stride, row });
     }
     let need = stride
         .checked_mul(height - 1)
         .and_then(|v| v.checked_add(row))
-        .ok_or(ImageError::Short { len, need: usize::MAX })?;
+        .ok_or(ImageError::Short {
+            len,
+            need: usize::MAX,
+        })?;
     if len < need {
         return Err(ImageError::Short { len, need });
     }
@@ -61,9 +73,19 @@ pub struct RgbView<'a> {
 
 impl<'a> RgbView<'a> {
     /// A view of `data` with the given size and row stride in bytes.
-    pub fn new(data: &'a [u8], width: usize, height: usize, stride: usize) -> Result<Self, ImageError> {
+    pub fn new(
+        data: &'a [u8],
+        width: usize,
+        height: usize,
+        stride: usize,
+    ) -> Result<Self, ImageError> {
         check(data.len(), width, height, stride, 3)?;
-        Ok(RgbView { data, width, height, stride })
+        Ok(RgbView {
+            data,
+            width,
+            height,
+            stride,
+        })
     }
 
     /// A tightly packed view (`stride = 3 * width`).
@@ -112,9 +134,19 @@ pub struct GrayView<'a> {
 
 impl<'a> GrayView<'a> {
     /// A view of `data` with the given size and row stride.
-    pub fn new(data: &'a [u8], width: usize, height: usize, stride: usize) -> Result<Self, ImageError> {
+    pub fn new(
+        data: &'a [u8],
+        width: usize,
+        height: usize,
+        stride: usize,
+    ) -> Result<Self, ImageError> {
         check(data.len(), width, height, stride, 1)?;
-        Ok(GrayView { data, width, height, stride })
+        Ok(GrayView {
+            data,
+            width,
+            height,
+            stride,
+        })
     }
 
     /// Width (px).
@@ -149,7 +181,11 @@ pub struct GrayImage {
 impl GrayImage {
     /// A zeroed plane.
     pub fn new(width: usize, height: usize) -> Self {
-        GrayImage { data: vec![0; width * height], width, height }
+        GrayImage {
+            data: vec![0; width * height],
+            width,
+            height,
+        }
     }
 
     /// Resizes (reallocating only when growing) and leaves the contents unspecified.
@@ -161,7 +197,12 @@ impl GrayImage {
 
     /// A view of this plane.
     pub fn view(&self) -> GrayView<'_> {
-        GrayView { data: &self.data, width: self.width, height: self.height, stride: self.width }
+        GrayView {
+            data: &self.data,
+            width: self.width,
+            height: self.height,
+            stride: self.width,
+        }
     }
 
     /// Pixel `(x, y)`.
@@ -179,9 +220,18 @@ mod tests {
     fn views_check_their_buffers() {
         let buf = vec![0u8; 10 * 4 * 3];
         assert!(RgbView::packed(&buf, 10, 4).is_ok());
-        assert!(matches!(RgbView::packed(&buf, 10, 5), Err(ImageError::Short { .. })));
-        assert!(matches!(RgbView::new(&buf, 10, 4, 20), Err(ImageError::Stride { .. })));
-        assert!(matches!(RgbView::packed(&buf, 0, 4), Err(ImageError::Empty { .. })));
+        assert!(matches!(
+            RgbView::packed(&buf, 10, 5),
+            Err(ImageError::Short { .. })
+        ));
+        assert!(matches!(
+            RgbView::new(&buf, 10, 4, 20),
+            Err(ImageError::Stride { .. })
+        ));
+        assert!(matches!(
+            RgbView::packed(&buf, 0, 4),
+            Err(ImageError::Empty { .. })
+        ));
         // A padded last row may be short: only width * 3 bytes are needed there.
         let padded = vec![0u8; 32 * 3 + 30];
         assert!(RgbView::new(&padded, 10, 4, 32).is_ok());

@@ -94,14 +94,21 @@ mod tests {
 
     #[test]
     fn fits_recover_a_line() {
-        let pts: Vec<_> = (0..50).map(|i| (10.0 + 0.3 * i as f64, i as f64, 1.0)).collect();
+        let pts: Vec<_> = (0..50)
+            .map(|i| (10.0 + 0.3 * i as f64, i as f64, 1.0))
+            .collect();
         let (a, b) = fit_x_of_y(pts.iter().copied()).unwrap();
         assert!((a - 0.3).abs() < 1e-9 && (b - 10.0).abs() < 1e-9);
         let (c, d) = fit_tls(pts.iter().copied()).unwrap();
         assert!((d[0] / d[1] - 0.3).abs() < 1e-9);
         assert!((c[0] - (10.0 + 0.3 * c[1])).abs() < 1e-9);
         assert!(fit_tls(std::iter::empty()).is_none());
-        let s = Segment { x1: 0.0, y1: 0.0, x2: 1.0, y2: 1.0 };
+        let s = Segment {
+            x1: 0.0,
+            y1: 0.0,
+            x2: 1.0,
+            y2: 1.0,
+        };
         assert!((s.angle_to_vertical_deg() - 45.0).abs() < 1e-9);
         assert_eq!(s.x_at(3.0), Some(3.0));
     }

@@ -15,7 +15,11 @@ pub fn otsu(hist: &[u64]) -> Option<usize> {
     if total == 0 {
         return None;
     }
-    let sum_all: f64 = hist.iter().enumerate().map(|(i, &c)| i as f64 * c as f64).sum();
+    let sum_all: f64 = hist
+        .iter()
+        .enumerate()
+        .map(|(i, &c)| i as f64 * c as f64)
+        .sum();
     let (mut w0, mut sum0) = (0u64, 0f64);
     let mut best: Option<(f64, usize)> = None;
     for (t, &c) in hist.iter().enumerate() {
@@ -66,8 +70,8 @@ impl IntegralImage {
         for y in 0..h {
             let row = img.row(y);
             let mut acc = 0u64;
-            for x in 0..w {
-                acc += row[x] as u64;
+            for (x, &v) in row.iter().enumerate() {
+                acc += v as u64;
                 self.sums[(y + 1) * (w + 1) + x + 1] = self.sums[y * (w + 1) + x + 1] + acc;
             }
         }
@@ -82,13 +86,21 @@ impl IntegralImage {
             return 0;
         }
         let w = self.width + 1;
-        self.sums[y1 * w + x1] + self.sums[y0 * w + x0] - self.sums[y0 * w + x1] - self.sums[y1 * w + x0]
+        self.sums[y1 * w + x1] + self.sums[y0 * w + x0]
+            - self.sums[y0 * w + x1]
+            - self.sums[y1 * w + x0]
     }
 }
 
 /// Eq. (8.1): `out(x, y) = 255` if `img(x, y) < mean_k(x, y) − c_o`, else 0, with `mean_k` the mean over the
 /// `k × k` box centred on the pixel (clipped at the borders). O(1) per pixel for any `k`.
-pub fn inverse_adaptive_mean(img: GrayView<'_>, k: usize, c_o: f64, ii: &mut IntegralImage, out: &mut GrayImage) {
+pub fn inverse_adaptive_mean(
+    img: GrayView<'_>,
+    k: usize,
+    c_o: f64,
+    ii: &mut IntegralImage,
+    out: &mut GrayImage,
+) {
     ii.compute(img);
     let (w, h) = (img.width(), img.height());
     out.resize(w, h);
@@ -96,11 +108,11 @@ pub fn inverse_adaptive_mean(img: GrayView<'_>, k: usize, c_o: f64, ii: &mut Int
     for y in 0..h {
         let (y0, y1) = (y.saturating_sub(r), (y + r + 1).min(h));
         let row = img.row(y);
-        for x in 0..w {
+        for (x, &v) in row.iter().enumerate() {
             let (x0, x1) = (x.saturating_sub(r), (x + r + 1).min(w));
             let n = ((x1 - x0) * (y1 - y0)) as f64;
             let mean = ii.box_sum(x0, y0, x1, y1) as f64 / n;
-            out.data[y * w + x] = if (row[x] as f64) < mean - c_o { 255 } else { 0 };
+            out.data[y * w + x] = if (v as f64) < mean - c_o { 255 } else { 0 };
         }
     }
 }
@@ -119,8 +131,18 @@ mod tests {
             if wa == 0 || wb == 0 {
                 continue;
             }
-            let ma = a.iter().enumerate().map(|(i, &c)| i as f64 * c as f64).sum::<f64>() / wa as f64;
-            let mb = b.iter().enumerate().map(|(i, &c)| (i + t + 1) as f64 * c as f64).sum::<f64>() / wb as f64;
+            let ma = a
+                .iter()
+                .enumerate()
+                .map(|(i, &c)| i as f64 * c as f64)
+                .sum::<f64>()
+                / wa as f64;
+            let mb = b
+                .iter()
+                .enumerate()
+                .map(|(i, &c)| (i + t + 1) as f64 * c as f64)
+                .sum::<f64>()
+                / wb as f64;
             // Between-class variance, normalised.
             let v = (wa as f64 / total as f64) * (wb as f64 / total as f64) * (ma - mb).powi(2);
             if best.is_none_or(|(bv, _)| v > bv * (1.0 + 1e-12)) {
@@ -172,7 +194,13 @@ mod tests {
         }
         let mut ii = IntegralImage::default();
         let mut out = GrayImage::default();
-        inverse_adaptive_mean(GrayView::new(&data, w, h, w).unwrap(), 15, 10.0, &mut ii, &mut out);
+        inverse_adaptive_mean(
+            GrayView::new(&data, w, h, w).unwrap(),
+            15,
+            10.0,
+            &mut ii,
+            &mut out,
+        );
         for y in 0..h {
             for x in 0..w {
                 assert_eq!(out.get(x, y) == 255, (18..22).contains(&x), "({x},{y})");

@@ -31,10 +31,14 @@ use crate::lines::{Segment, fit_tls};
 use crate::threshold::otsu;
 
 /// Parameters of the vanishing-point detector. Lengths are in pixels of the input image unless noted.
-#[derive(Clone, Debug, PartialEq)]
+/// In a configuration file every key is optional (the defaults below) and unknown keys are errors.
+#[derive(Clone, Debug, PartialEq, serde::Deserialize)]
+#[serde(deny_unknown_fields, default)]
 pub struct VpConfig {
     /// Target number of cells across the shorter image side.
     pub cells_across: usize,
+    /// Largest fraction of the voting cells that may be plants; above it there is no row structure.
+    pub max_cover: f64,
     /// Lowest ExG threshold (cell mean) that counts as a plant.
     pub min_exg: i32,
     /// Cap on a cell's weight (ExG above threshold), so big bright leaves do not dominate.
@@ -68,7 +72,8 @@ impl Default for VpConfig {
         VpConfig {
             cells_across: 128,
             min_exg: 10,
-            max_weight: 40.0,
+            max_cover: 0.8,
+            max_weight: 10.0,
             top_skip: 0.3,
             psi_max_deg: 60.0,
             vp_max_y: 0.2,
@@ -76,7 +81,7 @@ impl Default for VpConfig {
             r_min: 0.4,
             r_max: 20.0,
             r_steps: 14,
-            bin_frac: 1.0 / 96.0,
+            bin_frac: 1.0 / 64.0,
             peak_rel: 0.3,
             band_frac: 0.3,
             max_refine_deg: 4.0,
@@ -129,7 +134,10 @@ struct Frame {
 impl VpDetector {
     /// A detector with the given parameters.
     pub fn new(config: VpConfig) -> Self {
-        VpDetector { config, ..Default::default() }
+        VpDetector {
+            config,
+            ..Default::default()
+        }
     }
 
     /// Detects the rows in `img`.
@@ -148,7 +156,10 @@ impl VpDetector {
             bin: (w as f64 * self.config.bin_frac).max(1.0),
             nbins: 0,
         };
-        let fr = Frame { nbins: ((3.0 * fr.w) / fr.bin).ceil() as usize + 1, ..fr };
+        let fr = Frame {
+            nbins: ((3.0 * fr.w) / fr.bin).ceil() as usize + 1,
+            ..fr
+        };
         let total: f32 = self.cells.iter().map(|c| c.w).sum();
 
         // Coarse polar grid, then two local refinements.
@@ -199,7 +210,11 @@ impl VpDetector {
             return Detection::default();
         }
         let spacing = median_gap(&self.peaks).unwrap_or(fr.w / 6.0);
-        let rows: Vec<Segment> = self.peaks.iter().map(|&(xb, _)| row_segment(&fr, vp, xb)).collect();
+        let rows: Vec<Segment> = self
+            .peaks
+            .iter()
+            .map(|&(xb, _)| row_segment(&fr, vp, xb))
+            .collect();
 
         // Centre row: eligible rows reach the bottom quarter; closest bottom crossing to the centre.
         let xc = (fr.w - 1.0) / 2.0;
@@ -223,8 +238,18 @@ impl VpDetector {
         let (w, h) = (img.width(), img.height());
         let cell = (w.min(h) / self.config.cells_across.max(1)).max(1);
         self.plant_cells(img, cell);
-        let fr = Frame { w: w as f64, h: h as f64, bottom: h as f64 - 1.0, xmin: -(w as f64), bin: (w as f64 * self.config.bin_frac).max(1.0), nbins: 0 };
-        let fr = Frame { nbins: ((3.0 * fr.w) / fr.bin).ceil() as usize + 1, ..fr };
+        let fr = Frame {
+            w: w as f64,
+            h: h as f64,
+            bottom: h as f64 - 1.0,
+            xmin: -(w as f64),
+            bin: (w as f64 * self.config.bin_frac).max(1.0),
+            nbins: 0,
+        };
+        let fr = Frame {
+            nbins: ((3.0 * fr.w) / fr.bin).ceil() as usize + 1,
+            ..fr
+        };
         let total: f32 = self.cells.iter().map(|c| c.w).sum();
         self.score(&fr, vp, total)
     }
@@ -253,8 +278,12 @@ impl VpDetector {
             *v /= n;
             self.hist_exg[(*v + 255).clamp(0, 510) as usize] += 1;
         }
-        let t = otsu(&self.hist_exg).map_or(self.config.min_exg, |t| t as i32 - 255).max(self.config.min_exg);
         self.cells.clear();
+        // No split between plants and soil (a one-coloured image): nothing to detect.
+        let Some(t) = otsu(&self.hist_exg) else {
+            return;
+        };
+        let t = (t as i32 - 255).max(self.config.min_exg);
         let c = cell as f32;
         // The far field, where the rows converge into one green band, says little about where they converge:
         // only the lower part of the image votes.
@@ -270,6 +299,11 @@ impl VpDetector {
                     });
                 }
             }
+        }
+        // Plants everywhere is no row structure either (and would make every bin a peak).
+        let voting = (gh - gy0.min(gh)) * gw;
+        if self.cells.len() as f64 > self.config.max_cover * voting as f64 {
+            self.cells.clear();
         }
     }
 
@@ -305,7 +339,11 @@ impl VpDetector {
         let (mut m0, mut m1) = (0.0f32, 0.0f32);
         for i in 0..fr.nbins {
             let cur = self.hist[i];
-            let next = if i + 1 < fr.nbins { self.hist[i + 1] } else { 0.0 };
+            let next = if i + 1 < fr.nbins {
+                self.hist[i + 1]
+            } else {
+                0.0
+            };
             let v = 0.25 * prev + 0.5 * cur + 0.25 * next;
             s2 += v * v;
             prev = cur;
@@ -319,7 +357,13 @@ impl VpDetector {
         // raises Σh². Multiplying by the mean absolute deviation (in bins) cancels a pure change of scale, so
         // what is left rewards rows, not compression.
         let mean = m1 / m0;
-        let mad: f32 = self.hist.iter().enumerate().map(|(i, &h)| h * (i as f32 - mean).abs()).sum::<f32>() / m0;
+        let mad: f32 = self
+            .hist
+            .iter()
+            .enumerate()
+            .map(|(i, &h)| h * (i as f32 - mean).abs())
+            .sum::<f32>()
+            / m0;
         s2 / total * mad.max(1.0) * (m0 / total)
     }
 
@@ -351,14 +395,19 @@ impl VpDetector {
             }
             let lo = i.saturating_sub(reach);
             let hi = (i + reach).min(n - 1);
-            let is_max = (lo..=hi).all(|j| j == i || self.smooth[j] < v || (self.smooth[j] == v && j > i));
+            let is_max =
+                (lo..=hi).all(|j| j == i || self.smooth[j] < v || (self.smooth[j] == v && j > i));
             if !is_max {
                 continue;
             }
             // Parabolic sub-bin position.
             let (a, b, c) = (self.smooth[i - 1], v, self.smooth[i + 1]);
             let den = a - 2.0 * b + c;
-            let off = if den.abs() > 1e-12 { 0.5 * (a - c) / den } else { 0.0 };
+            let off = if den.abs() > 1e-12 {
+                0.5 * (a - c) / den
+            } else {
+                0.0
+            };
             let xb = fr.xmin + (i as f64 + off.clamp(-0.5, 0.5) as f64) * fr.bin;
             self.peaks.push((xb, v));
         }
@@ -377,26 +426,47 @@ impl VpDetector {
             let cxb = vx + (c.x as f64 - vx) * span / dy;
             ((cxb - xb).abs() < band).then_some((c.x as f64, c.y as f64, c.w as f64))
         });
-        let Some((m, d)) = fit_tls(pts) else { return model };
+        let Some((m, d)) = fit_tls(pts) else {
+            return model;
+        };
         if d[1].abs() < 1e-6 {
             return model;
         }
-        let fitted = Segment { x1: m[0] - d[0] / d[1] * m[1], y1: 0.0, x2: m[0] + d[0] / d[1] * (fr.bottom - m[1]), y2: fr.bottom };
+        let fitted = Segment {
+            x1: m[0] - d[0] / d[1] * m[1],
+            y1: 0.0,
+            x2: m[0] + d[0] / d[1] * (fr.bottom - m[1]),
+            y2: fr.bottom,
+        };
         let diff = (fitted.angle_to_vertical_deg() - model.angle_to_vertical_deg()).abs();
-        let shift = fitted.x_at(fr.bottom).map_or(f64::INFINITY, |x| (x - xb).abs());
-        if diff <= self.config.max_refine_deg && shift <= band { fitted } else { model }
+        let shift = fitted
+            .x_at(fr.bottom)
+            .map_or(f64::INFINITY, |x| (x - xb).abs());
+        if diff <= self.config.max_refine_deg && shift <= band {
+            fitted
+        } else {
+            model
+        }
     }
 }
 
 fn vp_of(fr: &Frame, psi: f64, r: f64) -> [f64; 2] {
-    [(fr.w - 1.0) / 2.0 + r * psi.sin(), fr.bottom - r * psi.cos()]
+    [
+        (fr.w - 1.0) / 2.0 + r * psi.sin(),
+        fr.bottom - r * psi.cos(),
+    ]
 }
 
 /// The row line from V through (xb, bottom) as a segment from the bottom row to the top of its visible part.
 fn row_segment(fr: &Frame, vp: [f64; 2], xb: f64) -> Segment {
     let y_top = vp[1].max(0.0);
     let t = (y_top - fr.bottom) / (vp[1] - fr.bottom);
-    Segment { x1: xb, y1: fr.bottom, x2: xb + t * (vp[0] - xb), y2: y_top }
+    Segment {
+        x1: xb,
+        y1: fr.bottom,
+        x2: xb + t * (vp[0] - xb),
+        y2: y_top,
+    }
 }
 
 /// The lowest y at which the row line is inside the image.

@@ -1,0 +1,113 @@
+//! `rowpilot detect` writes the evaluator's JSON format and reports bad inputs clearly.
+
+use std::process::Command;
+
+const ROWPILOT: &str = env!("CARGO_BIN_EXE_rowpilot");
+
+/// Soil with three converging green rows; the centre row crosses the bottom at x = 200.
+fn write_field(path: &std::path::Path) {
+    let (w, h) = (400u32, 300u32);
+    let vp = (200.0f64, -200.0f64);
+    let img = image::RgbImage::from_fn(w, h, |x, y| {
+        let t = (y as f64 - vp.1) / (h as f64 - 1.0 - vp.1);
+        for xb in [60.0, 200.0, 340.0] {
+            let xr = vp.0 + (xb - vp.0) * t;
+            // Plants in clumps along the row.
+            if (x as f64 - xr).abs() < 2.0 + 8.0 * t && (y / 9) % 3 != 2 {
+                return image::Rgb([50, 150, 40]);
+            }
+        }
+        image::Rgb([120 + (x * 7 % 13) as u8, 100, 85])
+    });
+    img.save(path).unwrap();
+}
+
+#[test]
+fn writes_rows_center_and_time_in_the_evaluator_format() {
+    let dir = tempfile::tempdir().unwrap();
+    let input = dir.path().join("in");
+    std::fs::create_dir(&input).unwrap();
+    write_field(&input.join("field.png"));
+    let out = dir.path().join("out");
+    let r = Command::new(ROWPILOT)
+        .arg("detect")
+        .arg(&input)
+        .arg("--out")
+        .arg(&out)
+        .arg("--overlay")
+        .output()
+        .unwrap();
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    let v: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("field.json")).unwrap()).unwrap();
+    assert!(v["time_ms"].as_f64().unwrap() >= 0.0);
+    assert!(!v["rows"].as_array().unwrap().is_empty());
+    let c: Vec<f64> = v["center"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|x| x.as_f64().unwrap())
+        .collect();
+    assert_eq!(c.len(), 4);
+    // x at the bottom row (y = 299) of the centre line.
+    let xb = c[0] + (299.0 - c[1]) * (c[2] - c[0]) / (c[3] - c[1]);
+    assert!(
+        (xb - 200.0).abs() < 5.0,
+        "centre crosses the bottom at {xb}"
+    );
+    assert!(out.join("field.png").exists(), "overlay written");
+}
+
+#[test]
+fn unreadable_inputs_are_named_and_fail_when_nothing_is_readable() {
+    let dir = tempfile::tempdir().unwrap();
+    let bad = dir.path().join("broken.jpg");
+    std::fs::write(&bad, b"not a jpeg").unwrap();
+    let r = Command::new(ROWPILOT)
+        .arg("detect")
+        .arg(&bad)
+        .arg("--out")
+        .arg(dir.path().join("o"))
+        .output()
+        .unwrap();
+    assert!(!r.status.success());
+    assert!(String::from_utf8_lossy(&r.stderr).contains("broken.jpg"));
+    let r = Command::new(ROWPILOT)
+        .arg("detect")
+        .arg(dir.path().join("missing"))
+        .arg("--out")
+        .arg(dir.path())
+        .output()
+        .unwrap();
+    assert!(!r.status.success());
+    let r = Command::new(ROWPILOT)
+        .args(["detect", "x.png", "--out", "o", "--method", "hough"])
+        .output()
+        .unwrap();
+    assert!(!r.status.success());
+}
+
+#[test]
+fn detector_config_errors_name_the_key() {
+    let dir = tempfile::tempdir().unwrap();
+    write_field(&dir.path().join("f.png"));
+    let cfg = dir.path().join("vision.toml");
+    std::fs::write(&cfg, "psi_stepz = 3\n").unwrap();
+    let r = Command::new(ROWPILOT)
+        .arg("detect")
+        .arg(dir.path().join("f.png"))
+        .args([
+            "--out",
+            dir.path().join("o").to_str().unwrap(),
+            "--config",
+            cfg.to_str().unwrap(),
+        ])
+        .output()
+        .unwrap();
+    assert!(!r.status.success());
+    let e = String::from_utf8_lossy(&r.stderr);
+    assert!(
+        e.contains("vision.toml:1:") && e.contains("psi_stepz"),
+        "{e}"
+    );
+}

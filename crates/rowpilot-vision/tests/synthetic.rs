@@ -1,0 +1,143 @@
+//! The vanishing-point detector on synthetic fields with known rows, and on degenerate images.
+
+use rowpilot_vision::{RgbView, VpConfig, VpDetector};
+
+/// A field: soil with speckle, rows of plant blobs along lines from `vp` through the bottom-row intercepts.
+fn field(
+    w: usize,
+    h: usize,
+    vp: [f64; 2],
+    xbs: &[f64],
+    gap_every: usize,
+    weeds: usize,
+    seed: u64,
+) -> Vec<u8> {
+    let mut img = vec![0u8; w * h * 3];
+    let mut s = seed | 1;
+    let mut rnd = || {
+        s ^= s << 13;
+        s ^= s >> 7;
+        s ^= s << 17;
+        (s >> 11) as f64 / (1u64 << 53) as f64
+    };
+    for p in img.chunks_exact_mut(3) {
+        let n = (rnd() * 30.0) as u8;
+        p.copy_from_slice(&[110 + n, 95 + n, 80 + n]);
+    }
+    let bottom = h as f64 - 1.0;
+    let blob = |img: &mut Vec<u8>, cx: f64, cy: f64, r: f64| {
+        let r2 = r * r;
+        for y in (cy - r).floor().max(0.0) as usize..((cy + r).ceil() as usize).min(h) {
+            for x in (cx - r).floor().max(0.0) as usize..((cx + r).ceil() as usize).min(w) {
+                if (x as f64 - cx).powi(2) + (y as f64 - cy).powi(2) <= r2 {
+                    let o = (y * w + x) * 3;
+                    img[o..o + 3].copy_from_slice(&[55, 150, 45]);
+                }
+            }
+        }
+    };
+    for &xb in xbs {
+        // Plants every few pixels along the row; size shrinks with distance (perspective), some gaps.
+        let mut k = 0;
+        let mut y = bottom;
+        while y > vp[1].max(0.0) + 5.0 {
+            let t = (y - vp[1]) / (bottom - vp[1]);
+            let x = vp[0] + (xb - vp[0]) * t;
+            if gap_every == 0 || k % gap_every != gap_every - 1 {
+                blob(&mut img, x, y, 2.0 + 9.0 * t);
+            }
+            y -= 3.0 + 14.0 * t;
+            k += 1;
+        }
+    }
+    for _ in 0..weeds {
+        let (x, y) = (rnd() * w as f64, rnd() * h as f64);
+        blob(&mut img, x, y, 2.0 + 3.0 * rnd());
+    }
+    img
+}
+
+fn check(
+    w: usize,
+    h: usize,
+    vp: [f64; 2],
+    xbs: &[f64],
+    gap_every: usize,
+    weeds: usize,
+    want_xb: f64,
+) {
+    let img = field(w, h, vp, xbs, gap_every, weeds, 7);
+    let mut det = VpDetector::new(VpConfig::default());
+    let d = det.detect(RgbView::packed(&img, w, h).unwrap());
+    let c = d.center.expect("centre row found");
+    let bottom = h as f64 - 1.0;
+    let xb = c.x_at(bottom).unwrap();
+    let truth = rowpilot_vision::Segment {
+        x1: want_xb,
+        y1: bottom,
+        x2: vp[0],
+        y2: vp[1],
+    };
+    let dtheta = (c.angle_to_vertical_deg() - truth.angle_to_vertical_deg()).abs();
+    assert!(
+        (xb - want_xb).abs() < 4.0,
+        "bottom intercept {xb} vs {want_xb}"
+    );
+    assert!(dtheta < 1.5, "angle off by {dtheta}°");
+    assert!(d.rows.len() >= 2, "rows: {}", d.rows.len());
+}
+
+#[test]
+fn straight_rows_converging_ahead() {
+    check(
+        512,
+        512,
+        [256.0, -120.0],
+        &[86.0, 256.0, 426.0],
+        0,
+        0,
+        256.0,
+    );
+}
+
+#[test]
+fn rows_seen_at_an_angle() {
+    check(512, 512, [520.0, -80.0], &[40.0, 200.0, 360.0], 0, 0, 200.0);
+}
+
+#[test]
+fn gaps_and_weeds_between_rows() {
+    check(
+        640,
+        480,
+        [330.0, -150.0],
+        &[130.0, 320.0, 510.0],
+        4,
+        40,
+        320.0,
+    );
+}
+
+#[test]
+fn degenerate_images_give_no_rows_and_never_panic() {
+    let mut det = VpDetector::new(VpConfig::default());
+    for (w, h, fill) in [
+        (1usize, 1usize, 0u8),
+        (3, 2, 255),
+        (64, 64, 0),
+        (64, 64, 255),
+        (7, 300, 128),
+        (513, 17, 90),
+    ] {
+        let img = vec![fill; w * h * 3];
+        let d = det.detect(RgbView::packed(&img, w, h).unwrap());
+        assert!(
+            d.center.is_none() && d.rows.is_empty(),
+            "{w}x{h} fill {fill}"
+        );
+    }
+    // Saturated green everywhere: no structure, no row.
+    let img: Vec<u8> = (0..200 * 200).flat_map(|_| [0u8, 255, 0]).collect();
+    let d = det.detect(RgbView::packed(&img, 200, 200).unwrap());
+    assert!(d.center.is_none(), "{d:?}");
+}

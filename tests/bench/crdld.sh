@@ -1,0 +1,16 @@
+#!/usr/bin/env bash
+# Scores `rowpilot detect` on the CRDLD training split with the shared evaluator.
+# Usage: tests/bench/crdld.sh [extra rowpilot-detect args, e.g. --config vision.toml]
+# Needs numpy and opencv-python-headless for the evaluator (measurement tooling only); they are installed into a
+# private venv on first use. The images are never copied into the repository.
+set -euo pipefail
+cd "$(dirname "$0")/../.."
+data=../shared/data/crdld-train
+venv="${TMPDIR:-/tmp}/rowpilot-bench-venv"
+[ -x "$venv/bin/python" ] || python3 -m venv "$venv"
+"$venv/bin/pip" install --quiet --disable-pip-version-check numpy opencv-python-headless
+cargo build --release -p rowpilot
+pred="$(mktemp -d)"
+./target/release/rowpilot detect "$data/image" --out "$pred" "$@"
+"$venv/bin/python" ../shared/bench/crdld_eval.py --labels "$data/label" --pred "$pred" --split none
+rm -rf "$pred"
