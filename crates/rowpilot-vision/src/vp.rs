@@ -148,18 +148,7 @@ impl VpDetector {
         if self.cells.len() < 8 {
             return Detection::default();
         }
-        let fr = Frame {
-            w: w as f64,
-            h: h as f64,
-            bottom: h as f64 - 1.0,
-            xmin: -(w as f64),
-            bin: (w as f64 * self.config.bin_frac).max(1.0),
-            nbins: 0,
-        };
-        let fr = Frame {
-            nbins: ((3.0 * fr.w) / fr.bin).ceil() as usize + 1,
-            ..fr
-        };
+        let fr = Frame::new(w, h, self.config.bin_frac);
         let total: f32 = self.cells.iter().map(|c| c.w).sum();
 
         // Coarse polar grid, then two local refinements.
@@ -238,18 +227,7 @@ impl VpDetector {
         let (w, h) = (img.width(), img.height());
         let cell = (w.min(h) / self.config.cells_across.max(1)).max(1);
         self.plant_cells(img, cell);
-        let fr = Frame {
-            w: w as f64,
-            h: h as f64,
-            bottom: h as f64 - 1.0,
-            xmin: -(w as f64),
-            bin: (w as f64 * self.config.bin_frac).max(1.0),
-            nbins: 0,
-        };
-        let fr = Frame {
-            nbins: ((3.0 * fr.w) / fr.bin).ceil() as usize + 1,
-            ..fr
-        };
+        let fr = Frame::new(w, h, self.config.bin_frac);
         let total: f32 = self.cells.iter().map(|c| c.w).sum();
         self.score(&fr, vp, total)
     }
@@ -446,6 +424,21 @@ impl VpDetector {
             fitted
         } else {
             model
+        }
+    }
+}
+
+impl Frame {
+    /// The intercept histogram covers x_b in [−w, 2w) in bins of `bin_frac · w`.
+    fn new(w: usize, h: usize, bin_frac: f64) -> Self {
+        let bin = (w as f64 * bin_frac).max(1.0);
+        Frame {
+            w: w as f64,
+            h: h as f64,
+            bottom: h as f64 - 1.0,
+            xmin: -(w as f64),
+            bin,
+            nbins: (3.0 * w as f64 / bin).ceil() as usize + 1,
         }
     }
 }
