@@ -15,9 +15,11 @@ pub mod color;
 pub mod draw;
 pub mod image;
 pub mod lines;
+pub mod morphology;
 pub mod threshold;
 pub mod vp;
 
 pub use image::{GrayImage, GrayView, ImageError, RgbView};
 pub use lines::Segment;
+pub use morphology::Morphology;
 pub use vp::{Detection, VpConfig, VpDetector};

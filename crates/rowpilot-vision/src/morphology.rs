@@ -1,0 +1,198 @@
+//! Morphology with rectangular structuring elements (thesis 2.4.4), O(1) per pixel for any size.
+//!
+//! A rectangle is separable: a `kw × kh` dilation is a horizontal running maximum of width `kw` followed by a
+//! vertical one of height `kh`. Each running maximum uses the van Herk / Gil–Werman scheme: split the (padded)
+//! line into blocks of length k, take prefix maxima from the left and suffix maxima from the right inside each
+//! block; the maximum of any window of length k is then `max(suffix[i], prefix[i + k − 1])`: three comparisons
+//! per pixel whatever k is. Erosion is the same with minima. The anchor is the centre (`k / 2`), as in OpenCV;
+//! pixels outside the image do not take part (they act as the neutral element).
+//!
+//! Closing (dilate, then erode) fills the gaps between the leaves of one plant, which is what the thesis uses it
+//! for before the Hough transform (5.4).
+
+use crate::image::{GrayImage, GrayView};
+
+/// Reusable line buffers.
+#[derive(Clone, Debug, Default)]
+pub struct Morphology {
+    pad: Vec<u8>,
+    pre: Vec<u8>,
+    suf: Vec<u8>,
+    line: Vec<u8>,
+    col_out: Vec<u8>,
+    tmp: GrayImage,
+    tmp2: GrayImage,
+}
+
+#[derive(Clone, Copy)]
+enum Op {
+    Max,
+    Min,
+}
+
+impl Op {
+    #[inline]
+    fn apply(self, a: u8, b: u8) -> u8 {
+        match self {
+            Op::Max => a.max(b),
+            Op::Min => a.min(b),
+        }
+    }
+    fn neutral(self) -> u8 {
+        match self {
+            Op::Max => 0,
+            Op::Min => 255,
+        }
+    }
+}
+
+impl Morphology {
+    /// Running max/min of window `k` (anchor `k / 2`) over `src` into `dst` (same length).
+    fn run_line(&mut self, src: &[u8], k: usize, op: Op, dst: &mut [u8]) {
+        let n = src.len();
+        if k <= 1 {
+            dst.copy_from_slice(src);
+            return;
+        }
+        let r = k / 2;
+        let len = n + k - 1;
+        self.pad.clear();
+        self.pad.resize(len, op.neutral());
+        self.pad[r..r + n].copy_from_slice(src);
+        self.pre.resize(len, 0);
+        self.suf.resize(len, 0);
+        for i in 0..len {
+            self.pre[i] = if i % k == 0 {
+                self.pad[i]
+            } else {
+                op.apply(self.pre[i - 1], self.pad[i])
+            };
+        }
+        for i in (0..len).rev() {
+            self.suf[i] = if i + 1 == len || (i + 1) % k == 0 {
+                self.pad[i]
+            } else {
+                op.apply(self.suf[i + 1], self.pad[i])
+            };
+        }
+        for (i, d) in dst.iter_mut().enumerate() {
+            *d = op.apply(self.suf[i], self.pre[i + k - 1]);
+        }
+    }
+
+    fn separable(&mut self, src: GrayView<'_>, kw: usize, kh: usize, op: Op, out: &mut GrayImage) {
+        let (w, h) = (src.width(), src.height());
+        let mut tmp = std::mem::take(&mut self.tmp);
+        tmp.resize(w, h);
+        for y in 0..h {
+            let row = src.row(y);
+            let mut line = std::mem::take(&mut self.line);
+            line.resize(w, 0);
+            self.run_line(row, kw, op, &mut line);
+            tmp.data[y * w..(y + 1) * w].copy_from_slice(&line);
+            self.line = line;
+        }
+        out.resize(w, h);
+        let mut col = Vec::new();
+        std::mem::swap(&mut col, &mut self.line);
+        let mut res = std::mem::take(&mut self.col_out);
+        res.resize(h, 0);
+        for x in 0..w {
+            col.clear();
+            col.extend((0..h).map(|y| tmp.data[y * w + x]));
+            self.run_line(&col, kh, op, &mut res);
+            for (y, &v) in res.iter().enumerate() {
+                out.data[y * w + x] = v;
+            }
+        }
+        self.line = col;
+        self.col_out = res;
+        self.tmp = tmp;
+    }
+
+    /// Dilation (maximum over a `kw × kh` rectangle).
+    pub fn dilate(&mut self, src: GrayView<'_>, kw: usize, kh: usize, out: &mut GrayImage) {
+        self.separable(src, kw, kh, Op::Max, out);
+    }
+
+    /// Erosion (minimum over a `kw × kh` rectangle).
+    pub fn erode(&mut self, src: GrayView<'_>, kw: usize, kh: usize, out: &mut GrayImage) {
+        self.separable(src, kw, kh, Op::Min, out);
+    }
+
+    /// Closing: dilation, then erosion.
+    pub fn close(&mut self, src: GrayView<'_>, kw: usize, kh: usize, out: &mut GrayImage) {
+        let mut t = std::mem::take(&mut self.tmp2);
+        self.dilate(src, kw, kh, &mut t);
+        self.erode(t.view(), kw, kh, out);
+        self.tmp2 = t;
+    }
+
+    /// Opening: erosion, then dilation.
+    pub fn open(&mut self, src: GrayView<'_>, kw: usize, kh: usize, out: &mut GrayImage) {
+        let mut t = std::mem::take(&mut self.tmp2);
+        self.erode(src, kw, kh, &mut t);
+        self.dilate(t.view(), kw, kh, out);
+        self.tmp2 = t;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    fn naive(data: &[u8], w: usize, h: usize, kw: usize, kh: usize, max: bool) -> Vec<u8> {
+        let (rx, ry) = (kw / 2, kh / 2);
+        let mut out = vec![0u8; w * h];
+        for y in 0..h {
+            for x in 0..w {
+                let mut acc = if max { 0u8 } else { 255u8 };
+                for yy in y.saturating_sub(ry)..(y + kh - ry).min(h) {
+                    for xx in x.saturating_sub(rx)..(x + kw - rx).min(w) {
+                        let v = data[yy * w + xx];
+                        acc = if max { acc.max(v) } else { acc.min(v) };
+                    }
+                }
+                out[y * w + x] = acc;
+            }
+        }
+        out
+    }
+
+    proptest! {
+        #[test]
+        fn equals_the_naive_reference(w in 1usize..24, h in 1usize..24, kw in 1usize..12, kh in 1usize..12,
+                                      seed in 0u64..10_000) {
+            let data: Vec<u8> = (0..w * h).map(|i| ((i as u64 * 2_654_435_761 + seed * 97) % 256) as u8).collect();
+            let v = GrayView::new(&data, w, h, w).unwrap();
+            let mut m = Morphology::default();
+            let mut out = GrayImage::default();
+            m.dilate(v, kw, kh, &mut out);
+            prop_assert_eq!(&out.data, &naive(&data, w, h, kw, kh, true));
+            m.erode(v, kw, kh, &mut out);
+            prop_assert_eq!(&out.data, &naive(&data, w, h, kw, kh, false));
+            let d = naive(&data, w, h, kw, kh, true);
+            m.close(v, kw, kh, &mut out);
+            prop_assert_eq!(&out.data, &naive(&d, w, h, kw, kh, false));
+            let e = naive(&data, w, h, kw, kh, false);
+            m.open(v, kw, kh, &mut out);
+            prop_assert_eq!(&out.data, &naive(&e, w, h, kw, kh, true));
+        }
+    }
+
+    #[test]
+    fn closing_fills_a_gap() {
+        let (w, h) = (20, 5);
+        let mut data = vec![0u8; w * h];
+        for x in (6..10).chain(12..16) {
+            data[2 * w + x] = 255;
+        }
+        let mut m = Morphology::default();
+        let mut out = GrayImage::default();
+        m.close(GrayView::new(&data, w, h, w).unwrap(), 5, 1, &mut out);
+        assert!((6..16).all(|x| out.get(x, 2) == 255));
+        assert_eq!(out.get(19, 2), 0);
+        assert_eq!(out.get(0, 2), 0);
+    }
+}
