@@ -13,6 +13,7 @@
 
 pub mod color;
 pub mod draw;
+pub mod geometry;
 pub mod image;
 pub mod lines;
 pub mod morphology;
