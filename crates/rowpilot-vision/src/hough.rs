@@ -1,0 +1,360 @@
+//! Hough transforms (thesis 2.6.1).
+//!
+//! * [`Hough::standard`]: every foreground pixel votes for all lines ρ = x cos θ + y sin θ through it; lines
+//!   are the local maxima (3 × 3 neighbourhood) of the accumulator above a threshold, strongest first.
+//! * [`Hough::probabilistic`]: the progressive probabilistic Hough transform of Matas, Galambos and Kittler
+//!   (2000), as in OpenCV's `HoughLinesP` that the thesis uses: pixels vote in random order; as soon as a pixel's
+//!   best line has `threshold` votes, the line is followed through the mask in both directions, bridging gaps of
+//!   up to `max_gap` pixels; the pixels of that segment are removed (and their votes withdrawn), and the segment
+//!   is reported if it is at least `min_length` long. Segments come out ordered by votes. The random order comes
+//!   from a seeded generator, so results are deterministic.
+
+use crate::image::GrayView;
+use crate::lines::Segment;
+
+/// A line ρ = x cos θ + y sin θ with its votes.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct HoughLine {
+    /// Distance from the origin (px).
+    pub rho: f64,
+    /// Angle of the normal (rad, in [0, π)).
+    pub theta: f64,
+    /// Votes.
+    pub votes: u32,
+}
+
+/// A segment from the probabilistic transform.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct HoughSegment {
+    /// The segment.
+    pub segment: Segment,
+    /// Votes of its line when it was found.
+    pub votes: u32,
+}
+
+/// Parameters of both transforms.
+#[derive(Clone, Debug, PartialEq)]
+pub struct HoughConfig {
+    /// Angular bins over [0, π).
+    pub theta_bins: usize,
+    /// Distance resolution (px).
+    pub rho_res: f64,
+    /// Votes needed for a line.
+    pub threshold: u32,
+    /// Probabilistic: shortest segment reported (px).
+    pub min_length: f64,
+    /// Probabilistic: largest gap bridged (px).
+    pub max_gap: f64,
+    /// Probabilistic: seed of the random order.
+    pub seed: u64,
+}
+
+impl Default for HoughConfig {
+    fn default() -> Self {
+        HoughConfig {
+            theta_bins: 180,
+            rho_res: 1.0,
+            threshold: 50,
+            min_length: 30.0,
+            max_gap: 10.0,
+            seed: 1,
+        }
+    }
+}
+
+/// Hough transforms with reusable buffers.
+#[derive(Clone, Debug, Default)]
+pub struct Hough {
+    cos: Vec<f64>,
+    sin: Vec<f64>,
+    acc: Vec<u32>,
+    nrho: usize,
+    mask: Vec<u8>,
+    points: Vec<(u32, u32)>,
+}
+
+impl Hough {
+    fn prepare(&mut self, w: usize, h: usize, cfg: &HoughConfig) {
+        let nt = cfg.theta_bins.max(1);
+        if self.cos.len() != nt {
+            self.cos = (0..nt)
+                .map(|i| (i as f64 * std::f64::consts::PI / nt as f64).cos())
+                .collect();
+            self.sin = (0..nt)
+                .map(|i| (i as f64 * std::f64::consts::PI / nt as f64).sin())
+                .collect();
+        }
+        let diag = ((w * w + h * h) as f64).sqrt();
+        self.nrho = (2.0 * diag / cfg.rho_res.max(1e-3)).ceil() as usize + 3;
+        self.acc.clear();
+        self.acc.resize(nt * self.nrho, 0);
+    }
+
+    #[inline]
+    fn rho_bin(&self, x: f64, y: f64, t: usize, res: f64) -> usize {
+        let r = x * self.cos[t] + y * self.sin[t];
+        ((r / res).round() as isize + (self.nrho / 2) as isize) as usize
+    }
+
+    /// Standard Hough: lines of `mask` (non-zero pixels), strongest first, into `out`.
+    pub fn standard(&mut self, mask: GrayView<'_>, cfg: &HoughConfig, out: &mut Vec<HoughLine>) {
+        out.clear();
+        let (w, h) = (mask.width(), mask.height());
+        self.prepare(w, h, cfg);
+        let nt = self.cos.len();
+        for y in 0..h {
+            for (x, &v) in mask.row(y).iter().enumerate() {
+                if v != 0 {
+                    for t in 0..nt {
+                        let r = self.rho_bin(x as f64, y as f64, t, cfg.rho_res);
+                        self.acc[t * self.nrho + r] += 1;
+                    }
+                }
+            }
+        }
+        let nr = self.nrho;
+        for t in 0..nt {
+            for r in 1..nr - 1 {
+                let v = self.acc[t * nr + r];
+                if v < cfg.threshold.max(1) {
+                    continue;
+                }
+                // θ wraps around: the neighbour of the last bin is the first, with ρ mirrored.
+                let mut is_max = true;
+                'n: for dt in [-1isize, 0, 1] {
+                    for dr in [-1isize, 0, 1] {
+                        if dt == 0 && dr == 0 {
+                            continue;
+                        }
+                        let (tt, rr) = {
+                            let tt = t as isize + dt;
+                            if tt < 0 {
+                                (nt - 1, nr as isize - 1 - (r as isize + dr))
+                            } else if tt as usize >= nt {
+                                (0, nr as isize - 1 - (r as isize + dr))
+                            } else {
+                                (tt as usize, r as isize + dr)
+                            }
+                        };
+                        if rr < 0 || rr as usize >= nr {
+                            continue;
+                        }
+                        let u = self.acc[tt * nr + rr as usize];
+                        // Ties go to the earlier bin.
+                        if u > v || (u == v && (tt, rr as usize) < (t, r)) {
+                            is_max = false;
+                            break 'n;
+                        }
+                    }
+                }
+                if is_max {
+                    out.push(HoughLine {
+                        rho: (r as f64 - (nr / 2) as f64) * cfg.rho_res,
+                        theta: t as f64 * std::f64::consts::PI / nt as f64,
+                        votes: v,
+                    });
+                }
+            }
+        }
+        out.sort_by(|a, b| b.votes.cmp(&a.votes));
+    }
+
+    /// Progressive probabilistic Hough: segments of `mask`, strongest first, into `out`.
+    pub fn probabilistic(
+        &mut self,
+        mask: GrayView<'_>,
+        cfg: &HoughConfig,
+        out: &mut Vec<HoughSegment>,
+    ) {
+        out.clear();
+        let (w, h) = (mask.width(), mask.height());
+        self.prepare(w, h, cfg);
+        let nt = self.cos.len();
+        let nr = self.nrho;
+        self.mask.clear();
+        self.mask.resize(w * h, 0);
+        self.points.clear();
+        for y in 0..h {
+            for (x, &v) in mask.row(y).iter().enumerate() {
+                if v != 0 {
+                    self.mask[y * w + x] = 1;
+                    self.points.push((x as u32, y as u32));
+                }
+            }
+        }
+        // Deterministic Fisher–Yates shuffle (xorshift64*).
+        let mut s = cfg.seed.max(1);
+        for i in (1..self.points.len()).rev() {
+            s ^= s >> 12;
+            s ^= s << 25;
+            s ^= s >> 27;
+            let j = (s.wrapping_mul(0x2545_F491_4F6C_DD1D) % (i as u64 + 1)) as usize;
+            self.points.swap(i, j);
+        }
+        for k in 0..self.points.len() {
+            let (px, py) = self.points[k];
+            let idx = py as usize * w + px as usize;
+            if self.mask[idx] != 1 {
+                continue;
+            }
+            self.mask[idx] = 2;
+            let (mut best_t, mut best_v) = (0usize, 0u32);
+            for t in 0..nt {
+                let r = self.rho_bin(px as f64, py as f64, t, cfg.rho_res);
+                let a = &mut self.acc[t * nr + r];
+                *a += 1;
+                if *a > best_v {
+                    best_v = *a;
+                    best_t = t;
+                }
+            }
+            if best_v < cfg.threshold.max(1) {
+                continue;
+            }
+            // Follow the line (direction perpendicular to the normal) both ways from the pixel.
+            let (dx, dy) = (-self.sin[best_t], self.cos[best_t]);
+            let mut ends = [(px as f64, py as f64); 2];
+            for (e, sign) in [(0usize, -1.0f64), (1, 1.0)] {
+                let mut gap = 0.0;
+                let mut step = 1.0;
+                loop {
+                    let (x, y) = (px as f64 + sign * step * dx, py as f64 + sign * step * dy);
+                    let (xi, yi) = (x.round(), y.round());
+                    if xi < 0.0 || yi < 0.0 || xi >= w as f64 || yi >= h as f64 {
+                        break;
+                    }
+                    if self.mask[yi as usize * w + xi as usize] != 0 {
+                        ends[e] = (xi, yi);
+                        gap = 0.0;
+                    } else {
+                        gap += 1.0;
+                        if gap > cfg.max_gap {
+                            break;
+                        }
+                    }
+                    step += 1.0;
+                }
+            }
+            let len = (ends[1].0 - ends[0].0).hypot(ends[1].1 - ends[0].1);
+            // Remove the segment's pixels; withdraw the votes of those that voted.
+            let n = len.ceil() as usize;
+            for i in 0..=n {
+                let f = if n == 0 { 0.0 } else { i as f64 / n as f64 };
+                let x = (ends[0].0 + f * (ends[1].0 - ends[0].0)).round() as usize;
+                let y = (ends[0].1 + f * (ends[1].1 - ends[0].1)).round() as usize;
+                let id = y * w + x;
+                if self.mask[id] == 2 {
+                    for t in 0..nt {
+                        let r = self.rho_bin(x as f64, y as f64, t, cfg.rho_res);
+                        self.acc[t * nr + r] -= 1;
+                    }
+                }
+                self.mask[id] = 0;
+            }
+            if len >= cfg.min_length {
+                out.push(HoughSegment {
+                    segment: Segment {
+                        x1: ends[0].0,
+                        y1: ends[0].1,
+                        x2: ends[1].0,
+                        y2: ends[1].1,
+                    },
+                    votes: best_v,
+                });
+            }
+        }
+        out.sort_by(|a, b| b.votes.cmp(&a.votes));
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    fn draw(w: usize, h: usize, lines: &[(f64, f64, f64, f64)]) -> Vec<u8> {
+        let mut m = vec![0u8; w * h];
+        for &(x1, y1, x2, y2) in lines {
+            let n = (x2 - x1).abs().max((y2 - y1).abs()).ceil() as usize;
+            for i in 0..=n {
+                let f = i as f64 / n.max(1) as f64;
+                let (x, y) = (
+                    (x1 + f * (x2 - x1)).round() as usize,
+                    (y1 + f * (y2 - y1)).round() as usize,
+                );
+                if x < w && y < h {
+                    m[y * w + x] = 255;
+                }
+            }
+        }
+        m
+    }
+
+    fn normal_form(x1: f64, y1: f64, x2: f64, y2: f64) -> (f64, f64) {
+        let th = (x2 - x1).atan2(-(y2 - y1)).rem_euclid(std::f64::consts::PI);
+        (x1 * th.cos() + y1 * th.sin(), th)
+    }
+
+    proptest! {
+        #[test]
+        fn standard_hough_finds_random_lines(a in 0.0f64..180.0, d in 0.0f64..180.0) {
+            // A line across the 200 × 200 image from the top edge to the bottom edge.
+            let (x1, y1, x2, y2) = (a + 10.0, 0.0, d + 10.0, 199.0);
+            let m = draw(200, 200, &[(x1, y1, x2, y2)]);
+            let mut hg = Hough::default();
+            let mut out = Vec::new();
+            let cfg = HoughConfig { theta_bins: 360, threshold: 60, ..Default::default() };
+            hg.standard(GrayView::new(&m, 200, 200, 200).unwrap(), &cfg, &mut out);
+            prop_assert!(!out.is_empty());
+            let (rho, th) = normal_form(x1, y1, x2, y2);
+            let best = out[0];
+            // Compare as lines (ρ, θ) ~ (−ρ, θ ± π).
+            let dth = (best.theta - th).abs();
+            let same = dth < 1f64.to_radians() && (best.rho - rho).abs() < 1.5;
+            let flipped = (std::f64::consts::PI - dth).abs() < 1f64.to_radians() && (best.rho + rho).abs() < 1.5;
+            prop_assert!(same || flipped, "{best:?} vs rho {rho} theta {th}");
+        }
+    }
+
+    #[test]
+    fn probabilistic_hough_finds_segments_across_gaps() {
+        let (w, h) = (300, 200);
+        let mut m = draw(
+            w,
+            h,
+            &[(20.0, 180.0, 120.0, 20.0), (200.0, 190.0, 280.0, 10.0)],
+        );
+        // A gap of 6 px in the first segment, and isolated noise.
+        for y in 95..101 {
+            let x = (20.0 + (180.0 - y as f64) * 100.0 / 160.0).round() as usize;
+            m[y * w + x] = 0;
+        }
+        for k in 0..40 {
+            m[(k * 37 % h) * w + (k * 53 % w)] = 255;
+        }
+        let mut hg = Hough::default();
+        let mut out = Vec::new();
+        let cfg = HoughConfig {
+            threshold: 40,
+            min_length: 60.0,
+            max_gap: 10.0,
+            ..Default::default()
+        };
+        hg.probabilistic(GrayView::new(&m, w, h, w).unwrap(), &cfg, &mut out);
+        assert!(out.len() >= 2, "{out:?}");
+        let covers = |x1: f64, y1: f64, x2: f64, y2: f64| {
+            out.iter().any(|s| {
+                let g = s.segment;
+                let d = |ax: f64, ay: f64, bx: f64, by: f64| (ax - bx).hypot(ay - by);
+                (d(g.x1, g.y1, x1, y1) < 6.0 && d(g.x2, g.y2, x2, y2) < 6.0)
+                    || (d(g.x1, g.y1, x2, y2) < 6.0 && d(g.x2, g.y2, x1, y1) < 6.0)
+            })
+        };
+        assert!(covers(20.0, 180.0, 120.0, 20.0), "{out:?}");
+        assert!(covers(200.0, 190.0, 280.0, 10.0), "{out:?}");
+        // Deterministic.
+        let mut again = Vec::new();
+        hg.probabilistic(GrayView::new(&m, w, h, w).unwrap(), &cfg, &mut again);
+        assert_eq!(out, again);
+    }
+}
