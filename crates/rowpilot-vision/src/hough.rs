@@ -156,7 +156,7 @@ impl Hough {
                 }
             }
         }
-        out.sort_by(|a, b| b.votes.cmp(&a.votes));
+        out.sort_by_key(|l| std::cmp::Reverse(l.votes));
     }
 
     /// Progressive probabilistic Hough: segments of `mask`, strongest first, into `out`.
@@ -263,7 +263,7 @@ impl Hough {
                 });
             }
         }
-        out.sort_by(|a, b| b.votes.cmp(&a.votes));
+        out.sort_by_key(|l| std::cmp::Reverse(l.votes));
     }
 }
 
