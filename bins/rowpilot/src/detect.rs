@@ -1,7 +1,9 @@
 //! `rowpilot detect <image|dir>... --out DIR [--overlay]`: the format `crdld_eval.py` scores.
 
 use clap::Args;
-use rowpilot_vision::{RgbView, VpConfig, VpDetector};
+use rowpilot_vision::{
+    Detection, RgbView, ThesisConfig, ThesisDetector, ThesisMethod, VpConfig, VpDetector,
+};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -14,7 +16,7 @@ pub struct DetectArgs {
     /// Output directory.
     #[arg(long, short)]
     pub out: PathBuf,
-    /// Detector: only `ours` so far.
+    /// Detector: `1` (thesis Method 1), `2` (thesis Method 2) or `ours` (vanishing-point model).
     #[arg(long, default_value = "ours")]
     pub method: String,
     /// Detector configuration (TOML, keys of the detector's configuration; default: built in).
@@ -49,18 +51,44 @@ fn collect(inputs: &[PathBuf]) -> Result<Vec<PathBuf>, String> {
     Ok(files)
 }
 
+/// The chosen detector.
+enum Detector {
+    Ours(VpDetector),
+    Thesis(Box<ThesisDetector>),
+}
+
+impl Detector {
+    fn detect(&mut self, img: RgbView<'_>) -> Detection {
+        match self {
+            Detector::Ours(d) => d.detect(img),
+            Detector::Thesis(d) => d.detect(img),
+        }
+    }
+}
+
 /// Runs the detector on every input.
 pub fn run(a: &DetectArgs) -> Result<(), Box<dyn std::error::Error>> {
-    if a.method != "ours" {
-        return Err(format!("--method {}: only `ours` is available so far", a.method).into());
-    }
+    let mut det = match a.method.as_str() {
+        "ours" => Detector::Ours(VpDetector::new(match &a.config {
+            Some(p) => rowpilot_config::load::<VpConfig>(p)?,
+            None => VpConfig::default(),
+        })),
+        m @ ("1" | "2") => {
+            let cfg = match &a.config {
+                Some(p) => rowpilot_config::load::<ThesisConfig>(p)?,
+                None => ThesisConfig::default(),
+            };
+            let method = if m == "1" {
+                ThesisMethod::Method1
+            } else {
+                ThesisMethod::Method2
+            };
+            Detector::Thesis(Box::new(ThesisDetector::new(method, cfg)))
+        }
+        other => return Err(format!("--method {other}: expected 1, 2 or ours").into()),
+    };
     let files = collect(&a.inputs)?;
     std::fs::create_dir_all(&a.out).map_err(|e| format!("{}: {e}", a.out.display()))?;
-    let cfg: VpConfig = match &a.config {
-        Some(p) => rowpilot_config::load(p)?,
-        None => VpConfig::default(),
-    };
-    let mut det = VpDetector::new(cfg);
     let (mut n, mut failed, mut total_ms) = (0usize, 0usize, 0.0f64);
     for f in &files {
         match detect_one(&mut det, f, &a.out, a.overlay) {
@@ -84,7 +112,7 @@ pub fn run(a: &DetectArgs) -> Result<(), Box<dyn std::error::Error>> {
     Ok(())
 }
 
-fn detect_one(det: &mut VpDetector, file: &Path, out: &Path, overlay: bool) -> Result<f64, String> {
+fn detect_one(det: &mut Detector, file: &Path, out: &Path, overlay: bool) -> Result<f64, String> {
     let img = image::open(file).map_err(|e| e.to_string())?.to_rgb8();
     let (w, h) = (img.width() as usize, img.height() as usize);
     let view = RgbView::packed(img.as_raw(), w, h).map_err(|e| e.to_string())?;

@@ -18,10 +18,13 @@ pub mod hough;
 pub mod image;
 pub mod lines;
 pub mod morphology;
+pub mod plants;
+pub mod thesis;
 pub mod threshold;
 pub mod vp;
 
 pub use image::{GrayImage, GrayView, ImageError, RgbView};
 pub use lines::Segment;
 pub use morphology::Morphology;
+pub use thesis::{ThesisConfig, ThesisDetector, ThesisMethod};
 pub use vp::{Detection, VpConfig, VpDetector};

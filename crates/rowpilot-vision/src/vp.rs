@@ -25,10 +25,9 @@
 //!
 //! Buffers are kept in the detector and reused: no allocation per frame after the first of a size.
 
-use crate::color::exg;
 use crate::image::RgbView;
 use crate::lines::{Segment, fit_tls};
-use crate::threshold::otsu;
+use crate::plants::ExgGrid;
 
 /// Parameters of the vanishing-point detector. Lengths are in pixels of the input image unless noted.
 /// In a configuration file every key is optional (the defaults below) and unknown keys are errors.
@@ -114,8 +113,7 @@ struct Cell {
 pub struct VpDetector {
     /// Parameters.
     pub config: VpConfig,
-    exg: Vec<i32>,
-    hist_exg: Vec<u64>,
+    grid: ExgGrid,
     cells: Vec<Cell>,
     hist: Vec<f32>,
     smooth: Vec<f32>,
@@ -233,42 +231,20 @@ impl VpDetector {
     }
 
     fn plant_cells(&mut self, img: RgbView<'_>, cell: usize) {
-        let (gw, gh) = (img.width() / cell, img.height() / cell);
-        self.exg.clear();
-        self.exg.resize(gw * gh, 0);
-        for gy in 0..gh {
-            for dy in 0..cell {
-                let row = img.row(gy * cell + dy);
-                for gx in 0..gw {
-                    let px = &row[gx * cell * 3..(gx + 1) * cell * 3];
-                    let mut acc = 0i32;
-                    for p in px.chunks_exact(3) {
-                        acc += exg(p[0], p[1], p[2]);
-                    }
-                    self.exg[gy * gw + gx] += acc;
-                }
-            }
-        }
-        let n = (cell * cell) as i32;
-        self.hist_exg.clear();
-        self.hist_exg.resize(511, 0);
-        for v in self.exg.iter_mut() {
-            *v /= n;
-            self.hist_exg[(*v + 255).clamp(0, 510) as usize] += 1;
-        }
+        self.grid.compute(img, cell);
+        let (gw, gh) = (self.grid.width, self.grid.height);
         self.cells.clear();
         // No split between plants and soil (a one-coloured image): nothing to detect.
-        let Some(t) = otsu(&self.hist_exg) else {
+        let Some(t) = self.grid.otsu_threshold(self.config.min_exg) else {
             return;
         };
-        let t = (t as i32 - 255).max(self.config.min_exg);
         let c = cell as f32;
         // The far field, where the rows converge into one green band, says little about where they converge:
         // only the lower part of the image votes.
         let gy0 = (self.config.top_skip * gh as f64) as usize;
         for gy in gy0..gh {
             for gx in 0..gw {
-                let v = self.exg[gy * gw + gx];
+                let v = self.grid.data[gy * gw + gx];
                 if v > t {
                     self.cells.push(Cell {
                         x: (gx as f32 + 0.5) * c - 0.5,

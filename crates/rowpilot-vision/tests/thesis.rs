@@ -1,0 +1,79 @@
+//! The thesis's Methods 1 and 2 on a synthetic bird's-eye view of three parallel rows (thesis Fig. 5.13).
+
+use rowpilot_vision::{RgbView, ThesisConfig, ThesisDetector, ThesisMethod};
+
+fn birdseye(w: usize, h: usize, xs: &[f64], slope: f64) -> Vec<u8> {
+    let mut img = vec![0u8; w * h * 3];
+    for y in 0..h {
+        for x in 0..w {
+            let o = (y * w + x) * 3;
+            let soil = 100 + ((x * 7 + y * 13) % 23) as u8;
+            img[o..o + 3].copy_from_slice(&[soil + 10, soil, soil - 15]);
+            for &x0 in xs {
+                let xc = x0 + slope * (y as f64 - h as f64 / 2.0);
+                // Plants 10 px wide, 30 px long, with 10 px gaps.
+                if (x as f64 - xc).abs() < 5.0 && (y / 10) % 4 != 3 {
+                    img[o..o + 3].copy_from_slice(&[50, 150, 40]);
+                }
+            }
+        }
+    }
+    img
+}
+
+fn centre_error(method: ThesisMethod, slope: f64) -> f64 {
+    let (w, h) = (320, 320);
+    let img = birdseye(w, h, &[80.0, 160.0, 240.0], slope);
+    let mut d = ThesisDetector::new(method, ThesisConfig::default());
+    let det = d.detect(RgbView::packed(&img, w, h).unwrap());
+    assert_eq!(det.rows.len(), 3, "{det:?}");
+    let c = det.center.expect("middle row");
+    // Largest deviation from the true middle line over the image height.
+    (0..h)
+        .step_by(20)
+        .map(|y| {
+            let truth = 160.0 + slope * (y as f64 - h as f64 / 2.0);
+            (c.x_at(y as f64).unwrap() - truth).abs()
+        })
+        .fold(0.0, f64::max)
+}
+
+#[test]
+fn method_1_finds_the_middle_row() {
+    for slope in [0.0, 0.15, -0.1] {
+        let e = centre_error(ThesisMethod::Method1, slope);
+        assert!(e < 8.0, "slope {slope}: {e} px");
+    }
+}
+
+#[test]
+fn method_2_centres_the_middle_row() {
+    for slope in [0.0, 0.15, -0.1] {
+        let e = centre_error(ThesisMethod::Method2, slope);
+        assert!(e < 2.0, "slope {slope}: {e} px");
+    }
+}
+
+#[test]
+fn fewer_than_three_rows_is_no_row() {
+    let (w, h) = (320, 320);
+    let img = birdseye(w, h, &[160.0], 0.0);
+    let mut d = ThesisDetector::new(ThesisMethod::Method1, ThesisConfig::default());
+    assert!(
+        d.detect(RgbView::packed(&img, w, h).unwrap())
+            .center
+            .is_none()
+    );
+    let black = vec![0u8; w * h * 3];
+    assert!(
+        d.detect(RgbView::packed(&black, w, h).unwrap())
+            .center
+            .is_none()
+    );
+    let tiny = vec![0u8; 3];
+    assert!(
+        d.detect(RgbView::packed(&tiny, 1, 1).unwrap())
+            .center
+            .is_none()
+    );
+}
