@@ -53,7 +53,7 @@ fn collect(inputs: &[PathBuf]) -> Result<Vec<PathBuf>, String> {
 
 /// The chosen detector.
 enum Detector {
-    Ours(VpDetector),
+    Ours(Box<VpDetector>),
     Thesis(Box<ThesisDetector>),
 }
 
@@ -69,10 +69,10 @@ impl Detector {
 /// Runs the detector on every input.
 pub fn run(a: &DetectArgs) -> Result<(), Box<dyn std::error::Error>> {
     let mut det = match a.method.as_str() {
-        "ours" => Detector::Ours(VpDetector::new(match &a.config {
+        "ours" => Detector::Ours(Box::new(VpDetector::new(match &a.config {
             Some(p) => rowpilot_config::load::<VpConfig>(p)?,
             None => VpConfig::default(),
-        })),
+        }))),
         m @ ("1" | "2") => {
             let cfg = match &a.config {
                 Some(p) => rowpilot_config::load::<ThesisConfig>(p)?,
