@@ -2,6 +2,7 @@
 
 mod config;
 mod detect;
+mod hist;
 
 use clap::{Args, Parser, Subcommand};
 use config::SystemConfig;
@@ -29,6 +30,8 @@ enum Command {
     Log(LogCommand),
     /// Detect crop rows in images; writes DIR/<stem>.json (and an overlay PNG with --overlay).
     Detect(detect::DetectArgs),
+    /// Build a reference hue-saturation histogram from seed clicks, a mask or the green pixels.
+    Hist(hist::HistArgs),
     /// Check configuration files: parse, validate, and report the first error with file, line and key.
     CheckConfig {
         /// Files to check.
@@ -96,6 +99,7 @@ fn run(cli: Cli) -> Result<(), Box<dyn std::error::Error>> {
         }
         Some(Command::Log(LogCommand::Info { file, json })) => log_info(&file, json),
         Some(Command::Detect(a)) => detect::run(&a),
+        Some(Command::Hist(a)) => hist::run(&a),
         Some(Command::Log(LogCommand::Record(a))) => {
             let namespace =
                 a.ns.or_else(|| std::env::var("ROWPILOT_NS").ok())

@@ -111,3 +111,54 @@ fn detector_config_errors_name_the_key() {
         "{e}"
     );
 }
+
+#[test]
+fn hist_tool_builds_a_histogram_from_seeds_mask_or_auto() {
+    let dir = tempfile::tempdir().unwrap();
+    let img = dir.path().join("f.png");
+    write_field(&img);
+    let out = dir.path().join("h.txt");
+    let preview = dir.path().join("p.png");
+    for args in [vec!["--seed", "200,280"], vec!["--auto"]] {
+        let r = Command::new(ROWPILOT)
+            .arg("hist")
+            .arg(&img)
+            .arg("--out")
+            .arg(&out)
+            .arg("--preview")
+            .arg(&preview)
+            .args(&args)
+            .output()
+            .unwrap();
+        assert!(
+            r.status.success(),
+            "{args:?}: {}",
+            String::from_utf8_lossy(&r.stderr)
+        );
+        let text = std::fs::read_to_string(&out).unwrap();
+        let h = rowpilot_vision::histogram::HsHistogram::from_text(&text).unwrap();
+        // The plants' colour (50, 150, 40) is in the histogram's brightest bin; soil is not.
+        let [ph, ps, _] = rowpilot_vision::color::rgb_to_hsv(50, 150, 40);
+        let [sh, ss, _] = rowpilot_vision::color::rgb_to_hsv(120, 100, 85);
+        assert_eq!(h.value(ph, ps), 1.0, "{args:?}");
+        assert_eq!(h.value(sh, ss), 0.0, "{args:?}");
+        assert!(preview.exists());
+    }
+    // Bad use is a clear error.
+    let r = Command::new(ROWPILOT)
+        .arg("hist")
+        .arg(&img)
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(!r.status.success());
+    assert!(String::from_utf8_lossy(&r.stderr).contains("exactly one of"));
+    let r = Command::new(ROWPILOT)
+        .arg("hist")
+        .arg(&img)
+        .args(["--out", "x.txt", "--seed", "9999,1"])
+        .output()
+        .unwrap();
+    assert!(String::from_utf8_lossy(&r.stderr).contains("outside"));
+}

@@ -14,6 +14,7 @@
 pub mod color;
 pub mod draw;
 pub mod geometry;
+pub mod histogram;
 pub mod hough;
 pub mod image;
 pub mod lines;
