@@ -23,6 +23,7 @@ pub mod plants;
 pub mod thesis;
 pub mod threshold;
 pub mod vp;
+pub mod warp;
 
 pub use image::{GrayImage, GrayView, ImageError, RgbView};
 pub use lines::Segment;
