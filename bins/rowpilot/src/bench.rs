@@ -39,15 +39,29 @@ fn median(v: &mut [f64]) -> f64 {
 pub fn run(a: &BenchArgs) -> Result<(), Box<dyn std::error::Error>> {
     let runs = a.runs.max(1);
     let h = Homography(Matrix3::from_row_slice(&WARP));
-    let (mut warped, mut bp, mut bin, mut closed) = (Vec::new(), GrayImage::default(), GrayImage::default(), GrayImage::default());
+    let (mut warped, mut bp, mut bin, mut closed) = (
+        Vec::new(),
+        GrayImage::default(),
+        GrayImage::default(),
+        GrayImage::default(),
+    );
     let mut morph = Morphology::default();
     let mut hough = Hough::default();
     let mut segs = Vec::new();
     let mut vp = VpDetector::new(VpConfig::default());
-    let hc = HoughConfig { theta_bins: 180, rho_res: 1.0, threshold: 50, min_length: 50.0, max_gap: 10.0, seed: 1 };
+    let hc = HoughConfig {
+        theta_bins: 180,
+        rho_res: 1.0,
+        threshold: 50,
+        min_length: 50.0,
+        max_gap: 10.0,
+        seed: 1,
+    };
     let mut times: [Vec<f64>; 6] = Default::default();
     for f in &a.frames {
-        let img = image::open(f).map_err(|e| format!("{}: {e}", f.display()))?.to_rgb8();
+        let img = image::open(f)
+            .map_err(|e| format!("{}: {e}", f.display()))?
+            .to_rgb8();
         let img = image::imageops::resize(&img, 640, 480, image::imageops::FilterType::Nearest);
         let view = RgbView::packed(img.as_raw(), 640, 480)?;
         // Reference histogram of the frame's green pixels (outside the timing, like the thesis's offline tool).
@@ -56,7 +70,11 @@ pub fn run(a: &BenchArgs) -> Result<(), Box<dyn std::error::Error>> {
         let mut mask = GrayImage::default();
         grid.mask(grid.clone().otsu_threshold(10).unwrap_or(10), &mut mask);
         let hist = HsHistogram::from_masked(view, mask.view(), 30, 32).unwrap_or_else(|_| {
-            let all = GrayImage { data: vec![255; 640 * 480], width: 640, height: 480 };
+            let all = GrayImage {
+                data: vec![255; 640 * 480],
+                width: 640,
+                height: 480,
+            };
             HsHistogram::from_masked(view, all.view(), 30, 32).expect("non-empty")
         });
         let mut per: [Vec<f64>; 6] = Default::default();
@@ -81,7 +99,10 @@ pub fn run(a: &BenchArgs) -> Result<(), Box<dyn std::error::Error>> {
             std::hint::black_box(vp.detect(view));
             let t6 = Instant::now();
             if k > 0 {
-                for (i, (a, b)) in [(t0, t1), (t1, t2), (t2, t3), (t3, t4), (t4, t5), (t5, t6)].iter().enumerate() {
+                for (i, (a, b)) in [(t0, t1), (t1, t2), (t2, t3), (t3, t4), (t4, t5), (t5, t6)]
+                    .iter()
+                    .enumerate()
+                {
                     per[i].push((*b - *a).as_secs_f64() * 1e3);
                 }
             }
@@ -91,9 +112,19 @@ pub fn run(a: &BenchArgs) -> Result<(), Box<dyn std::error::Error>> {
         }
     }
     let mean = |v: &Vec<f64>| v.iter().sum::<f64>() / v.len() as f64;
-    let names = ["warp", "hsv_backproject", "threshold", "close", "hough_p", "ours_total"];
-    let obj: serde_json::Map<String, serde_json::Value> =
-        names.iter().zip(times.iter()).map(|(n, t)| (n.to_string(), serde_json::json!(mean(t)))).collect();
+    let names = [
+        "warp",
+        "hsv_backproject",
+        "threshold",
+        "close",
+        "hough_p",
+        "ours_total",
+    ];
+    let obj: serde_json::Map<String, serde_json::Value> = names
+        .iter()
+        .zip(times.iter())
+        .map(|(n, t)| (n.to_string(), serde_json::json!(mean(t))))
+        .collect();
     println!("{}", serde_json::Value::Object(obj));
     Ok(())
 }

@@ -19,7 +19,6 @@ pub struct Morphology {
     pre: Vec<u8>,
     suf: Vec<u8>,
     line: Vec<u8>,
-    col_out: Vec<u8>,
     tmp: GrayImage,
     tmp2: GrayImage,
 }
@@ -61,22 +60,74 @@ impl Morphology {
         self.pad[r..r + n].copy_from_slice(src);
         self.pre.resize(len, 0);
         self.suf.resize(len, 0);
-        for i in 0..len {
-            self.pre[i] = if i % k == 0 {
-                self.pad[i]
-            } else {
-                op.apply(self.pre[i - 1], self.pad[i])
-            };
-        }
-        for i in (0..len).rev() {
-            self.suf[i] = if i + 1 == len || (i + 1) % k == 0 {
-                self.pad[i]
-            } else {
-                op.apply(self.suf[i + 1], self.pad[i])
-            };
+        for start in (0..len).step_by(k) {
+            let end = (start + k).min(len);
+            self.pre[start] = self.pad[start];
+            for i in start + 1..end {
+                self.pre[i] = op.apply(self.pre[i - 1], self.pad[i]);
+            }
+            self.suf[end - 1] = self.pad[end - 1];
+            for i in (start..end - 1).rev() {
+                self.suf[i] = op.apply(self.suf[i + 1], self.pad[i]);
+            }
         }
         for (i, d) in dst.iter_mut().enumerate() {
             *d = op.apply(self.suf[i], self.pre[i + k - 1]);
+        }
+    }
+
+    /// Running max/min of height `k` down every column at once: van Herk / Gil–Werman on whole rows, so the
+    /// inner loops run along contiguous memory.
+    fn run_columns(&mut self, src: &GrayImage, k: usize, op: Op, out: &mut GrayImage) {
+        let (w, h) = (src.width, src.height);
+        if k <= 1 {
+            out.data.copy_from_slice(&src.data);
+            return;
+        }
+        let r = k / 2;
+        let len = h + k - 1;
+        let row = |j: usize| -> Option<&[u8]> {
+            (j >= r && j - r < h).then(|| &src.data[(j - r) * w..(j - r + 1) * w])
+        };
+        self.pre.clear();
+        self.pre.resize(len * w, op.neutral());
+        self.suf.clear();
+        self.suf.resize(len * w, op.neutral());
+        for j in 0..len {
+            let (done, cur) = self.pre.split_at_mut(j * w);
+            let cur = &mut cur[..w];
+            match row(j) {
+                Some(s) => cur.copy_from_slice(s),
+                None => cur.fill(op.neutral()),
+            }
+            if j % k != 0 {
+                let prev = &done[(j - 1) * w..];
+                for (c, &p) in cur.iter_mut().zip(prev) {
+                    *c = op.apply(*c, p);
+                }
+            }
+        }
+        for j in (0..len).rev() {
+            let (cur, after) = self.suf.split_at_mut((j + 1) * w);
+            let cur = &mut cur[j * w..];
+            match row(j) {
+                Some(s) => cur.copy_from_slice(s),
+                None => cur.fill(op.neutral()),
+            }
+            if j + 1 != len && (j + 1) % k != 0 {
+                for (c, &n) in cur.iter_mut().zip(&after[..w]) {
+                    *c = op.apply(*c, n);
+                }
+            }
+        }
+        for y in 0..h {
+            let (s, p) = (
+                &self.suf[y * w..(y + 1) * w],
+                &self.pre[(y + k - 1) * w..(y + k) * w],
+            );
+            for ((o, &a), &b) in out.data[y * w..(y + 1) * w].iter_mut().zip(s).zip(p) {
+                *o = op.apply(a, b);
+            }
         }
     }
 
@@ -93,20 +144,7 @@ impl Morphology {
             self.line = line;
         }
         out.resize(w, h);
-        let mut col = Vec::new();
-        std::mem::swap(&mut col, &mut self.line);
-        let mut res = std::mem::take(&mut self.col_out);
-        res.resize(h, 0);
-        for x in 0..w {
-            col.clear();
-            col.extend((0..h).map(|y| tmp.data[y * w + x]));
-            self.run_line(&col, kh, op, &mut res);
-            for (y, &v) in res.iter().enumerate() {
-                out.data[y * w + x] = v;
-            }
-        }
-        self.line = col;
-        self.col_out = res;
+        self.run_columns(&tmp, kh, op, out);
         self.tmp = tmp;
     }
 

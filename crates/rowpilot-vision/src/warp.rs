@@ -10,7 +10,13 @@ use crate::image::RgbView;
 
 /// Warps `src` into a packed RGB8 `out` of `out_w × out_h`, with `dst_to_src` mapping output pixels to input
 /// pixels.
-pub fn warp_rgb(src: RgbView<'_>, dst_to_src: &Homography, out_w: usize, out_h: usize, out: &mut Vec<u8>) {
+pub fn warp_rgb(
+    src: RgbView<'_>,
+    dst_to_src: &Homography,
+    out_w: usize,
+    out_h: usize,
+    out: &mut Vec<u8>,
+) {
     out.clear();
     out.resize(out_w * out_h * 3, 0);
     let m = dst_to_src.0;
@@ -27,9 +33,17 @@ pub fn warp_rgb(src: RgbView<'_>, dst_to_src: &Homography, out_w: usize, out_h: 
                 let (u, v) = (px / pw, py / pw);
                 if u >= 0.0 && v >= 0.0 && u <= sw - 1.0 && v <= sh - 1.0 {
                     let (x0, y0) = (u.floor() as usize, v.floor() as usize);
-                    let (x1, y1) = ((x0 + 1).min(src.width() - 1), (y0 + 1).min(src.height() - 1));
+                    let (x1, y1) = (
+                        (x0 + 1).min(src.width() - 1),
+                        (y0 + 1).min(src.height() - 1),
+                    );
                     let (fx, fy) = (u - x0 as f64, v - y0 as f64);
-                    let (a, b, c, d) = (src.pixel(x0, y0), src.pixel(x1, y0), src.pixel(x0, y1), src.pixel(x1, y1));
+                    let (a, b, c, d) = (
+                        src.pixel(x0, y0),
+                        src.pixel(x1, y0),
+                        src.pixel(x0, y1),
+                        src.pixel(x1, y1),
+                    );
                     let o = (y * out_w + x) * 3;
                     for ch in 0..3 {
                         let top = a[ch] as f64 * (1.0 - fx) + b[ch] as f64 * fx;
@@ -67,7 +81,10 @@ mod tests {
         warp_rgb(v, &shift, w, h, &mut out);
         for y in 0..h - 2 {
             for x in 0..w - 3 {
-                assert_eq!(&out[(y * w + x) * 3..(y * w + x) * 3 + 3], &v.pixel(x + 3, y + 2));
+                assert_eq!(
+                    &out[(y * w + x) * 3..(y * w + x) * 3 + 3],
+                    &v.pixel(x + 3, y + 2)
+                );
             }
         }
         // Outside the source is black.
