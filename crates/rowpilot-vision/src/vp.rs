@@ -118,6 +118,7 @@ pub struct VpDetector {
     hist: Vec<f32>,
     smooth: Vec<f32>,
     peaks: Vec<(f64, f32)>,
+    gaps: Vec<f64>,
 }
 
 struct Frame {
@@ -140,11 +141,23 @@ impl VpDetector {
 
     /// Detects the rows in `img`.
     pub fn detect(&mut self, img: RgbView<'_>) -> Detection {
+        let mut d = Detection::default();
+        self.detect_into(img, &mut d);
+        d
+    }
+
+    /// Detects the rows in `img` into `out`, reusing its row buffer: after the first frame of a size this
+    /// allocates nothing.
+    pub fn detect_into(&mut self, img: RgbView<'_>, out: &mut Detection) {
+        out.rows.clear();
+        out.center = None;
+        out.vanishing_point = None;
+        out.quality = 0.0;
         let (w, h) = (img.width(), img.height());
         let cell = (w.min(h) / self.config.cells_across.max(1)).max(1);
         self.plant_cells(img, cell);
         if self.cells.len() < 8 {
-            return Detection::default();
+            return;
         }
         let fr = Frame::new(w, h, self.config.bin_frac);
         let total: f32 = self.cells.iter().map(|c| c.w).sum();
@@ -194,14 +207,11 @@ impl VpDetector {
         self.score(&fr, vp, total);
         self.find_peaks(&fr);
         if self.peaks.is_empty() {
-            return Detection::default();
+            return;
         }
-        let spacing = median_gap(&self.peaks).unwrap_or(fr.w / 6.0);
-        let rows: Vec<Segment> = self
-            .peaks
-            .iter()
-            .map(|&(xb, _)| row_segment(&fr, vp, xb))
-            .collect();
+        let spacing = median_gap(&self.peaks, &mut self.gaps).unwrap_or(fr.w / 6.0);
+        out.rows
+            .extend(self.peaks.iter().map(|&(xb, _)| row_segment(&fr, vp, xb)));
 
         // Centre row: eligible rows reach the bottom quarter; closest bottom crossing to the centre.
         let xc = (fr.w - 1.0) / 2.0;
@@ -211,13 +221,9 @@ impl VpDetector {
             .map(|&(xb, _)| xb)
             .filter(|&xb| lowest_y(&fr, vp, xb) >= 0.75 * fr.h - 1.0)
             .min_by(|a, b| (a - xc).abs().total_cmp(&(b - xc).abs()));
-        let center = center_xb.map(|xb| self.refine(&fr, vp, xb, spacing));
-        Detection {
-            rows,
-            center,
-            vanishing_point: Some(vp),
-            quality: (best.0 as f64).clamp(0.0, 1.0),
-        }
+        out.center = center_xb.map(|xb| self.refine(&fr, vp, xb, spacing));
+        out.vanishing_point = Some(vp);
+        out.quality = (best.0 as f64).clamp(0.0, 1.0);
     }
 
     /// The score of a vanishing point for `img` (for diagnostics and tests).
@@ -456,11 +462,12 @@ fn lowest_y(fr: &Frame, vp: [f64; 2], xb: f64) -> f64 {
     fr.bottom + t * (vp[1] - fr.bottom)
 }
 
-fn median_gap(peaks: &[(f64, f32)]) -> Option<f64> {
+fn median_gap(peaks: &[(f64, f32)], gaps: &mut Vec<f64>) -> Option<f64> {
     if peaks.len() < 2 {
         return None;
     }
-    let mut gaps: Vec<f64> = peaks.windows(2).map(|p| p[1].0 - p[0].0).collect();
+    gaps.clear();
+    gaps.extend(peaks.windows(2).map(|p| p[1].0 - p[0].0));
     gaps.sort_by(f64::total_cmp);
     Some(gaps[gaps.len() / 2])
 }
