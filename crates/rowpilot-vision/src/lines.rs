@@ -88,9 +88,84 @@ pub fn fit_x_of_y(points: impl Iterator<Item = (f64, f64, f64)>) -> Option<(f64,
     Some((a, (sx - a * sy) / sw))
 }
 
+type Pt = (f64, f64);
+
+/// RANSAC line fit (thesis 2.6.2): `iterations` random pairs (seeded, deterministic) propose lines; the one with
+/// the most points within `tol` px wins and is refitted by total least squares on its inliers. Returns
+/// (centroid, unit direction, inlier count), or `None` with fewer than two distinct points.
+pub fn ransac_line(
+    points: &[(f64, f64)],
+    iterations: usize,
+    tol: f64,
+    seed: u64,
+) -> Option<([f64; 2], [f64; 2], usize)> {
+    let n = points.len();
+    if n < 2 {
+        return None;
+    }
+    let mut s = seed | 1;
+    let mut next = |m: usize| {
+        s ^= s << 13;
+        s ^= s >> 7;
+        s ^= s << 17;
+        (s % m as u64) as usize
+    };
+    let count = |a: (f64, f64), b: (f64, f64)| -> usize {
+        let (dx, dy) = (b.0 - a.0, b.1 - a.1);
+        let norm = dx.hypot(dy);
+        points
+            .iter()
+            .filter(|p| ((p.0 - a.0) * dy - (p.1 - a.1) * dx).abs() / norm <= tol)
+            .count()
+    };
+    // (first point, second point, inliers) of the best proposal.
+    let mut best: Option<(Pt, Pt, usize)> = None;
+    for _ in 0..iterations.max(1) {
+        let (i, j) = (next(n), next(n));
+        let (a, b) = (points[i], points[j]);
+        if (b.0 - a.0).hypot(b.1 - a.1) < 1e-9 {
+            continue;
+        }
+        let c = count(a, b);
+        if best.is_none_or(|(_, _, bc)| c > bc) {
+            best = Some((a, b, c));
+        }
+    }
+    let (a, b, _) = best?;
+    let (dx, dy) = (b.0 - a.0, b.1 - a.1);
+    let norm = dx.hypot(dy);
+    let inliers = points
+        .iter()
+        .filter(|p| ((p.0 - a.0) * dy - (p.1 - a.1) * dx).abs() / norm <= tol);
+    let (m, d) = fit_tls(inliers.clone().map(|&(x, y)| (x, y, 1.0)))?;
+    Some((m, d, inliers.count()))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn ransac_ignores_outliers() {
+        // 70 points on x = 0.5 y + 20 (±0.5 px), 30 gross outliers.
+        let mut pts = Vec::new();
+        for i in 0..70 {
+            let y = i as f64 * 3.0;
+            pts.push((0.5 * y + 20.0 + if i % 2 == 0 { 0.4 } else { -0.4 }, y));
+        }
+        for i in 0..30 {
+            pts.push(((i * 37 % 200) as f64, (i * 53 % 200) as f64));
+        }
+        let (m, d, inl) = ransac_line(&pts, 200, 1.5, 7).unwrap();
+        assert!(inl >= 70, "{inl}");
+        assert!((d[0] / d[1] - 0.5).abs() < 0.01, "{d:?}");
+        assert!((m[0] - (0.5 * m[1] + 20.0)).abs() < 0.5);
+        // The plain fit is pulled off by the outliers.
+        let (a, _) = fit_x_of_y(pts.iter().map(|&(x, y)| (x, y, 1.0))).unwrap();
+        assert!((a - 0.5).abs() > 0.05, "{a}");
+        assert!(ransac_line(&[(1.0, 1.0)], 10, 1.0, 1).is_none());
+        assert!(ransac_line(&[(1.0, 1.0), (1.0, 1.0)], 10, 1.0, 1).is_none());
+    }
 
     #[test]
     fn fits_recover_a_line() {
