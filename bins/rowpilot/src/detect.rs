@@ -1,6 +1,7 @@
 //! `rowpilot detect <image|dir>... --out DIR [--overlay]`: the format `crdld_eval.py` scores.
 
 use clap::Args;
+use rowpilot_vision::mosaic::Tile;
 use rowpilot_vision::{
     Detection, RgbView, ThesisConfig, ThesisDetector, ThesisMethod, VpConfig, VpDetector,
 };
@@ -25,6 +26,9 @@ pub struct DetectArgs {
     /// Also write <stem>.png with the rows drawn.
     #[arg(long)]
     pub overlay: bool,
+    /// Also write <stem>.mosaic.png: input, masks and the detection side by side (thesis Fig. 5.13).
+    #[arg(long)]
+    pub mosaic: bool,
 }
 
 fn collect(inputs: &[PathBuf]) -> Result<Vec<PathBuf>, String> {
@@ -91,7 +95,7 @@ pub fn run(a: &DetectArgs) -> Result<(), Box<dyn std::error::Error>> {
     std::fs::create_dir_all(&a.out).map_err(|e| format!("{}: {e}", a.out.display()))?;
     let (mut n, mut failed, mut total_ms) = (0usize, 0usize, 0.0f64);
     for f in &files {
-        match detect_one(&mut det, f, &a.out, a.overlay) {
+        match detect_one(&mut det, f, &a.out, a.overlay, a.mosaic) {
             Ok(ms) => {
                 n += 1;
                 total_ms += ms;
@@ -112,7 +116,13 @@ pub fn run(a: &DetectArgs) -> Result<(), Box<dyn std::error::Error>> {
     Ok(())
 }
 
-fn detect_one(det: &mut Detector, file: &Path, out: &Path, overlay: bool) -> Result<f64, String> {
+fn detect_one(
+    det: &mut Detector,
+    file: &Path,
+    out: &Path,
+    overlay: bool,
+    mosaic: bool,
+) -> Result<f64, String> {
     let img = image::open(file).map_err(|e| e.to_string())?.to_rgb8();
     let (w, h) = (img.width() as usize, img.height() as usize);
     let view = RgbView::packed(img.as_raw(), w, h).map_err(|e| e.to_string())?;
@@ -131,6 +141,36 @@ fn detect_one(det: &mut Detector, file: &Path, out: &Path, overlay: bool) -> Res
     });
     let path = out.join(format!("{stem}.json"));
     std::fs::write(&path, json.to_string()).map_err(|e| format!("{}: {e}", path.display()))?;
+    if mosaic {
+        let mut buf = Vec::new();
+        let (mw, mh) = match &*det {
+            Detector::Ours(vp) => {
+                let mut m = rowpilot_vision::GrayImage::default();
+                vp.plant_mask(&mut m);
+                rowpilot_vision::mosaic::compose(
+                    &[Tile::Rgb(view), Tile::Gray(&m)],
+                    w,
+                    h,
+                    &d,
+                    &mut buf,
+                )
+            }
+            Detector::Thesis(t) => rowpilot_vision::mosaic::compose(
+                &[
+                    Tile::Rgb(view),
+                    Tile::Gray(t.mask()),
+                    Tile::Gray(t.closed()),
+                ],
+                w,
+                h,
+                &d,
+                &mut buf,
+            ),
+        };
+        let png = out.join(format!("{stem}.mosaic.png"));
+        image::save_buffer(&png, &buf, mw as u32, mh as u32, image::ColorType::Rgb8)
+            .map_err(|e| format!("{}: {e}", png.display()))?;
+    }
     if overlay {
         let mut buf = img.into_raw();
         for r in &d.rows {

@@ -35,6 +35,7 @@ fn writes_rows_center_and_time_in_the_evaluator_format() {
         .arg("--out")
         .arg(&out)
         .arg("--overlay")
+        .arg("--mosaic")
         .output()
         .unwrap();
     assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
@@ -56,6 +57,12 @@ fn writes_rows_center_and_time_in_the_evaluator_format() {
         "centre crosses the bottom at {xb}"
     );
     assert!(out.join("field.png").exists(), "overlay written");
+    let mosaic = image::open(out.join("field.mosaic.png")).unwrap();
+    assert_eq!(
+        (mosaic.width(), mosaic.height()),
+        (3 * 400, 300),
+        "input, plant mask, detection"
+    );
 }
 
 #[test]

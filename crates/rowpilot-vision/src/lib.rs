@@ -19,6 +19,7 @@ pub mod hough;
 pub mod image;
 pub mod lines;
 pub mod morphology;
+pub mod mosaic;
 pub mod plants;
 pub mod thesis;
 pub mod threshold;

@@ -126,6 +126,16 @@ impl ThesisDetector {
         }
     }
 
+    /// The plant mask of the last detection (cells).
+    pub fn mask(&self) -> &GrayImage {
+        &self.mask
+    }
+
+    /// The closed mask of the last detection (cells).
+    pub fn closed(&self) -> &GrayImage {
+        &self.closed
+    }
+
     /// Detects the rows in `img`.
     pub fn detect(&mut self, img: RgbView<'_>) -> Detection {
         let cfg = self.config.clone();

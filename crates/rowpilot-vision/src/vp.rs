@@ -139,6 +139,19 @@ impl VpDetector {
         }
     }
 
+    /// The plant mask of the last detection (cells above the threshold, before the top band is skipped).
+    pub fn plant_mask(&self, out: &mut crate::image::GrayImage) {
+        out.resize(self.grid.width, self.grid.height);
+        out.data.fill(0);
+        let c = self.grid.cell.max(1) as f32;
+        for cell in &self.cells {
+            let (gx, gy) = (((cell.x + 0.5) / c) as usize, ((cell.y + 0.5) / c) as usize);
+            if gx < out.width && gy < out.height {
+                out.data[gy * out.width + gx] = 255;
+            }
+        }
+    }
+
     /// Detects the rows in `img`.
     pub fn detect(&mut self, img: RgbView<'_>) -> Detection {
         let mut d = Detection::default();
