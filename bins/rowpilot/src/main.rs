@@ -1,6 +1,7 @@
 //! `rowpilot`: the command line. Thin: parse arguments, load configuration, call into the crates.
 
 mod bench;
+mod calibrate;
 mod config;
 mod detect;
 mod hist;
@@ -33,6 +34,8 @@ enum Command {
     Detect(detect::DetectArgs),
     /// Build a reference hue-saturation histogram from seed clicks, a mask or the green pixels.
     Hist(hist::HistArgs),
+    /// Image → ground homography from a chessboard on the ground.
+    Calibrate(calibrate::CalibrateArgs),
     /// Per-stage timings of the vision pipelines on frames (JSON), for tests/bench/vs_opencv.py.
     BenchVision(bench::BenchArgs),
     /// Check configuration files: parse, validate, and report the first error with file, line and key.
@@ -104,6 +107,7 @@ fn run(cli: Cli) -> Result<(), Box<dyn std::error::Error>> {
         Some(Command::Detect(a)) => detect::run(&a),
         Some(Command::Hist(a)) => hist::run(&a),
         Some(Command::BenchVision(a)) => bench::run(&a),
+        Some(Command::Calibrate(a)) => calibrate::run(&a),
         Some(Command::Log(LogCommand::Record(a))) => {
             let namespace =
                 a.ns.or_else(|| std::env::var("ROWPILOT_NS").ok())

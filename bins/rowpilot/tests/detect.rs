@@ -169,3 +169,87 @@ fn hist_tool_builds_a_histogram_from_seeds_mask_or_auto() {
         .unwrap();
     assert!(String::from_utf8_lossy(&r.stderr).contains("outside"));
 }
+
+#[test]
+fn calibrate_fits_the_ground_homography_of_a_board() {
+    let dir = tempfile::tempdir().unwrap();
+    let img = dir.path().join("board.png");
+    // An 8×6-square board, 40 px squares, from (100, 80); 4× supersampled edges.
+    let board = image::GrayImage::from_fn(520, 400, |x, y| {
+        let mut acc = 0u32;
+        for s in 0..16u32 {
+            let (fx, fy) = (
+                x as f64 + (s % 4) as f64 / 4.0 - 0.375 - 100.0,
+                y as f64 + (s / 4) as f64 / 4.0 - 0.375 - 80.0,
+            );
+            let (i, j) = ((fx / 40.0).floor(), (fy / 40.0).floor());
+            let inside = (0.0..8.0).contains(&i) && (0.0..6.0).contains(&j);
+            acc += if inside && (i as i64 + j as i64) % 2 == 1 {
+                20
+            } else {
+                235
+            };
+        }
+        image::Luma([(acc / 16) as u8])
+    });
+    board.save(&img).unwrap();
+    let out = dir.path().join("h.toml");
+    let r = Command::new(ROWPILOT)
+        .arg("calibrate")
+        .arg(&img)
+        .args([
+            "--pattern",
+            "7x5",
+            "--square",
+            "0.05",
+            "--origin",
+            "1.2,0.15",
+            "--out",
+        ])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    let text = std::fs::read_to_string(&out).unwrap();
+    let v: toml::Table = toml::from_str(&text).unwrap();
+    assert!(v["rms_m"].as_float().unwrap() < 1e-3, "{text}");
+    let h: Vec<f64> = v["homography"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .flat_map(|r| r.as_array().unwrap().iter().map(|x| x.as_float().unwrap()))
+        .collect();
+    // The top-left inner corner (pixel 140, 120) maps to the given origin.
+    let (px, py) = (139.5, 119.5);
+    let w = h[6] * px + h[7] * py + h[8];
+    let (gx, gy) = (
+        (h[0] * px + h[1] * py + h[2]) / w,
+        (h[3] * px + h[4] * py + h[5]) / w,
+    );
+    assert!(
+        (gx - 1.2).abs() < 0.005 && (gy - 0.15).abs() < 0.005,
+        "({gx}, {gy})"
+    );
+    // No board: a clear error naming the file.
+    let blank = dir.path().join("blank.png");
+    image::GrayImage::from_pixel(200, 100, image::Luma([128]))
+        .save(&blank)
+        .unwrap();
+    let r = Command::new(ROWPILOT)
+        .arg("calibrate")
+        .arg(&blank)
+        .args([
+            "--pattern",
+            "7x5",
+            "--square",
+            "0.05",
+            "--origin",
+            "1,0",
+            "--out",
+            "x.toml",
+        ])
+        .output()
+        .unwrap();
+    assert!(!r.status.success());
+    assert!(String::from_utf8_lossy(&r.stderr).contains("blank.png"));
+}

@@ -11,6 +11,7 @@
 //!   the one that makes the plants' bottom-row intercepts most concentrated; rows are the peaks of that
 //!   distribution, the centre row is refined by a band least-squares fit (the idea of the thesis's Method 2).
 
+pub mod chessboard;
 pub mod color;
 pub mod draw;
 pub mod geometry;
