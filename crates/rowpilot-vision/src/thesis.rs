@@ -138,16 +138,28 @@ impl ThesisDetector {
 
     /// Detects the rows in `img`.
     pub fn detect(&mut self, img: RgbView<'_>) -> Detection {
+        let mut d = Detection::default();
+        self.detect_into(img, &mut d);
+        d
+    }
+
+    /// Detects the rows in `img` into `out`, reusing its row buffer: after the first frame of a size this
+    /// allocates nothing.
+    pub fn detect_into(&mut self, img: RgbView<'_>, out: &mut Detection) {
+        out.rows.clear();
+        out.center = None;
+        out.vanishing_point = None;
+        out.quality = 0.0;
         let cfg = self.config.clone();
         let cell = (img.width().min(img.height()) / cfg.cells_across.max(1)).max(1);
         self.grid.compute(img, cell);
         let Some(t) = self.grid.otsu_threshold(cfg.min_exg) else {
-            return Detection::default();
+            return;
         };
         self.grid.mask(t, &mut self.mask);
         let (gw, gh) = (self.grid.width, self.grid.height);
         if gw < 4 || gh < 4 {
-            return Detection::default();
+            return;
         }
         self.morph.close(
             self.mask.view(),
@@ -198,7 +210,7 @@ impl ThesisDetector {
         }
         // Step 5: enough classes? keep the largest.
         if self.classes.len() < cfg.rows.max(1) {
-            return Detection::default();
+            return;
         }
         self.classes
             .sort_by(|a, b| b.0.cmp(&a.0).then(a.1.cmp(&b.1)));
@@ -210,25 +222,23 @@ impl ThesisDetector {
             x2: (s.x2 + 0.5) * cell as f64 - 0.5,
             y2: (s.y2 + 0.5) * cell as f64 - 0.5,
         };
-        let mut chosen: Vec<Segment> = self
-            .classes
-            .iter()
-            .map(|&(_, i)| self.segs[i].segment)
-            .collect();
-        chosen.sort_by(|a, b| (a.x1 + a.x2).total_cmp(&(b.x1 + b.x2)));
-        let middle = chosen[chosen.len() / 2];
+        // The chosen rows, left to right, are built in place in `out.rows` (cell coordinates until scaled).
+        out.rows
+            .extend(self.classes.iter().map(|&(_, i)| self.segs[i].segment));
+        out.rows
+            .sort_by(|a, b| (a.x1 + a.x2).total_cmp(&(b.x1 + b.x2)));
+        let middle = out.rows[out.rows.len() / 2];
         let center = match self.method {
             ThesisMethod::Method1 => middle,
             ThesisMethod::Method2 => self
                 .band_fit(&middle, cfg.band * gw as f64)
                 .unwrap_or(middle),
         };
-        Detection {
-            rows: chosen.into_iter().map(scale).collect(),
-            center: Some(scale(center)),
-            vanishing_point: None,
-            quality: (self.segs.len().min(50) as f64) / 50.0,
+        for r in out.rows.iter_mut() {
+            *r = scale(*r);
         }
+        out.center = Some(scale(center));
+        out.quality = (self.segs.len().min(50) as f64) / 50.0;
     }
 
     /// Least-squares x = a·y + b over the closed mask within `band` of `line`.

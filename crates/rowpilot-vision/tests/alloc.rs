@@ -1,6 +1,8 @@
 //! The detector allocates nothing per frame after warm-up (buffers are reused).
 
-use rowpilot_vision::{Detection, RgbView, VpConfig, VpDetector};
+use rowpilot_vision::{
+    Detection, RgbView, ThesisConfig, ThesisDetector, ThesisMethod, VpConfig, VpDetector,
+};
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::sync::atomic::{AtomicUsize, Ordering};
 
@@ -50,10 +52,13 @@ fn no_allocation_per_frame_after_warm_up() {
     let (w, h) = (640, 480);
     let frames: Vec<Vec<u8>> = (0..4).map(|k| frame(w, h, k as f64 * 5.0)).collect();
     let mut det = VpDetector::new(VpConfig::default());
+    let mut thesis = ThesisDetector::new(ThesisMethod::Method2, ThesisConfig::default());
     let mut out = Detection::default();
-    // Warm up on the largest workload so every buffer has its final size.
+    let mut out2 = Detection::default();
+    // Warm up on the workload so every buffer has its final size.
     for f in &frames {
         det.detect_into(RgbView::packed(f, w, h).unwrap(), &mut out);
+        thesis.detect_into(RgbView::packed(f, w, h).unwrap(), &mut out2);
     }
     let before = ALLOCS.load(Ordering::Relaxed);
     for _ in 0..3 {
@@ -64,4 +69,17 @@ fn no_allocation_per_frame_after_warm_up() {
     let after = ALLOCS.load(Ordering::Relaxed);
     assert!(out.center.is_some());
     assert_eq!(after - before, 0, "allocations per 12 frames after warm-up");
+    let before = ALLOCS.load(Ordering::Relaxed);
+    for _ in 0..3 {
+        for f in &frames {
+            thesis.detect_into(RgbView::packed(f, w, h).unwrap(), &mut out2);
+        }
+    }
+    let after = ALLOCS.load(Ordering::Relaxed);
+    assert!(out2.center.is_some(), "{out2:?}");
+    assert_eq!(
+        after - before,
+        0,
+        "Method 2 allocations per 12 frames after warm-up"
+    );
 }
