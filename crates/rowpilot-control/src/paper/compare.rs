@@ -95,10 +95,11 @@ pub fn run(controller: Controller, theta: Theta, traj: FigureEight, periods: f64
                 mrac.command(nu, nu_c, dt)
             }
         };
+        let next = plant.step(&s, nu_ref[0], nu_ref[1], dt);
         if controller == Controller::AdaptiveDynamic {
-            est.update(nu_ref, s.u, s.omega, dt);
+            est.update(nu_ref, nu, [next.u, next.omega], dt);
         }
-        s = plant.step(&s, nu_ref[0], nu_ref[1], dt);
+        s = next;
     }
     let k = last.min(n).max(1) as f64;
     RunResult {
@@ -122,8 +123,9 @@ pub fn estimate_parameters(theta: Theta, traj: FigureEight, seconds: f64, dt: f6
     for i in 0..n {
         let t = i as f64 * dt;
         let (u, w) = kin.command((s.x, s.y), s.psi, traj.position(t), traj.velocity(t));
-        est.update([u, w], s.u, s.omega, dt);
-        s = plant.step(&s, u, w, dt);
+        let next = plant.step(&s, u, w, dt);
+        est.update([u, w], [s.u, s.omega], [next.u, next.omega], dt);
+        s = next;
     }
     est.theta
 }

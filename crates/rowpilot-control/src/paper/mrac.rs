@@ -62,7 +62,7 @@ pub struct Mrac {
 
 impl Default for Mrac {
     fn default() -> Self {
-        Mrac { u: MracChannel::new(5.0, [2.0, 2.0]), omega: MracChannel::new(5.0, [2.0, 2.0]) }
+        Mrac { u: MracChannel::new(5.0, [30.0, 30.0]), omega: MracChannel::new(5.0, [30.0, 30.0]) }
     }
 }
 
