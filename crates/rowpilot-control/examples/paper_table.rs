@@ -9,7 +9,9 @@ use rowpilot_control::paper::trajectory::FigureEight;
 
 fn main() {
     let traj = FigureEight::default();
-    println!("| controller | slow: RMS (cm) | slow: last period (cm) | fast: RMS (cm) | fast: last period (cm) |");
+    println!(
+        "| controller | slow: RMS (cm) | slow: last period (cm) | fast: RMS (cm) | fast: last period (cm) |"
+    );
     println!("|---|---|---|---|---|");
     for c in Controller::ALL {
         let s = run(c, THETA_SLOW, traj, 3.0, 0.01);

@@ -37,7 +37,12 @@ impl Default for EndOfRowConfig {
 
 impl EndOfRowConfig {
     /// (5.7) for `robot` with the camera's d_b, the detector's d_c and a margin d_d.
-    pub fn for_robot(robot: &RobotGeometry, axle_to_image_m: f64, min_line_length_m: f64, margin_m: f64) -> Self {
+    pub fn for_robot(
+        robot: &RobotGeometry,
+        axle_to_image_m: f64,
+        min_line_length_m: f64,
+        margin_m: f64,
+    ) -> Self {
         EndOfRowConfig {
             robot_length_m: robot.length_m.max(robot.rear_reach_m()),
             axle_to_image_m,

@@ -16,7 +16,11 @@ use rowpilot_core::{Line2, Pose2, angle::wrap_pi};
 /// d (m) and θ (rad) of the robot at `pose` from `row`, both in the same frame (e.g. odom).
 /// Returns `None` for NaN or infinite input.
 pub fn line_error(row: &Line2, pose: &Pose2) -> Option<(f64, f64)> {
-    if !(row.point.x.is_finite() && row.point.y.is_finite() && row.yaw.is_finite() && pose.is_finite()) {
+    if !(row.point.x.is_finite()
+        && row.point.y.is_finite()
+        && row.yaw.is_finite()
+        && pose.is_finite())
+    {
         return None;
     }
     let mut alpha = row.yaw;
@@ -51,7 +55,11 @@ mod tests {
         let (d, t) = line_error(&Line2::new(0.0, 0.0, 0.0), &Pose2::new(0.0, -1.5, 0.1)).unwrap();
         assert!((d + 1.5).abs() < 1e-12 && (t - 0.1).abs() < 1e-12);
         // The same row given backwards is the same row.
-        let (d2, t2) = line_error(&Line2::new(5.0, 0.0, std::f64::consts::PI), &Pose2::new(0.0, -1.5, 0.1)).unwrap();
+        let (d2, t2) = line_error(
+            &Line2::new(5.0, 0.0, std::f64::consts::PI),
+            &Pose2::new(0.0, -1.5, 0.1),
+        )
+        .unwrap();
         assert!((d - d2).abs() < 1e-12 && (t - t2).abs() < 1e-12);
         assert!(line_error(&Line2::new(f64::NAN, 0.0, 0.0), &Pose2::IDENTITY).is_none());
         assert!(line_error_from_points([1.0, 1.0], [1.0, 1.0], &Pose2::IDENTITY).is_none());

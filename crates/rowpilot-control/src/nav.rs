@@ -6,7 +6,7 @@
 //! | | | `start_timeout_s` without them | `Done` | `SearchTimeout` |
 //! | 2 `FollowRow` | row controller (3.11) on the filtered row at `speed_mps` | d_r (5.7) driven without a valid update | 3 | `EndOfRow` |
 //! | | | … and that was the last row (`rows`, when known) | `Done` | `FieldComplete` |
-//! | 3 `Turn` | turning controller (5.9), 180°, left/right alternating from `first_turn` | turned 180° | 4 | `TurnComplete` |
+//! | 3 `Turn` | stops, then the turning controller (5.9), 180°, left/right alternating from `first_turn` | turned 180° | 4 | `TurnComplete` |
 //! | 4 `DetectNewRow` | straight ahead on the turn's final heading, counts row updates | `new_row_detections` updates | 1 | `NewRowFound` |
 //! | | | `new_row_max_distance_m` driven without them | 1 | `NewRowTimeout` |
 //! | any | | e-stop | `Aborted` | `EStop` |
@@ -14,6 +14,10 @@
 //! This is the thesis's sequence: on a 3-row field with unknown row count it runs 1 2 3 4 1 2 3 4 1 2 3 4 1 and
 //! terminates from state 1 (6.5, Fig. 7.10). When the number of rows is configured, the last row ends the run
 //! without a turn into nothing.
+//!
+//! The turn starts from standstill: state 3 first commands zero until the robot moves slower than
+//! `stopped_mps` (measured from the pose), because with the motors' acceleration limit the inner wheel would
+//! otherwise still roll forward at the start of the pivot and shift it.
 //!
 //! Whenever a new row is about to be entered (into 3 and into 4) the output asks for the row filter to be reset
 //! (thesis 5.7: "re-initialisation when a new row is entered"). Every transition is reported with its reason.
@@ -136,6 +140,8 @@ pub struct NavConfig {
     pub rows: Option<u32>,
     /// Heading-hold gain in state 4 (1/s).
     pub heading_kp: f64,
+    /// Below this speed (m/s, from the pose) the robot counts as stopped before a turn.
+    pub stopped_mps: f64,
 }
 
 impl Default for NavConfig {
@@ -155,6 +161,7 @@ impl Default for NavConfig {
             alternate_turns: true,
             rows: None,
             heading_kp: 1.0,
+            stopped_mps: 0.005,
         }
     }
 }
@@ -166,10 +173,13 @@ impl NavConfig {
         if !(self.speed_mps > 0.0 && self.speed_mps.is_finite()) {
             return Err("speed_mps must be a finite number > 0".into());
         }
-        if !(self.track_m > 0.0) {
+        if self.track_m.is_nan() || self.track_m <= 0.0 {
             return Err("track_m must be > 0".into());
         }
-        if !(self.turn.kp > 0.0 && self.turn.omega_max_rad_s > 0.0 && self.turn.omega_min_rad_s >= 0.0) {
+        if !(self.turn.kp > 0.0
+            && self.turn.omega_max_rad_s > 0.0
+            && self.turn.omega_min_rad_s >= 0.0)
+        {
             return Err("turn: kp and omega_max_rad_s must be > 0, omega_min_rad_s >= 0".into());
         }
         if self.turn.omega_min_rad_s > self.turn.omega_max_rad_s {
@@ -249,6 +259,7 @@ pub struct Navigator {
     t_state_s: Option<f64>,
     distance_in_state_m: f64,
     last_pose: Option<Pose2>,
+    last_t_s: Option<f64>,
     detections: u32,
     widened: bool,
     turn: Option<Turn>,
@@ -269,6 +280,7 @@ impl Navigator {
             t_state_s: None,
             distance_in_state_m: 0.0,
             last_pose: None,
+            last_t_s: None,
             detections: 0,
             widened: false,
             turn: None,
@@ -302,7 +314,12 @@ impl Navigator {
         self.t_state_s = Some(t_s);
         self.distance_in_state_m = 0.0;
         self.detections = 0;
-        out.transition = Some(Transition { from, to, reason, t_s });
+        out.transition = Some(Transition {
+            from,
+            to,
+            reason,
+            t_s,
+        });
     }
 
     /// Advance by one step.
@@ -338,6 +355,10 @@ impl Navigator {
             None => 0.0,
         };
         self.last_pose = Some(input.pose);
+        let speed = match self.last_t_s.replace(input.t_s) {
+            Some(t0) if input.t_s > t0 => ds / (input.t_s - t0),
+            _ => 0.0,
+        };
         self.distance_in_state_m += ds;
         let c = self.config;
         let in_state_s = input.t_s - t_state;
@@ -355,8 +376,12 @@ impl Navigator {
                 } else if in_state_s >= c.widen_fov_after_s && !self.widened {
                     self.widened = true;
                     self.reason = Reason::FovExpanded;
-                    out.transition =
-                        Some(Transition { from: NavState::Start, to: NavState::Start, reason: Reason::FovExpanded, t_s: input.t_s });
+                    out.transition = Some(Transition {
+                        from: NavState::Start,
+                        to: NavState::Start,
+                        reason: Reason::FovExpanded,
+                        t_s: input.t_s,
+                    });
                 }
             }
             NavState::FollowRow => {
@@ -365,20 +390,34 @@ impl Navigator {
                     if c.rows.is_some_and(|n| self.rows_completed >= n) {
                         self.enter(NavState::Done, Reason::FieldComplete, input.t_s, &mut out);
                     } else {
-                        self.turn = Some(Turn::start(input.pose.yaw, self.next_turn, &c.turn));
+                        self.turn = None;
                         out.reset_row_filter = true;
                         self.enter(NavState::Turn, Reason::EndOfRow, input.t_s, &mut out);
                     }
                 } else {
                     out.u_mps = c.speed_mps;
-                    if let Some(e) = input.row.as_ref().and_then(|row| line_error(row, &input.pose)) {
+                    if let Some(e) = input
+                        .row
+                        .as_ref()
+                        .and_then(|row| line_error(row, &input.pose))
+                    {
                         out.omega_rad_s = c.row.omega(e.0, e.1, c.speed_mps);
                         out.line_error = Some(e);
                     }
                 }
             }
             NavState::Turn => {
-                let turn = self.turn.get_or_insert_with(|| Turn::start(input.pose.yaw, self.next_turn, &c.turn));
+                if self.turn.is_none() && speed > c.stopped_mps {
+                    // Still rolling out of the row: stop first.
+                    out.turn_direction = self.next_turn;
+                    out.state = self.state;
+                    out.reason = self.reason;
+                    out.distance_in_state_m = self.distance_in_state_m;
+                    return out;
+                }
+                let turn = self
+                    .turn
+                    .get_or_insert_with(|| Turn::start(input.pose.yaw, self.next_turn, &c.turn));
                 let cmd = turn.step(input.pose.yaw, c.track_m, &c.turn);
                 if cmd.done {
                     self.heading_ref = turn.target_yaw();
@@ -388,7 +427,12 @@ impl Navigator {
                     }
                     self.row_index += 1;
                     out.reset_row_filter = true;
-                    self.enter(NavState::DetectNewRow, Reason::TurnComplete, input.t_s, &mut out);
+                    self.enter(
+                        NavState::DetectNewRow,
+                        Reason::TurnComplete,
+                        input.t_s,
+                        &mut out,
+                    );
                 } else {
                     out.u_mps = cmd.u_mps;
                     out.omega_rad_s = cmd.omega_rad_s;
@@ -425,7 +469,13 @@ mod tests {
     use super::*;
 
     fn input(t: f64, pose: Pose2, updated: bool) -> NavInput {
-        NavInput { t_s: t, pose, row: Some(Line2::new(0.0, 0.0, 0.0)), row_updated: updated, estop: false }
+        NavInput {
+            t_s: t,
+            pose,
+            row: Some(Line2::new(0.0, 0.0, 0.0)),
+            row_updated: updated,
+            estop: false,
+        }
     }
 
     #[test]
@@ -441,7 +491,10 @@ mod tests {
         }
         assert_eq!(
             events,
-            vec![(NavState::Start, Reason::FovExpanded, 5.0), (NavState::Done, Reason::SearchTimeout, 15.0)]
+            vec![
+                (NavState::Start, Reason::FovExpanded, 5.0),
+                (NavState::Done, Reason::SearchTimeout, 15.0)
+            ]
         );
     }
 
@@ -455,9 +508,18 @@ mod tests {
         assert_eq!(o.state, NavState::FollowRow);
         assert!(o.u_mps > 0.0);
         let o = n.step(&input(0.7, Pose2::new(f64::NAN, 0.0, 0.0), true));
-        assert_eq!((o.u_mps, o.omega_rad_s, o.state), (0.0, 0.0, NavState::FollowRow));
-        let o = n.step(&NavInput { estop: true, ..input(0.8, Pose2::IDENTITY, true) });
-        assert_eq!((o.u_mps, o.state, o.reason), (0.0, NavState::Aborted, Reason::EStop));
+        assert_eq!(
+            (o.u_mps, o.omega_rad_s, o.state),
+            (0.0, 0.0, NavState::FollowRow)
+        );
+        let o = n.step(&NavInput {
+            estop: true,
+            ..input(0.8, Pose2::IDENTITY, true)
+        });
+        assert_eq!(
+            (o.u_mps, o.state, o.reason),
+            (0.0, NavState::Aborted, Reason::EStop)
+        );
         let o = n.step(&input(0.9, Pose2::IDENTITY, true));
         assert_eq!((o.u_mps, o.state), (0.0, NavState::Aborted));
     }

@@ -72,27 +72,48 @@ impl RobotGeometry {
         let h = 0.5 * self.track_m;
         let w = 0.5 * self.wheel_width_m;
         [
-            Contact { x_m: 0.0, y_m: h, radius_m: w },
-            Contact { x_m: 0.0, y_m: -h, radius_m: w },
+            Contact {
+                x_m: 0.0,
+                y_m: h,
+                radius_m: w,
+            },
+            Contact {
+                x_m: 0.0,
+                y_m: -h,
+                radius_m: w,
+            },
             self.caster,
         ]
     }
 
     /// The contacts' centres in the world for a robot at `pose`, with their radii.
     pub fn contacts_at(&self, pose: &Pose2) -> [(Point2<f64>, f64); 3] {
-        self.contacts().map(|c| (pose.transform_point(Point2::new(c.x_m, c.y_m)), c.radius_m))
+        self.contacts()
+            .map(|c| (pose.transform_point(Point2::new(c.x_m, c.y_m)), c.radius_m))
     }
 
     /// How far behind the axle the rearmost ground contact reaches (m, ≥ 0).
     pub fn rear_reach_m(&self) -> f64 {
-        self.contacts().iter().map(|c| -(c.x_m - c.radius_m)).fold(0.0, f64::max)
+        self.contacts()
+            .iter()
+            .map(|c| -(c.x_m - c.radius_m))
+            .fold(0.0, f64::max)
     }
 
     /// Check the numbers.
     pub fn validate(&self) -> Result<(), String> {
-        let pos = [self.wheel_radius_m, self.track_m, self.wheel_width_m, self.length_m, self.caster.radius_m];
+        let pos = [
+            self.wheel_radius_m,
+            self.track_m,
+            self.wheel_width_m,
+            self.length_m,
+            self.caster.radius_m,
+        ];
         if pos.iter().any(|v| !(v.is_finite() && *v > 0.0)) {
-            return Err("wheel_radius_m, track_m, wheel_width_m, length_m, caster.radius_m must be > 0".into());
+            return Err(
+                "wheel_radius_m, track_m, wheel_width_m, length_m, caster.radius_m must be > 0"
+                    .into(),
+            );
         }
         if !(self.caster.x_m.is_finite() && self.caster.y_m.is_finite()) {
             return Err("caster.x_m and caster.y_m must be finite".into());

@@ -37,7 +37,11 @@ impl RowController {
     /// ω_r of (3.11) for distance `d_m`, angle `theta_rad` and forward speed `u_mps`.
     pub fn omega(&self, d_m: f64, theta_rad: f64, u_mps: f64) -> f64 {
         let w = self.k1 * u_mps * (-self.k2 * (self.k3 * d_m).tanh() - theta_rad.sin());
-        if w.is_finite() { w.clamp(-self.omega_max_rad_s, self.omega_max_rad_s) } else { 0.0 }
+        if w.is_finite() {
+            w.clamp(-self.omega_max_rad_s, self.omega_max_rad_s)
+        } else {
+            0.0
+        }
     }
 
     /// The Lyapunov function (3.12).
@@ -61,7 +65,7 @@ impl RowController {
         if !(self.k2 > 0.0 && self.k2 < 1.0) {
             return Err("k2 must be in (0, 1): it is the sine of the approach angle".into());
         }
-        if !(self.omega_max_rad_s > 0.0) {
+        if self.omega_max_rad_s.is_nan() || self.omega_max_rad_s <= 0.0 {
             return Err("omega_max_rad_s must be > 0".into());
         }
         Ok(())
@@ -87,7 +91,11 @@ impl Default for MorroController {
 impl MorroController {
     /// ω_r of (3.3); sin θ/θ is evaluated by its series near 0 (the thesis's 0/0 concern, 3.6).
     pub fn omega(&self, d_m: f64, theta_rad: f64, u_mps: f64) -> f64 {
-        let sinc = if theta_rad.abs() < 1e-4 { 1.0 - theta_rad * theta_rad / 6.0 } else { theta_rad.sin() / theta_rad };
+        let sinc = if theta_rad.abs() < 1e-4 {
+            1.0 - theta_rad * theta_rad / 6.0
+        } else {
+            theta_rad.sin() / theta_rad
+        };
         let w = -self.k1 * u_mps * d_m * sinc - self.k2 * u_mps.abs() * theta_rad;
         if w.is_finite() { w } else { 0.0 }
     }

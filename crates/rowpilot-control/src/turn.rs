@@ -134,13 +134,23 @@ impl Turn {
             self.turned += angle_diff(yaw, self.last_yaw);
             self.last_yaw = yaw;
         } else {
-            return TurnCommand { u_mps: 0.0, omega_rad_s: 0.0, done: false };
+            return TurnCommand {
+                u_mps: 0.0,
+                omega_rad_s: 0.0,
+                done: false,
+            };
         }
         let remaining = self.remaining(config);
         if remaining <= config.tolerance_rad {
-            return TurnCommand { u_mps: 0.0, omega_rad_s: 0.0, done: true };
+            return TurnCommand {
+                u_mps: 0.0,
+                omega_rad_s: 0.0,
+                done: true,
+            };
         }
-        let mag = (config.kp * remaining).abs().clamp(config.omega_min_rad_s, config.omega_max_rad_s);
+        let mag = (config.kp * remaining)
+            .abs()
+            .clamp(config.omega_min_rad_s, config.omega_max_rad_s);
         let omega = self.direction.sign() * mag;
         let diameter = config.diameter_m.unwrap_or(track_m);
         TurnCommand {

@@ -18,19 +18,35 @@ pub struct WheelLimits {
 impl Default for WheelLimits {
     fn default() -> Self {
         // Dogmatix: 1 m/s at the rim, 0.5 m/s² (thesis 4.3: the Roboteq loop ramps the motors).
-        WheelLimits { max_rad_s: 3.7, max_accel_rad_s2: 1.85 }
+        WheelLimits {
+            max_rad_s: 3.7,
+            max_accel_rad_s2: 1.85,
+        }
     }
 }
 
 /// Wheel speeds (rad/s) for (u, ω) with the given geometry, (4.5)–(4.6).
-pub fn wheels_from_twist(wheel_radius_m: f64, track_m: f64, u_mps: f64, omega_rad_s: f64) -> (f64, f64) {
+pub fn wheels_from_twist(
+    wheel_radius_m: f64,
+    track_m: f64,
+    u_mps: f64,
+    omega_rad_s: f64,
+) -> (f64, f64) {
     let h = 0.5 * track_m * omega_rad_s;
     ((u_mps - h) / wheel_radius_m, (u_mps + h) / wheel_radius_m)
 }
 
 /// (u, ω) for wheel speeds (rad/s), (4.2)–(4.3).
-pub fn twist_from_wheels(wheel_radius_m: f64, track_m: f64, left_rad_s: f64, right_rad_s: f64) -> (f64, f64) {
-    (0.5 * wheel_radius_m * (left_rad_s + right_rad_s), wheel_radius_m / track_m * (right_rad_s - left_rad_s))
+pub fn twist_from_wheels(
+    wheel_radius_m: f64,
+    track_m: f64,
+    left_rad_s: f64,
+    right_rad_s: f64,
+) -> (f64, f64) {
+    (
+        0.5 * wheel_radius_m * (left_rad_s + right_rad_s),
+        wheel_radius_m / track_m * (right_rad_s - left_rad_s),
+    )
 }
 
 impl WheelLimits {
@@ -46,7 +62,11 @@ impl WheelLimits {
             l *= k;
             r *= k;
         }
-        let (pl, pr) = if previous.0.is_finite() && previous.1.is_finite() { previous } else { (0.0, 0.0) };
+        let (pl, pr) = if previous.0.is_finite() && previous.1.is_finite() {
+            previous
+        } else {
+            (0.0, 0.0)
+        };
         let (dl, dr) = (l - pl, r - pr);
         let dmax = dl.abs().max(dr.abs());
         let allowed = self.max_accel_rad_s2 * dt_s.max(0.0);
@@ -65,7 +85,10 @@ mod tests {
 
     #[test]
     fn limits_keep_curvature_and_bound_acceleration() {
-        let lim = WheelLimits { max_rad_s: 2.0, max_accel_rad_s2: 1.0 };
+        let lim = WheelLimits {
+            max_rad_s: 2.0,
+            max_accel_rad_s2: 1.0,
+        };
         let (l, r) = lim.apply((4.0, 2.0), (2.0, 1.0), 1.0);
         assert!((l - 2.0).abs() < 1e-12 && (r - 1.0).abs() < 1e-12);
         let (l, r) = lim.apply((2.0, 1.0), (0.0, 0.0), 0.1);

@@ -98,13 +98,21 @@ impl RowFilterConfig {
 
     /// Check the numbers: positive finite Q, R, P0 and gate scales.
     pub fn validate(&self) -> Result<(), String> {
-        for (name, v) in [("q_diag", &self.q_diag), ("r_diag", &self.r_diag), ("p0_diag", &self.p0_diag)] {
+        for (name, v) in [
+            ("q_diag", &self.q_diag),
+            ("r_diag", &self.r_diag),
+            ("p0_diag", &self.p0_diag),
+        ] {
             if v.iter().any(|x| !x.is_finite() || *x < 0.0) {
-                return Err(format!("{name}: every element must be a finite number >= 0"));
+                return Err(format!(
+                    "{name}: every element must be a finite number >= 0"
+                ));
             }
         }
-        if self.r_diag.iter().any(|x| *x == 0.0) && self.q_diag.iter().any(|x| *x == 0.0) {
-            return Err("q_diag and r_diag: an element may be 0 in one of them, not in both".into());
+        if (0..4).any(|i| self.r_diag[i] == 0.0 && self.q_diag[i] == 0.0) {
+            return Err(
+                "q_diag and r_diag: an element may be 0 in one of them, not in both".into(),
+            );
         }
         let g = &self.gate;
         if !(g.sigma_lateral_m > 0.0 && g.sigma_angle_rad > 0.0 && g.chi2 > 0.0) {
@@ -132,7 +140,10 @@ pub enum Outcome {
 impl Outcome {
     /// True if the measurement changed the estimate (a valid row pose update in the thesis's sense, 5.6.1).
     pub fn accepted(self) -> bool {
-        matches!(self, Outcome::Initialised | Outcome::Updated | Outcome::Reinitialised)
+        matches!(
+            self,
+            Outcome::Initialised | Outcome::Updated | Outcome::Reinitialised
+        )
     }
 }
 
@@ -246,8 +257,11 @@ impl RowFilter {
     /// Fold in one measured row `z` (in the filter's frame, e.g. odom), compared where the robot is (`anchor`,
     /// the robot's position in the same frame at the measurement's time).
     pub fn step(&mut self, z: &Line2, anchor: Point2<f64>) -> Update {
-        let finite =
-            z.point.x.is_finite() && z.point.y.is_finite() && z.yaw.is_finite() && anchor.x.is_finite() && anchor.y.is_finite();
+        let finite = z.point.x.is_finite()
+            && z.point.y.is_finite()
+            && z.yaw.is_finite()
+            && anchor.x.is_finite()
+            && anchor.y.is_finite();
         let mut upd = Update {
             outcome: Outcome::Invalid,
             lateral_innovation_m: 0.0,
@@ -315,7 +329,10 @@ mod tests {
     fn steady_state_gain_matches_the_thesis_ratio() {
         // With Q = 0.1, R = 10 the scalar steady-state gain solves P = (P+Q)R/(P+Q+R): K ≈ 0.095.
         let mut f = RowFilter::new(RowFilterConfig {
-            gate: GateConfig { enabled: false, ..Default::default() },
+            gate: GateConfig {
+                enabled: false,
+                ..Default::default()
+            },
             ..RowFilterConfig::thesis_method2()
         });
         let a = Point2::new(0.0, 0.0);
@@ -328,18 +345,33 @@ mod tests {
         let y = f.estimate().unwrap().signed_distance(Point2::new(0.0, 0.0));
         let pp = (0.1 + (0.01f64 + 4.0 * 0.1 * 10.0).sqrt() * 1.0) / 2.0; // P⁻ of the scalar Riccati equation
         let k = pp / (pp + 10.0);
-        assert!((-y - 0.1 * k).abs() < 2e-3, "moved {} expected {}", -y, 0.1 * k);
+        assert!(
+            (-y - 0.1 * k).abs() < 2e-3,
+            "moved {} expected {}",
+            -y,
+            0.1 * k
+        );
     }
 
     #[test]
     fn nan_measurements_are_ignored() {
         let mut f = RowFilter::new(RowFilterConfig::default());
         let a = Point2::new(0.0, 0.0);
-        assert_eq!(f.step(&Line2::new(f64::NAN, 0.0, 0.0), a).outcome, Outcome::Invalid);
+        assert_eq!(
+            f.step(&Line2::new(f64::NAN, 0.0, 0.0), a).outcome,
+            Outcome::Invalid
+        );
         assert!(f.estimate().is_none());
         f.step(&Line2::new(0.0, 0.0, 0.0), a);
-        assert_eq!(f.step(&Line2::new(0.0, 0.0, f64::INFINITY), a).outcome, Outcome::Invalid);
-        assert_eq!(f.step(&Line2::new(0.0, 0.0, 0.0), Point2::new(f64::NAN, 0.0)).outcome, Outcome::Invalid);
+        assert_eq!(
+            f.step(&Line2::new(0.0, 0.0, f64::INFINITY), a).outcome,
+            Outcome::Invalid
+        );
+        assert_eq!(
+            f.step(&Line2::new(0.0, 0.0, 0.0), Point2::new(f64::NAN, 0.0))
+                .outcome,
+            Outcome::Invalid
+        );
         assert!(f.estimate().unwrap().yaw.abs() < 1e-12);
     }
 

@@ -40,7 +40,11 @@ pub fn row_in_odom(row_base: &Line2, pose_odom_base: &Pose2) -> OdomMeasurement 
 }
 
 /// `row_base` seen at time `stamp`, expressed in odom with the pose from `tf` at that time.
-pub fn row_in_odom_at(row_base: &Line2, stamp: Stamp, tf: &TransformBuffer) -> Result<OdomMeasurement, MeasurementError> {
+pub fn row_in_odom_at(
+    row_base: &Line2,
+    stamp: Stamp,
+    tf: &TransformBuffer,
+) -> Result<OdomMeasurement, MeasurementError> {
     if !(row_base.point.x.is_finite() && row_base.point.y.is_finite() && row_base.yaw.is_finite()) {
         return Err(MeasurementError::NotFinite);
     }
@@ -58,10 +62,12 @@ mod tests {
         // Robot drives along +x at 1 m/s while turning its heading (yaw = 0.1 t).
         for i in 0..10u64 {
             let t = i as f64 * 0.1;
-            tf.insert(Stamp::from_secs_f64(t), Pose2::new(t, 0.0, 0.1 * t)).unwrap();
+            tf.insert(Stamp::from_secs_f64(t), Pose2::new(t, 0.0, 0.1 * t))
+                .unwrap();
         }
         // A row 0.5 m to the left of the robot, parallel to it, seen at t = 0.35 s.
-        let m = row_in_odom_at(&Line2::new(0.0, 0.5, 0.0), Stamp::from_secs_f64(0.35), &tf).unwrap();
+        let m =
+            row_in_odom_at(&Line2::new(0.0, 0.5, 0.0), Stamp::from_secs_f64(0.35), &tf).unwrap();
         let yaw = 0.035;
         assert!((m.anchor.x - 0.35).abs() < 1e-9);
         assert!((m.line.yaw - yaw).abs() < 1e-9);
@@ -73,7 +79,11 @@ mod tests {
             Err(MeasurementError::NoPose(LookupError::InFuture { .. }))
         ));
         assert_eq!(
-            row_in_odom_at(&Line2::new(f64::NAN, 0.5, 0.0), Stamp::from_secs_f64(0.3), &tf),
+            row_in_odom_at(
+                &Line2::new(f64::NAN, 0.5, 0.0),
+                Stamp::from_secs_f64(0.3),
+                &tf
+            ),
             Err(MeasurementError::NotFinite)
         );
     }

@@ -32,7 +32,10 @@ impl DiffDrive {
     /// (u, ω) from left and right wheel speeds (rad/s), (4.2)–(4.3).
     pub fn twist(&self, left_rad_s: f64, right_rad_s: f64) -> (f64, f64) {
         let r = self.wheel_radius_m;
-        (0.5 * r * (left_rad_s + right_rad_s), r / self.track_m * (right_rad_s - left_rad_s))
+        (
+            0.5 * r * (left_rad_s + right_rad_s),
+            r / self.track_m * (right_rad_s - left_rad_s),
+        )
     }
 
     /// Left and right wheel speeds (rad/s) for (u, ω), (4.5)–(4.6).
@@ -53,7 +56,9 @@ pub struct EncoderScale {
 
 impl Default for EncoderScale {
     fn default() -> Self {
-        EncoderScale { rad_s_per_unit: 0.0143 }
+        EncoderScale {
+            rad_s_per_unit: 0.0143,
+        }
     }
 }
 
@@ -182,17 +187,27 @@ impl Odometry {
     }
 
     /// Integrate wheel speeds (rad/s) over `dt_s`, with an optional gyro yaw rate (rad/s).
-    pub fn step_speeds(&mut self, left_rad_s: f64, right_rad_s: f64, gyro_rad_s: Option<f64>, dt_s: f64) -> Result<Twist, OdometryError> {
+    pub fn step_speeds(
+        &mut self,
+        left_rad_s: f64,
+        right_rad_s: f64,
+        gyro_rad_s: Option<f64>,
+        dt_s: f64,
+    ) -> Result<Twist, OdometryError> {
         if !(dt_s > 0.0 && dt_s.is_finite()) {
             return Err(OdometryError::BadDt(dt_s));
         }
-        if !(left_rad_s.is_finite() && right_rad_s.is_finite() && gyro_rad_s.is_none_or(f64::is_finite)) {
+        if !(left_rad_s.is_finite()
+            && right_rad_s.is_finite()
+            && gyro_rad_s.is_none_or(f64::is_finite))
+        {
             return Err(OdometryError::NotFinite);
         }
         let (u, w_wheels) = self.config.drive.twist(left_rad_s, right_rad_s);
         let mut w = w_wheels;
         if let Some(g) = gyro_rad_s {
-            let still = left_rad_s.abs() < self.config.still_rad_s && right_rad_s.abs() < self.config.still_rad_s;
+            let still = left_rad_s.abs() < self.config.still_rad_s
+                && right_rad_s.abs() < self.config.still_rad_s;
             if still {
                 self.gyro_bias += self.config.gyro_bias_rate * (g - self.gyro_bias);
             }
@@ -200,11 +215,20 @@ impl Odometry {
             w = (1.0 - k) * w_wheels + k * if still { 0.0 } else { g - self.gyro_bias };
         }
         self.integrate(u, w, dt_s);
-        Ok(Twist { u_mps: u, omega_rad_s: w })
+        Ok(Twist {
+            u_mps: u,
+            omega_rad_s: w,
+        })
     }
 
     /// Integrate absolute encoder counts (the first call only stores them).
-    pub fn step_counts(&mut self, left: i64, right: i64, gyro_rad_s: Option<f64>, dt_s: f64) -> Result<Twist, OdometryError> {
+    pub fn step_counts(
+        &mut self,
+        left: i64,
+        right: i64,
+        gyro_rad_s: Option<f64>,
+        dt_s: f64,
+    ) -> Result<Twist, OdometryError> {
         if !(dt_s > 0.0 && dt_s.is_finite()) {
             return Err(OdometryError::BadDt(dt_s));
         }
@@ -212,7 +236,12 @@ impl Odometry {
             return Ok(Twist::default());
         };
         let k = std::f64::consts::TAU / self.config.counts_per_rev / dt_s;
-        self.step_speeds(left.wrapping_sub(l0) as f64 * k, right.wrapping_sub(r0) as f64 * k, gyro_rad_s, dt_s)
+        self.step_speeds(
+            left.wrapping_sub(l0) as f64 * k,
+            right.wrapping_sub(r0) as f64 * k,
+            gyro_rad_s,
+            dt_s,
+        )
     }
 
     fn integrate(&mut self, u: f64, w: f64, dt: f64) {
@@ -267,7 +296,8 @@ mod tests {
         let (l, r) = d.wheels(0.5, 0.5);
         let mut o = Odometry::new(OdometryConfig::default(), Pose2::IDENTITY);
         for _ in 0..1000 {
-            o.step_speeds(l, r, None, std::f64::consts::TAU / 0.5 / 1000.0).unwrap();
+            o.step_speeds(l, r, None, std::f64::consts::TAU / 0.5 / 1000.0)
+                .unwrap();
         }
         let p = o.pose();
         assert!(p.x.abs() < 1e-9 && p.y.abs() < 1e-9 && p.yaw.abs() < 1e-9);
@@ -282,8 +312,11 @@ mod tests {
         // One wheel revolution on the right, none on the left, in 1 s.
         o.step_counts(1000, 4091, None, 1.0).unwrap();
         let mut s = Odometry::new(cfg, Pose2::IDENTITY);
-        s.step_speeds(0.0, std::f64::consts::TAU, None, 1.0).unwrap();
-        assert!((o.pose().x - s.pose().x).abs() < 1e-12 && (o.pose().yaw - s.pose().yaw).abs() < 1e-12);
+        s.step_speeds(0.0, std::f64::consts::TAU, None, 1.0)
+            .unwrap();
+        assert!(
+            (o.pose().x - s.pose().x).abs() < 1e-12 && (o.pose().yaw - s.pose().yaw).abs() < 1e-12
+        );
     }
 
     #[test]
@@ -311,10 +344,19 @@ mod tests {
     #[test]
     fn bad_input_leaves_the_pose_alone() {
         let mut o = Odometry::new(OdometryConfig::default(), Pose2::new(1.0, 2.0, 0.3));
-        assert_eq!(o.step_speeds(1.0, 1.0, None, 0.0), Err(OdometryError::BadDt(0.0)));
+        assert_eq!(
+            o.step_speeds(1.0, 1.0, None, 0.0),
+            Err(OdometryError::BadDt(0.0))
+        );
         assert!(o.step_speeds(1.0, 1.0, None, -1.0).is_err());
-        assert_eq!(o.step_speeds(f64::NAN, 1.0, None, 0.1), Err(OdometryError::NotFinite));
-        assert_eq!(o.step_speeds(1.0, 1.0, Some(f64::INFINITY), 0.1), Err(OdometryError::NotFinite));
+        assert_eq!(
+            o.step_speeds(f64::NAN, 1.0, None, 0.1),
+            Err(OdometryError::NotFinite)
+        );
+        assert_eq!(
+            o.step_speeds(1.0, 1.0, Some(f64::INFINITY), 0.1),
+            Err(OdometryError::NotFinite)
+        );
         assert_eq!(o.pose(), Pose2::new(1.0, 2.0, 0.3));
     }
 }

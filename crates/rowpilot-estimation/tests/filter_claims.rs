@@ -29,7 +29,10 @@ const SIGMA_ANG: f64 = 0.03;
 fn errors(line: &Line2, x: f64) -> (f64, f64) {
     let t = Line2::new(0.0, 0.0, 0.0);
     let foot = rowpilot_estimation::line_state::foot_of(line, Point2::new(x, 0.0));
-    (t.signed_distance(foot), rowpilot_core::angle::undirected_diff(line.yaw, 0.0))
+    (
+        t.signed_distance(foot),
+        rowpilot_core::angle::undirected_diff(line.yaw, 0.0),
+    )
 }
 
 struct Run {
@@ -42,7 +45,12 @@ struct Run {
 fn run(config: RowFilterConfig, outlier_rate: f64, seed: u64) -> Run {
     let mut rng = Rng(seed);
     let mut f = RowFilter::new(config);
-    let mut r = Run { raw_lat: vec![], raw_ang: vec![], est_lat: vec![], est_ang: vec![] };
+    let mut r = Run {
+        raw_lat: vec![],
+        raw_ang: vec![],
+        est_lat: vec![],
+        est_ang: vec![],
+    };
     for k in 0..3000 {
         let x = 0.03 * k as f64;
         let (mut lat, mut ang) = (SIGMA_LAT * rng.normal(), SIGMA_ANG * rng.normal());
@@ -79,7 +87,13 @@ fn max_abs(v: &[f64]) -> f64 {
 }
 
 fn ungated() -> RowFilterConfig {
-    RowFilterConfig { gate: GateConfig { enabled: false, ..Default::default() }, ..RowFilterConfig::default() }
+    RowFilterConfig {
+        gate: GateConfig {
+            enabled: false,
+            ..Default::default()
+        },
+        ..RowFilterConfig::default()
+    }
 }
 
 #[test]
@@ -89,7 +103,9 @@ fn filter_reduces_method1_noise_at_least_threefold() {
         let r = run(config, 0.0, 7);
         let (rl, el) = (std(&r.raw_lat), std(&r.est_lat));
         let (ra, ea) = (std(&r.raw_ang), std(&r.est_ang));
-        println!("lateral σ raw {rl:.4} m filtered {el:.4} m; heading σ raw {ra:.4} filtered {ea:.4} rad");
+        println!(
+            "lateral σ raw {rl:.4} m filtered {el:.4} m; heading σ raw {ra:.4} filtered {ea:.4} rad"
+        );
         assert!(rl / el >= 3.0, "lateral only {:.2}×", rl / el);
         assert!(ra / ea >= 3.0, "heading only {:.2}×", ra / ea);
     }
@@ -102,6 +118,9 @@ fn gating_keeps_gross_outliers_out() {
     let (g, p) = (max_abs(&gated.est_lat), max_abs(&plain.est_lat));
     println!("max lateral error with 5 % outliers: gated {g:.4} m, ungated {p:.4} m");
     assert!(g < 0.02, "gated filter pulled off by {g} m");
-    assert!(p > 0.02, "ungated filter should be pulled off by the outliers, max {p} m");
+    assert!(
+        p > 0.02,
+        "ungated filter should be pulled off by the outliers, max {p} m"
+    );
     assert!(p > 1.5 * g);
 }

@@ -25,7 +25,12 @@ pub enum Controller {
 
 impl Controller {
     /// All four, in the paper's order.
-    pub const ALL: [Controller; 4] = [Controller::Kinematic, Controller::Dynamic, Controller::AdaptiveDynamic, Controller::Mrac];
+    pub const ALL: [Controller; 4] = [
+        Controller::Kinematic,
+        Controller::Dynamic,
+        Controller::AdaptiveDynamic,
+        Controller::Mrac,
+    ];
 
     /// A short name.
     pub fn name(self) -> &'static str {
@@ -52,10 +57,19 @@ pub struct RunResult {
 }
 
 /// Track `periods` periods of `traj` with `controller` on a robot with true parameters `theta`.
-pub fn run(controller: Controller, theta: Theta, traj: FigureEight, periods: f64, dt: f64) -> RunResult {
+pub fn run(
+    controller: Controller,
+    theta: Theta,
+    traj: FigureEight,
+    periods: f64,
+    dt: f64,
+) -> RunResult {
     let a = 0.10;
     let plant = Unicycle { theta, a };
-    let kin = KinematicTracker { a, ..Default::default() };
+    let kin = KinematicTracker {
+        a,
+        ..Default::default()
+    };
     let mut dynamic = DynamicController::default();
     let mut est = GradientEstimator::new(THETA_HAT0, [1.0; 6]);
     let mut mrac = Mrac::default();
@@ -105,18 +119,34 @@ pub fn run(controller: Controller, theta: Theta, traj: FigureEight, periods: f64
     RunResult {
         rms_m: (sum / n.max(1) as f64).sqrt(),
         rms_last_period_m: (sum_last / k).sqrt(),
-        theta_hat: if controller == Controller::AdaptiveDynamic { est.theta } else { THETA_HAT0 },
+        theta_hat: if controller == Controller::AdaptiveDynamic {
+            est.theta
+        } else {
+            THETA_HAT0
+        },
         mrac_error_first_last: (controller == Controller::Mrac).then(|| {
-            ([(me_first[0] / k).sqrt(), (me_first[1] / k).sqrt()], [(me_last[0] / k).sqrt(), (me_last[1] / k).sqrt()])
+            (
+                [(me_first[0] / k).sqrt(), (me_first[1] / k).sqrt()],
+                [(me_last[0] / k).sqrt(), (me_last[1] / k).sqrt()],
+            )
         }),
     }
 }
 
 /// The estimator alone, driven by the kinematic controller on the figure eight: θ̂ over time (for Fig. 6).
-pub fn estimate_parameters(theta: Theta, traj: FigureEight, seconds: f64, dt: f64, gamma: [f64; 6]) -> Theta {
+pub fn estimate_parameters(
+    theta: Theta,
+    traj: FigureEight,
+    seconds: f64,
+    dt: f64,
+    gamma: [f64; 6],
+) -> Theta {
     let a = 0.10;
     let plant = Unicycle { theta, a };
-    let kin = KinematicTracker { a, ..Default::default() };
+    let kin = KinematicTracker {
+        a,
+        ..Default::default()
+    };
     let mut est = GradientEstimator::new(THETA_HAT0, gamma);
     let mut s = State::default();
     let n = (seconds / dt).round() as usize;

@@ -27,14 +27,27 @@ pub struct GradientEstimator {
 impl GradientEstimator {
     /// Start from θ̂0 with Γ = diag(gamma) and Λ(s) = s + 1.
     pub fn new(theta0: Theta, gamma: [f64; 6]) -> Self {
-        GradientEstimator { theta: theta0, gamma, lambda: 1.0, floor: 0.05, f: [0.0; 6] }
+        GradientEstimator {
+            theta: theta0,
+            gamma,
+            lambda: 1.0,
+            floor: 0.05,
+            f: [0.0; 6],
+        }
     }
 
     /// Fold in one step of length `dt`: the inputs ν_ref held over it and the measured ν = (u, ω) at its start
     /// and its end.
     pub fn update(&mut self, nu_ref: [f64; 2], nu_start: [f64; 2], nu_end: [f64; 2], dt: f64) {
-        let all = [nu_ref[0], nu_ref[1], nu_start[0], nu_start[1], nu_end[0], nu_end[1]];
-        if !(dt > 0.0) || !all.iter().all(|v| v.is_finite()) {
+        let all = [
+            nu_ref[0],
+            nu_ref[1],
+            nu_start[0],
+            nu_start[1],
+            nu_end[0],
+            nu_end[1],
+        ];
+        if dt.is_nan() || dt <= 0.0 || !all.iter().all(|v| v.is_finite()) {
             return;
         }
         let l = self.lambda;
@@ -42,7 +55,14 @@ impl GradientEstimator {
         let gain = (1.0 - decay) / l;
         let sig = |n: [f64; 2]| [n[0], n[1], n[1] * n[1], n[0] * n[1]];
         let (a, b) = (sig(nu_start), sig(nu_end));
-        let raw = [nu_ref[0], nu_ref[1], 0.5 * (a[0] + b[0]), 0.5 * (a[1] + b[1]), 0.5 * (a[2] + b[2]), 0.5 * (a[3] + b[3])];
+        let raw = [
+            nu_ref[0],
+            nu_ref[1],
+            0.5 * (a[0] + b[0]),
+            0.5 * (a[1] + b[1]),
+            0.5 * (a[2] + b[2]),
+            0.5 * (a[3] + b[3]),
+        ];
         for (f, x) in self.f.iter_mut().zip(raw) {
             *f = decay * *f + gain * x;
         }
@@ -59,7 +79,10 @@ impl GradientEstimator {
         let n22 = 1.0 + r2.iter().map(|a| a * a).sum::<f64>();
         let n12 = r1.iter().zip(&r2).map(|(a, b)| a * b).sum::<f64>();
         let det = n11 * n22 - n12 * n12;
-        let eps = [(n22 * e[0] - n12 * e[1]) / det, (n11 * e[1] - n12 * e[0]) / det];
+        let eps = [
+            (n22 * e[0] - n12 * e[1]) / det,
+            (n11 * e[1] - n12 * e[0]) / det,
+        ];
         for i in 0..6 {
             self.theta[i] += dt * self.gamma[i] * (r1[i] * eps[0] + r2[i] * eps[1]);
         }

@@ -20,13 +20,23 @@ pub struct KinematicTracker {
 
 impl Default for KinematicTracker {
     fn default() -> Self {
-        KinematicTracker { k: [1.0, 1.0], l: [0.5, 0.5], a: 0.10 }
+        KinematicTracker {
+            k: [1.0, 1.0],
+            l: [0.5, 0.5],
+            a: 0.10,
+        }
     }
 }
 
 impl KinematicTracker {
     /// (u_c, ω_c) for the robot at h = (x, y) with heading ψ and the reference position and velocity.
-    pub fn command(&self, h: (f64, f64), psi: f64, hd: (f64, f64), hd_dot: (f64, f64)) -> (f64, f64) {
+    pub fn command(
+        &self,
+        h: (f64, f64),
+        psi: f64,
+        hd: (f64, f64),
+        hd_dot: (f64, f64),
+    ) -> (f64, f64) {
         let (ex, ey) = (hd.0 - h.0, hd.1 - h.1);
         let vx = hd_dot.0 + self.l[0] * (self.k[0] / self.l[0] * ex).tanh();
         let vy = hd_dot.1 + self.l[1] * (self.k[1] / self.l[1] * ey).tanh();

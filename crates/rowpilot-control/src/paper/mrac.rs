@@ -32,7 +32,15 @@ pub struct MracChannel {
 impl MracChannel {
     /// A channel with the paper's initial gains 0.5 (Fig. 5).
     pub fn new(a_m: f64, gamma: [f64; 2]) -> Self {
-        MracChannel { a_m, b_m: a_m, gamma, leakage: [1e-4, 1e-4], k: 0.5, l: 0.5, y_m: 0.0 }
+        MracChannel {
+            a_m,
+            b_m: a_m,
+            gamma,
+            leakage: [1e-4, 1e-4],
+            k: 0.5,
+            l: 0.5,
+            y_m: 0.0,
+        }
     }
 
     /// The control r for measured `y` and the command `y_c`, then advance the model and the gains by `dt`.
@@ -62,13 +70,19 @@ pub struct Mrac {
 
 impl Default for Mrac {
     fn default() -> Self {
-        Mrac { u: MracChannel::new(5.0, [30.0, 30.0]), omega: MracChannel::new(5.0, [30.0, 30.0]) }
+        Mrac {
+            u: MracChannel::new(5.0, [30.0, 30.0]),
+            omega: MracChannel::new(5.0, [30.0, 30.0]),
+        }
     }
 }
 
 impl Mrac {
     /// (u_ref, ω_ref) for measured ν and the kinematic command ν_c.
     pub fn command(&mut self, nu: [f64; 2], nu_c: [f64; 2], dt: f64) -> [f64; 2] {
-        [self.u.step(nu[0], nu_c[0], dt), self.omega.step(nu[1], nu_c[1], dt)]
+        [
+            self.u.step(nu[0], nu_c[0], dt),
+            self.omega.step(nu[1], nu_c[1], dt),
+        ]
     }
 }

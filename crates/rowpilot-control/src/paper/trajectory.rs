@@ -11,7 +11,10 @@ pub struct FigureEight {
 
 impl Default for FigureEight {
     fn default() -> Self {
-        FigureEight { radius_m: 1.0, omega_rad_s: 0.3 }
+        FigureEight {
+            radius_m: 1.0,
+            omega_rad_s: 0.3,
+        }
     }
 }
 
