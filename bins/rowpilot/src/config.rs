@@ -14,6 +14,12 @@ pub struct SystemConfig {
     pub bus: BusSection,
     /// Recorder settings.
     pub recorder: RecorderSection,
+    /// The row Kalman filter (thesis 3.4).
+    pub filter: rowpilot_estimation::RowFilterConfig,
+    /// Wheel odometry (thesis 4.4).
+    pub odometry: rowpilot_estimation::OdometryConfig,
+    /// The state machine and its controllers (thesis 3.2, 5.6, 5.7).
+    pub nav: rowpilot_control::NavConfig,
 }
 
 /// `[bus]`.
@@ -83,6 +89,13 @@ impl Validate for SystemConfig {
                 "must be a positive number of seconds".into(),
             ));
         }
+        self.filter
+            .validate()
+            .map_err(|e| ("filter".to_string(), e))?;
+        self.odometry
+            .validate()
+            .map_err(|e| ("odometry".to_string(), e))?;
+        self.nav.validate().map_err(|e| ("nav".to_string(), e))?;
         Ok(())
     }
 }
@@ -132,5 +145,12 @@ mod tests {
         )
         .unwrap_err();
         assert!(e.to_string().starts_with("x.toml:2:"), "{e}");
+        let e =
+            rowpilot_config::from_str_validated::<SystemConfig>("[nav.row]\nk2 = 1.5\n", "x.toml")
+                .unwrap_err();
+        assert!(e.to_string().contains("k2"), "{e}");
+        let e = rowpilot_config::from_str_validated::<SystemConfig>("[filter]\nq = 1\n", "x.toml")
+            .unwrap_err();
+        assert!(e.to_string().contains("filter.q"), "{e}");
     }
 }

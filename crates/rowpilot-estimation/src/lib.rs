@@ -16,5 +16,7 @@ pub mod odometry;
 
 pub use kalman::{GateConfig, Health, Outcome, RowFilter, RowFilterConfig, Update};
 pub use line_state::LineState;
-pub use measurement::{MeasurementError, OdomMeasurement, row_in_odom, row_in_odom_at};
+pub use measurement::{
+    MeasurementError, OdomMeasurement, row_in_odom, row_in_odom_at, row_in_odom_fresh,
+};
 pub use odometry::{DiffDrive, EncoderScale, Odometry, OdometryConfig, OdometryError, Twist};

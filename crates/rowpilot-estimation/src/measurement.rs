@@ -28,6 +28,14 @@ pub enum MeasurementError {
     /// No pose for the measurement's time.
     #[error("no odometry pose at the measurement's time: {0}")]
     NoPose(#[from] LookupError),
+    /// Older than the allowed age (or from the future).
+    #[error("row measurement is {age_s:.3} s old, more than the allowed {max_age_s:.3} s")]
+    Stale {
+        /// Its age (s); negative if stamped in the future.
+        age_s: f64,
+        /// The limit (s).
+        max_age_s: f64,
+    },
 }
 
 /// `row_base` (in base_link) seen at `pose_odom_base`, expressed in odom.
@@ -50,6 +58,22 @@ pub fn row_in_odom_at(
     }
     let pose = tf.lookup(stamp)?;
     Ok(row_in_odom(row_base, &pose))
+}
+
+/// [`row_in_odom_at`], but refusing a measurement older than `max_age_s` at time `now` (a frame that sat in a
+/// queue describes where the robot was, and a controller must not steer on it).
+pub fn row_in_odom_fresh(
+    row_base: &Line2,
+    stamp: Stamp,
+    now: Stamp,
+    max_age_s: f64,
+    tf: &TransformBuffer,
+) -> Result<OdomMeasurement, MeasurementError> {
+    let age_s = now.as_secs_f64() - stamp.as_secs_f64();
+    if !(0.0..=max_age_s).contains(&age_s) {
+        return Err(MeasurementError::Stale { age_s, max_age_s });
+    }
+    row_in_odom_at(row_base, stamp, tf)
 }
 
 #[cfg(test)]

@@ -14,12 +14,18 @@ use rowpilot_core::{Pose2, angle::wrap_pi};
 
 /// Differential-drive geometry.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Deserialize)]
-#[serde(deny_unknown_fields)]
+#[serde(deny_unknown_fields, default)]
 pub struct DiffDrive {
     /// Wheel radius r (m).
     pub wheel_radius_m: f64,
     /// Wheel track d, the distance between the wheels' contact lines (m).
     pub track_m: f64,
+}
+
+impl Default for DiffDrive {
+    fn default() -> Self {
+        DiffDrive::DOGMATIX
+    }
 }
 
 impl DiffDrive {
@@ -48,7 +54,7 @@ impl DiffDrive {
 
 /// Motor-controller speed units ↔ wheel angular speed (4.1).
 #[derive(Clone, Copy, Debug, PartialEq, serde::Deserialize)]
-#[serde(deny_unknown_fields)]
+#[serde(deny_unknown_fields, default)]
 pub struct EncoderScale {
     /// Wheel rad/s per encoder speed unit (thesis: 0.0143).
     pub rad_s_per_unit: f64,
