@@ -485,7 +485,7 @@ impl Field {
         }
         let nstones = rng.poisson(spec.soil.stones_per_m2 * (xmax - xmin) * (ymax - ymin));
         let stones = (0..nstones)
-            .map(|_| (rng.range(xmin, xmax), rng.range(ymin, ymax), rng.range(0.01, 0.05), rng.range(0.7, 1.3) as f32))
+            .map(|_| (rng.range(xmin, xmax), rng.range(ymin, ymax), rng.range(0.008, 0.03), rng.range(0.7, 1.2) as f32))
             .collect();
         Field { spec: spec.clone(), seed, bed_spacing_m: bed, rows, plants, stones, bounds: [xmin, ymin, xmax, ymax] }
     }

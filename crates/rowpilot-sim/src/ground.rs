@@ -18,20 +18,33 @@ pub const TILE: usize = 256;
 /// Mip levels (0 = full resolution).
 pub const LEVELS: usize = 5;
 
-/// One tile's texels, level after level (RGB8).
+/// One tile's texels, level after level, as RGBX (4 bytes) in 8 × 8-texel blocks, so that both image rows
+/// (which run across the field) and image columns read neighbouring texels from the same cache lines.
 pub struct Tile {
     data: Vec<u8>,
     offsets: [usize; LEVELS],
 }
 
 impl Tile {
+    /// The texels of level `level` (see [`block_index`]).
+    #[inline]
+    pub fn level(&self, level: usize) -> &[u8] {
+        let side = TILE >> level;
+        &self.data[self.offsets[level]..self.offsets[level] + side * side * 4]
+    }
+
     /// The RGB of texel (i, j) of level `level` (i along x, j along y).
     #[inline]
     pub fn texel(&self, level: usize, i: usize, j: usize) -> [u8; 3] {
-        let side = TILE >> level;
-        let o = self.offsets[level] + (j * side + i) * 3;
+        let o = self.offsets[level] + block_index(TILE >> level, i, j) * 4;
         [self.data[o], self.data[o + 1], self.data[o + 2]]
     }
+}
+
+/// Index of texel (i, j) in a level of `side` texels stored in 8 × 8 blocks.
+#[inline(always)]
+pub fn block_index(side: usize, i: usize, j: usize) -> usize {
+    (((j >> 3) * (side >> 3) + (i >> 3)) << 6) | ((j & 7) << 3) | (i & 7)
 }
 
 /// The texture of a field.
@@ -46,6 +59,7 @@ pub struct Ground {
     outside: [u8; 3],
     shadow: Option<[f64; 2]>,
     generated: usize,
+    gain: f32,
 }
 
 fn value_noise(seed: u64, x: f64, y: f64) -> f32 {
@@ -60,8 +74,9 @@ fn value_noise(seed: u64, x: f64, y: f64) -> f32 {
 }
 
 impl Ground {
-    /// The texture of `field` (nothing generated yet).
-    pub fn new(field: Field) -> Self {
+    /// The texture of `field` (nothing generated yet), with the camera's exposure × the scene's brightness
+    /// `gain` applied to every texel (so the renderer does not have to, per pixel).
+    pub fn new(field: Field, gain: f64) -> Self {
         let [xmin, ymin, xmax, ymax] = field.bounds;
         let side = TILE as f64 * RES_M;
         let nx = ((xmax - xmin) / side).ceil().max(1.0) as usize;
@@ -93,7 +108,8 @@ impl Ground {
         for (k, s) in field.stones.iter().enumerate() {
             bucket(&mut stone_buckets, k, s.0, s.1, s.2);
         }
-        let outside = field.spec.soil.color;
+        let gain = gain as f32;
+        let outside = field.spec.soil.color.map(|c| (c as f32 * gain).clamp(0.0, 255.0) as u8);
         Ground {
             field,
             origin: [xmin, ymin],
@@ -105,6 +121,7 @@ impl Ground {
             outside,
             shadow,
             generated: 0,
+            gain,
         }
     }
 
@@ -142,6 +159,26 @@ impl Ground {
             self.generated += 1;
         }
         Some(k)
+    }
+
+    /// Generate every tile overlapping the world rectangle [x0, x1] × [y0, y1].
+    pub fn ensure_rect(&mut self, x0: f64, y0: f64, x1: f64, y1: f64) {
+        let side = TILE as f64 * RES_M;
+        let t = |v: f64, o: f64, n: usize| (((v - o) / side).floor().clamp(-1.0, n as f64)) as i64;
+        for ty in t(y0, self.origin[1], self.ny)..=t(y1, self.origin[1], self.ny) {
+            for tx in t(x0, self.origin[0], self.nx)..=t(x1, self.origin[0], self.nx) {
+                self.ensure(tx, ty);
+            }
+        }
+    }
+
+    /// The tile (tx, ty) if it has been generated.
+    #[inline]
+    pub fn get(&self, tx: i64, ty: i64) -> Option<&Tile> {
+        if tx < 0 || ty < 0 || tx as usize >= self.nx || ty as usize >= self.ny {
+            return None;
+        }
+        self.tiles[ty as usize * self.nx + tx as usize].as_deref()
     }
 
     /// The tile in `slot` (from [`Ground::ensure`]).
@@ -206,7 +243,7 @@ impl Ground {
             let (sx, sy, sr, shade) = f.stones[s as usize];
             self.fill(&mut img, x0, y0, sx, sy, sr, |_, _, d2| {
                 let k = shade * (0.9 + 0.2 * (1.0 - d2 as f32));
-                Some([150.0 * k, 145.0 * k, 135.0 * k])
+                Some([122.0 * k, 117.0 * k, 108.0 * k])
             });
         }
         // Bands (lab).
@@ -271,14 +308,20 @@ impl Ground {
         let mut total = 0;
         for (l, o) in offsets.iter_mut().enumerate() {
             *o = total;
-            total += (TILE >> l) * (TILE >> l) * 3;
+            total += (TILE >> l) * (TILE >> l) * 4;
         }
         let mut data = vec![0u8; total];
         let mut cur = img;
         let mut side = TILE;
         for (l, off) in offsets.iter().enumerate() {
-            for (k, v) in cur.iter().enumerate() {
-                data[off + k] = v.clamp(0.0, 255.0) as u8;
+            for j in 0..side {
+                for i in 0..side {
+                    let src = (j * side + i) * 3;
+                    let dst = off + block_index(side, i, j) * 4;
+                    for c in 0..3 {
+                        data[dst + c] = (cur[src + c] * self.gain).clamp(0.0, 255.0) as u8;
+                    }
+                }
             }
             if l + 1 < LEVELS {
                 let half = side / 2;

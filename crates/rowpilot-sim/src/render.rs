@@ -12,7 +12,6 @@
 //! share one camera model.
 
 use crate::ground::{Ground, LEVELS, RES_M, TILE};
-use crate::rng::hash2;
 use nalgebra::{Isometry3, Point3, UnitQuaternion, Vector3};
 use rowpilot_vision::geometry::{Intrinsics, PinholeCamera};
 
@@ -91,7 +90,10 @@ pub struct Renderer {
     pub spec: CameraSpec,
     /// The camera (optical frame in base_link).
     pub camera: PinholeCamera,
+    /// Exposure × brightness for the sky (the ground texture has it baked in, see `Ground::new`).
     lut: [u8; 256],
+    /// Per-pixel noise, already scaled to the requested standard deviation.
+    noise: Vec<i8>,
     accum: Vec<u16>,
 }
 
@@ -105,7 +107,9 @@ impl Renderer {
         for (i, v) in lut.iter_mut().enumerate() {
             *v = (i as f64 * k).round().clamp(0.0, 255.0) as u8;
         }
-        Renderer { spec, camera, lut, accum: Vec::new() }
+        let amp = spec.noise / 32.0;
+        let noise = NOISE.iter().map(|n| (*n as f64 * amp).round().clamp(-127.0, 127.0) as i8).collect();
+        Renderer { spec, camera, lut, noise, accum: Vec::new() }
     }
 
     /// Bytes of one RGB frame.
@@ -125,7 +129,7 @@ impl Renderer {
     ) {
         let n = self.spec.motion_blur_samples.max(1) as usize;
         if n == 1 {
-            self.render_one(ground, &base_pose_at(0.5), shadow, frame, out);
+            self.render_one(ground, &base_pose_at(1.0), shadow, frame, out);
             return;
         }
         let len = self.frame_len();
@@ -151,79 +155,185 @@ impl Renderer {
         let cam = base_pose * self.camera.pose;
         let c = cam.translation.vector;
         let rot = cam.rotation.to_rotation_matrix();
-        let k = &self.camera.intrinsics;
-        // Ray of pixel (u, v) in the optical frame: ((u − cx − s·(v − cy)/fy)/fx, (v − cy)/fy, 1).
-        let du = rot * Vector3::new(1.0 / k.fx, 0.0, 0.0);
-        let origin = ground.origin();
-        let outside = ground.outside_color();
-        let sky_top = [150u8, 175, 205];
-        let sky_bottom = [205u8, 215, 225];
-        let noise = self.spec.noise;
-        let lut = &self.lut;
+        let k = self.camera.intrinsics;
         let ray = |u: f64, v: f64| {
             let yv = (v - k.cy) / k.fy;
             rot * Vector3::new((u - k.cx - k.skew * yv) / k.fx, yv, 1.0)
         };
-        let hit = |d: Vector3<f64>| (d.z < -1e-9).then(|| {
+        // Ground is drawn up to MAX_RANGE_M; farther is the outside colour, rays above the horizon the sky.
+        const MAX_RANGE_M: f64 = 60.0;
+        let hit = |d: Vector3<f64>| -> Option<[f64; 2]> {
+            if d.z >= -1e-9 || c.z <= 0.0 {
+                return None;
+            }
             let s = -c.z / d.z;
-            [c.x + s * d.x, c.y + s * d.y]
+            let g = [c.x + s * d.x, c.y + s * d.y];
+            ((g[0] - c.x).hypot(g[1] - c.y) <= MAX_RANGE_M).then_some(g)
+        };
+        // Phase 1: generate every tile the view can touch (the footprint's bounding box, sampled on a grid).
+        let (mut x0, mut y0, mut x1, mut y1) = (f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY);
+        for j in 0..=16 {
+            for i in 0..=16 {
+                if let Some(g) = hit(ray(i as f64 * (w - 1) as f64 / 16.0, j as f64 * (h - 1) as f64 / 16.0)) {
+                    x0 = x0.min(g[0]);
+                    y0 = y0.min(g[1]);
+                    x1 = x1.max(g[0]);
+                    y1 = y1.max(g[1]);
+                }
+            }
+        }
+        if x0.is_finite() {
+            ground.ensure_rect(x0 - 0.1, y0 - 0.1, x1 + 0.1, y1 + 0.1);
+        }
+        let ground: &Ground = ground;
+        // Phase 2: pixels.
+        let origin = ground.origin();
+        let outside = ground.outside_color();
+        let sky_top = [150.0f32, 175.0, 205.0];
+        let sky_bottom = [205.0f32, 215.0, 225.0];
+        let lut = &self.lut;
+        let inv_res = 1.0 / RES_M;
+        let mask = TILE as i64 - 1;
+        let shadow_bbox = shadow.map(|q| {
+            let (mut a, mut b) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
+            for p in q {
+                a = [a[0].min(p[0]), a[1].min(p[1])];
+                b = [b[0].max(p[0]), b[1].max(p[1])];
+            }
+            [a[0], a[1], b[0], b[1]]
         });
         for v in 0..h {
             let row = &mut out[v * w * 3..(v + 1) * w * 3];
-            // Mip level from the ground footprint of a pixel at the row's centre.
-            let level = {
-                let (g0, gu, gv) = (hit(ray(k.cx, v as f64)), hit(ray(k.cx + 1.0, v as f64)), hit(ray(k.cx, v as f64 + 1.0)));
-                match (g0, gu, gv) {
-                    (Some(a), Some(b), Some(cc)) => {
-                        let fp = ((a[0] - b[0]).hypot(a[1] - b[1])).max((a[0] - cc[0]).hypot(a[1] - cc[1]));
-                        ((fp / RES_M).max(1.0).log2().round() as usize).min(LEVELS - 1)
-                    }
-                    _ => LEVELS - 1,
+            let level = match (hit(ray(k.cx, v as f64)), hit(ray(k.cx + 1.0, v as f64)), hit(ray(k.cx, v as f64 + 1.0))) {
+                (Some(a), Some(b), Some(cc)) => {
+                    let fp = ((a[0] - b[0]).hypot(a[1] - b[1])).max((a[0] - cc[0]).hypot(a[1] - cc[1]));
+                    ((fp / RES_M).max(1.0).log2().round() as usize).min(LEVELS - 1)
                 }
+                _ => LEVELS - 1,
             };
+            let side = TILE >> level;
             let d0 = ray(0.0, v as f64);
-            let mut rng = hash2(frame, v as u64) | 1;
-            let mut cached: (i64, i64) = (i64::MIN, i64::MIN);
-            let mut slot: Option<usize> = None;
-            for u in 0..w {
-                let d = d0 + du * u as f64;
-                let mut px = if d.z < -1e-9 {
-                    let s = -c.z / d.z;
-                    let gx = c.x + s * d.x;
-                    let gy = c.y + s * d.y;
-                    let ix = ((gx - origin[0]) / RES_M).floor() as i64;
-                    let iy = ((gy - origin[1]) / RES_M).floor() as i64;
-                    let key = (ix >> 8, iy >> 8);
-                    if key != cached {
-                        cached = key;
-                        slot = ground.ensure(key.0, key.1);
-                    }
-                    let mask = TILE as i64 - 1;
-                    let mut texel = match slot {
-                        Some(t) => ground.slot(t).texel(level, ((ix & mask) as usize) >> level, ((iy & mask) as usize) >> level),
-                        None => outside,
-                    };
-                    if let Some(q) = shadow
-                        && inside(q, gx, gy)
-                    {
-                        texel = texel.map(|t| (t as u32 * 140 / 256) as u8);
-                    }
-                    texel
-                } else {
-                    let t = (v as f64 / h as f64).clamp(0.0, 1.0);
-                    [0, 1, 2].map(|i| (sky_top[i] as f64 * (1.0 - t) + sky_bottom[i] as f64 * t) as u8)
-                };
-                px = px.map(|p| lut[p as usize]);
-                if noise > 0.0 {
-                    // Two uniforms summed: triangular noise with the requested standard deviation.
-                    rng ^= rng << 13;
-                    rng ^= rng >> 7;
-                    rng ^= rng << 17;
-                    let a = (rng & 0xFFFF) as f64 / 65536.0 + ((rng >> 16) & 0xFFFF) as f64 / 65536.0 - 1.0;
-                    let n = a * noise * 2.449;
-                    px = px.map(|p| (p as f64 + n).round().clamp(0.0, 255.0) as u8);
+            let dd = ray(1.0, v as f64) - d0;
+            let sky = {
+                let t = (v as f32 / h as f32).clamp(0.0, 1.0);
+                [0, 1, 2].map(|i| lut[(sky_top[i] * (1.0 - t) + sky_bottom[i] * t) as usize])
+            };
+            let tx_a = (c.x - origin[0]) * inv_res;
+            let ty_a = (c.y - origin[1]) * inv_res;
+            let (cz, max2) = (c.z, (MAX_RANGE_M * inv_res).powi(2));
+            let mut cached = (i64::MIN, i64::MIN);
+            let mut texels: Option<&[u8]> = None;
+            let row_in_shadow = shadow_bbox.is_some_and(|b| match (hit(d0), hit(d0 + dd * (w - 1) as f64)) {
+                (Some(a), Some(e)) => !(a[0].max(e[0]) < b[0] || a[0].min(e[0]) > b[2] || a[1].max(e[1]) < b[1] || a[1].min(e[1]) > b[3]),
+                _ => true,
+            });
+            let nidx = (crate::rng::hash2(frame, v as u64) as usize) % (NOISE_LEN - 3 * w);
+            let noise = &self.noise[..];
+            // Exact texel coordinates of pixel u, or None for sky / beyond the range.
+            let exact = |u: f64| -> Option<(f64, f64)> {
+                let dz = d0.z + dd.z * u;
+                if dz >= -1e-9 || cz <= 0.0 {
+                    return None;
                 }
-                row[u * 3..u * 3 + 3].copy_from_slice(&px);
+                let s = -cz / dz * inv_res;
+                let fx = tx_a + s * (d0.x + dd.x * u);
+                let fy = ty_a + s * (d0.y + dd.y * u);
+                ((fx - tx_a).powi(2) + (fy - ty_a).powi(2) <= max2).then_some((fx, fy))
+            };
+            // The depth of a ray changes along an image row only with the camera's roll; when it is constant the
+            // chord is exact over the whole row, otherwise spans of 32 pixels keep the error far below a texel.
+            let span = if (dd.z * w as f64).abs() < 1e-6 * d0.z.abs().max(1e-9) { w } else { 32 };
+            const FRAC: f64 = 65536.0;
+            let mut u = 0;
+            while u < w {
+                let n = span.min(w - u);
+                let a = exact(u as f64);
+                let b = exact((u + n) as f64);
+                // Within a span the perspective mapping is replaced by its chord (exact at the ends; the depth
+                // barely changes along an image row, so the error is far below a texel), stepped in 16.16 fixed
+                // point: no division per pixel.
+                let fixed = match (a, b) {
+                    (Some(a), Some(b)) => Some((
+                        (a.0 * FRAC) as i64,
+                        (a.1 * FRAC) as i64,
+                        ((b.0 - a.0) * FRAC / n as f64) as i64,
+                        ((b.1 - a.1) * FRAC / n as f64) as i64,
+                    )),
+                    _ => None,
+                };
+                // Fast path: the whole span in one generated tile, no shadow: integer stepping only.
+                if let Some((x0, y0, sx, sy)) = fixed {
+                    let (xe, ye) = (x0 + sx * (n as i64 - 1), y0 + sy * (n as i64 - 1));
+                    let (k0, k1) = (((x0 >> 16) >> 8, (y0 >> 16) >> 8), ((xe >> 16) >> 8, (ye >> 16) >> 8));
+                    let tile = if k0 == k1 { ground.get(k0.0, k0.1) } else { None };
+                    if let Some(tile) = tile
+                        && !row_in_shadow
+                    {
+                        let t = tile.level(level);
+                        let out = &mut row[u * 3..(u + n) * 3];
+                        let (mut fxp, mut fyp) = (x0, y0);
+                        let (sh, lmask) = (16 + level as u32, (side - 1) as i64);
+                        let blocks = side >> 3;
+                        for px in out.chunks_exact_mut(3) {
+                            let (i, j) = (((fxp >> sh) & lmask) as usize, ((fyp >> sh) & lmask) as usize);
+                            let o = ((((j >> 3) * blocks + (i >> 3)) << 6) | ((j & 7) << 3) | (i & 7)) * 4;
+                            let q: [u8; 4] = t[o..o + 4].try_into().expect("4 bytes");
+                            px.copy_from_slice(&q[..3]);
+                            fxp += sx;
+                            fyp += sy;
+                        }
+                        u += n;
+                        continue;
+                    }
+                }
+                for k in 0..n {
+                    let pu = u + k;
+                    let coords = match fixed {
+                        Some((x0, y0, sx, sy)) => {
+                            let fxp = x0 + sx * k as i64;
+                            let fyp = y0 + sy * k as i64;
+                            Some((fxp >> 16, fyp >> 16))
+                        }
+                        None => exact(pu as f64).map(|(fx, fy)| (ffloor(fx), ffloor(fy))),
+                    };
+                    let px = match coords {
+                        Some((ix, iy)) => {
+                            let key = (ix >> 8, iy >> 8);
+                            if key != cached {
+                                cached = key;
+                                texels = ground.get(key.0, key.1).map(|t| t.level(level));
+                            }
+                            let mut texel = match texels {
+                                Some(t) => {
+                                    let o = crate::ground::block_index(side, ((ix & mask) >> level) as usize, ((iy & mask) >> level) as usize) * 4;
+                                    let q: [u8; 4] = t[o..o + 4].try_into().expect("4 bytes");
+                                    [q[0], q[1], q[2]]
+                                }
+                                None => outside,
+                            };
+                            if row_in_shadow
+                                && let Some(q) = shadow
+                                && inside(q, origin[0] + (ix as f64 + 0.5) * RES_M, origin[1] + (iy as f64 + 0.5) * RES_M)
+                            {
+                                texel = texel.map(|t| (t as u32 * 140 / 256) as u8);
+                            }
+                            texel
+                        }
+                        None => {
+                            if exact_dz_is_ground(d0.z + dd.z * pu as f64, cz) { outside } else { sky }
+                        }
+                    };
+                    let o = pu * 3;
+                    row[o..o + 3].copy_from_slice(&px);
+                }
+                u += n;
+            }
+            // Sensor noise, per byte, in one pass the compiler vectorises.
+            if self.spec.noise > 0.0 {
+                let noise_row = &noise[nidx..nidx + row.len()];
+                for (o, n) in row.iter_mut().zip(noise_row) {
+                    *o = (*o as i16 + *n as i16).clamp(0, 255) as u8;
+                }
             }
         }
     }
@@ -234,6 +344,27 @@ impl Renderer {
         self.camera.project([b.x, b.y, b.z])
     }
 }
+
+/// A ray with this direction z-component hits the ground (beyond the drawn range) rather than the sky.
+#[inline]
+fn exact_dz_is_ground(dz: f64, cz: f64) -> bool {
+    dz < -1e-9 && cz > 0.0
+}
+
+/// floor() without a libm call (x86-64's baseline has no SSE4.1 round instruction).
+#[inline(always)]
+fn ffloor(x: f64) -> i64 {
+    let i = x as i64;
+    if (i as f64) > x { i - 1 } else { i }
+}
+
+const NOISE_LEN: usize = 1 << 17;
+
+/// Zero-mean noise with standard deviation 32 (triangular), a fixed table indexed from a per-row hash.
+static NOISE: std::sync::LazyLock<Vec<i8>> = std::sync::LazyLock::new(|| {
+    let mut r = crate::rng::Rng::new(0x401CE, 0);
+    (0..NOISE_LEN).map(|_| ((r.uniform() + r.uniform() - 1.0) * 32.0 * 2.449).round().clamp(-127.0, 127.0) as i8).collect()
+});
 
 fn inside(q: &Quad, x: f64, y: f64) -> bool {
     (0..4).all(|i| {
