@@ -30,7 +30,6 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     println!("render: first {:.2} ms (generates {} tiles), then {:.2} ms", first.as_secs_f64() * 1e3, sim.tiles_generated(), t10.as_secs_f64() * 1e3);
     let (w, h) = sim.image_size();
     image::save_buffer(&out, &img, w as u32, h as u32, image::ColorType::Rgb8)?;
-    println!("fast {}", rowpilot_sim::render::FAST.load(std::sync::atomic::Ordering::Relaxed));
     println!("pose {:?} truth {:?}", sim.pose(), sim.truth());
     Ok(())
 }
