@@ -5,6 +5,8 @@ mod calibrate;
 mod config;
 mod detect;
 mod hist;
+mod plot;
+mod simrun;
 
 use clap::{Args, Parser, Subcommand};
 use config::SystemConfig;
@@ -38,6 +40,8 @@ enum Command {
     Calibrate(calibrate::CalibrateArgs),
     /// Per-stage timings of the vision pipelines on frames (JSON), for tests/bench/vs_opencv.py.
     BenchVision(bench::BenchArgs),
+    /// Drive a simulated field with the whole system in lock-step and report (the default command).
+    Sim(simrun::SimArgs),
     /// Check configuration files: parse, validate, and report the first error with file, line and key.
     CheckConfig {
         /// Files to check.
@@ -87,15 +91,8 @@ fn main() -> ExitCode {
 fn run(cli: Cli) -> Result<(), Box<dyn std::error::Error>> {
     let cfg = SystemConfig::load(cli.config.as_deref())?;
     match cli.command {
-        None => {
-            println!(
-                "rowpilot {}: the foundation is in place (bus, recorder, configuration).\n\
-                 The whole-field simulation run that `cargo run --release` will start is not built yet.\n\
-                 Try `rowpilot --help`.",
-                env!("CARGO_PKG_VERSION")
-            );
-            Ok(())
-        }
+        None => sim_exit(simrun::run(&simrun::SimArgs::default(), &cfg)?),
+        Some(Command::Sim(a)) => sim_exit(simrun::run(&a, &cfg)?),
         Some(Command::CheckConfig { files }) => {
             for f in &files {
                 SystemConfig::load(Some(f))?;
@@ -140,6 +137,14 @@ fn run(cli: Cli) -> Result<(), Box<dyn std::error::Error>> {
             );
             Ok(())
         }
+    }
+}
+
+fn sim_exit(success: bool) -> Result<(), Box<dyn std::error::Error>> {
+    if success {
+        Ok(())
+    } else {
+        Err("the run did not complete the field (see summary.json)".into())
     }
 }
 

@@ -19,8 +19,11 @@
 //! * **Gating.** Because Q and R are not physical, the gate uses its own physical scales: the normalised
 //!   innovation squared NIS = (e_lat/σ_lat)² + (e_α/σ_α)² of the aligned measurement; above `chi2` the
 //!   measurement is rejected and the estimate is left alone, so a few false detections (a weed row, the
-//!   neighbouring row) do not move it. After `max_consecutive_rejections` rejections in a row the filter
-//!   re-initialises on the measurement: persistent disagreement means the estimate, not the camera, is wrong.
+//!   neighbouring row) do not move it. Optionally (`max_consecutive_rejections` > 0) the filter re-initialises
+//!   on the measurement after that many rejections in a row: persistent disagreement can mean the estimate is
+//!   wrong. It is off by default: at the end of a row the camera sees only the neighbouring beds, and
+//!   re-initialising there steers the robot onto the wrong row (seen in the simulated field runs); the state
+//!   machine resets the filter whenever a new row is entered instead.
 //! * **Health.** Exponentially weighted means of NIS and of the rejection rate, for the state machine.
 //!
 //! Everything is fixed-size (nalgebra static matrices): no allocation.
@@ -41,7 +44,7 @@ pub struct GateConfig {
     pub sigma_angle_rad: f64,
     /// NIS threshold (χ² with 2 degrees of freedom; 13.8 is the 99.9 % quantile).
     pub chi2: f64,
-    /// Rejections in a row after which the filter re-initialises on the measurement.
+    /// Rejections in a row after which the filter re-initialises on the measurement (0 = never).
     pub max_consecutive_rejections: u32,
 }
 
@@ -52,7 +55,7 @@ impl Default for GateConfig {
             sigma_lateral_m: 0.04,
             sigma_angle_rad: 0.05,
             chi2: 13.8,
-            max_consecutive_rejections: 8,
+            max_consecutive_rejections: 0,
         }
     }
 }
@@ -289,7 +292,9 @@ impl RowFilter {
             self.health.rejected += 1;
             self.health.consecutive_rejections += 1;
             self.note(nis, true);
-            if self.health.consecutive_rejections >= g.max_consecutive_rejections.max(1) {
+            if g.max_consecutive_rejections > 0
+                && self.health.consecutive_rejections >= g.max_consecutive_rejections
+            {
                 self.init(z, anchor);
                 upd.outcome = Outcome::Reinitialised;
             } else {
@@ -388,8 +393,10 @@ mod tests {
     }
 
     #[test]
-    fn persistent_disagreement_reinitialises() {
-        let mut f = RowFilter::new(RowFilterConfig::default());
+    fn persistent_disagreement_reinitialises_when_enabled() {
+        let mut cfg = RowFilterConfig::default();
+        cfg.gate.max_consecutive_rejections = 8;
+        let mut f = RowFilter::new(cfg);
         let a = Point2::new(0.0, 0.0);
         f.step(&Line2::new(0.0, 0.0, 0.0), a);
         let mut outcomes = Vec::new();

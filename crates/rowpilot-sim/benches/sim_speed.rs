@@ -8,9 +8,20 @@ use rowpilot_sim::{FieldSpec, Sim, WheelCommand, load_robot};
 use std::hint::black_box;
 
 fn sim(field: &str) -> Sim {
-    let mut s = Sim::new(load_robot("dogmatix").unwrap(), &FieldSpec::preset(field).unwrap(), 1).unwrap();
+    let mut s = Sim::new(
+        load_robot("dogmatix").unwrap(),
+        &FieldSpec::preset(field).unwrap(),
+        1,
+    )
+    .unwrap();
     for _ in 0..40 {
-        s.step(WheelCommand { left_rad_s: 2.0, right_rad_s: 2.0 }, 0.05);
+        s.step(
+            WheelCommand {
+                left_rad_s: 2.0,
+                right_rad_s: 2.0,
+            },
+            0.05,
+        );
     }
     s.set_following(true);
     s
@@ -21,16 +32,34 @@ fn bench(c: &mut Criterion) {
         let mut s = sim(field);
         let mut img = s.image_buffer();
         s.render(&mut img);
-        c.bench_function(&format!("render_640x480_{field}"), |b| b.iter(|| s.render(black_box(&mut img))));
+        c.bench_function(&format!("render_640x480_{field}"), |b| {
+            b.iter(|| s.render(black_box(&mut img)))
+        });
     }
     let mut s = sim("carrot");
-    c.bench_function("physics_step_200hz", |b| b.iter(|| s.step(WheelCommand { left_rad_s: 1.0, right_rad_s: 1.1 }, 0.005)));
+    c.bench_function("physics_step_200hz", |b| {
+        b.iter(|| {
+            s.step(
+                WheelCommand {
+                    left_rad_s: 1.0,
+                    right_rad_s: 1.1,
+                },
+                0.005,
+            )
+        })
+    });
     let mut s = sim("carrot");
     let mut img = s.image_buffer();
     c.bench_function("one_sim_second_camera30_physics200", |b| {
         b.iter(|| {
             for _ in 0..30 {
-                s.step(WheelCommand { left_rad_s: 1.0, right_rad_s: 1.0 }, 1.0 / 30.0);
+                s.step(
+                    WheelCommand {
+                        left_rad_s: 1.0,
+                        right_rad_s: 1.0,
+                    },
+                    1.0 / 30.0,
+                );
                 s.render(&mut img);
             }
         })

@@ -15,7 +15,13 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut sim = Sim::with_options(robot, &field, seed, options, None)?;
     // Drive 2 m into the field.
     for _ in 0..200 {
-        sim.step(WheelCommand { left_rad_s: 1.0, right_rad_s: 1.0 }, 0.05);
+        sim.step(
+            WheelCommand {
+                left_rad_s: 1.0,
+                right_rad_s: 1.0,
+            },
+            0.05,
+        );
     }
     let mut img = sim.image_buffer();
     let t = std::time::Instant::now();
@@ -27,7 +33,12 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         sim.render(&mut img);
     }
     let t10 = t.elapsed() / 10;
-    println!("render: first {:.2} ms (generates {} tiles), then {:.2} ms", first.as_secs_f64() * 1e3, sim.tiles_generated(), t10.as_secs_f64() * 1e3);
+    println!(
+        "render: first {:.2} ms (generates {} tiles), then {:.2} ms",
+        first.as_secs_f64() * 1e3,
+        sim.tiles_generated(),
+        t10.as_secs_f64() * 1e3
+    );
     let (w, h) = sim.image_size();
     image::save_buffer(&out, &img, w as u32, h as u32, image::ColorType::Rgb8)?;
     println!("pose {:?} truth {:?}", sim.pose(), sim.truth());

@@ -64,7 +64,10 @@ pub struct WeedSpec {
 
 impl Default for WeedSpec {
     fn default() -> Self {
-        WeedSpec { per_m2: 3.0, radius_m: [0.01, 0.04] }
+        WeedSpec {
+            per_m2: 3.0,
+            radius_m: [0.01, 0.04],
+        }
     }
 }
 
@@ -84,7 +87,12 @@ pub struct SoilSpec {
 
 impl Default for SoilSpec {
     fn default() -> Self {
-        SoilSpec { color: [112, 84, 62], texture: 0.18, stones_per_m2: 4.0, tyre_tracks: true }
+        SoilSpec {
+            color: [112, 84, 62],
+            texture: 0.18,
+            stones_per_m2: 4.0,
+            tyre_tracks: true,
+        }
     }
 }
 
@@ -106,7 +114,13 @@ pub struct LightingSpec {
 
 impl Default for LightingSpec {
     fn default() -> Self {
-        LightingSpec { sun: true, brightness: 1.0, sun_azimuth_deg: 200.0, sun_elevation_deg: 40.0, robot_shadow: true }
+        LightingSpec {
+            sun: true,
+            brightness: 1.0,
+            sun_azimuth_deg: 200.0,
+            sun_elevation_deg: 40.0,
+            robot_shadow: true,
+        }
     }
 }
 
@@ -122,7 +136,10 @@ pub struct CurvatureSpec {
 
 impl Default for CurvatureSpec {
     fn default() -> Self {
-        CurvatureSpec { amplitude_m: 0.0, wavelength_m: 30.0 }
+        CurvatureSpec {
+            amplitude_m: 0.0,
+            wavelength_m: 30.0,
+        }
     }
 }
 
@@ -142,7 +159,12 @@ pub struct BandSpec {
 
 impl Default for BandSpec {
     fn default() -> Self {
-        BandSpec { enabled: false, width_m: 0.05, stripe_m: 0.1, colors: [[205, 30, 35], [235, 235, 230]] }
+        BandSpec {
+            enabled: false,
+            width_m: 0.05,
+            stripe_m: 0.1,
+            colors: [[205, 30, 35], [235, 235, 230]],
+        }
     }
 }
 
@@ -205,7 +227,9 @@ pub enum FieldError {
     #[error(transparent)]
     Spec(#[from] rowpilot_config::ConfigError),
     /// Unknown preset name.
-    #[error("unknown field `{0}` (presets: carrot, lab, tiny, weedy, curved; or a path to a .toml file)")]
+    #[error(
+        "unknown field `{0}` (presets: carrot, lab, tiny, weedy, curved; or a path to a .toml file)"
+    )]
     UnknownPreset(String),
 }
 
@@ -230,26 +254,54 @@ impl FieldSpec {
                 row_spacing_m: 0.2,
                 row_length_m: 6.0,
                 headland_m: 4.0,
-                weeds: WeedSpec { per_m2: 0.0, ..Default::default() },
-                soil: SoilSpec { color: [150, 150, 145], texture: 0.05, stones_per_m2: 0.0, tyre_tracks: false },
-                lighting: LightingSpec { sun: false, ..Default::default() },
-                bands: BandSpec { enabled: true, ..Default::default() },
+                weeds: WeedSpec {
+                    per_m2: 0.0,
+                    ..Default::default()
+                },
+                soil: SoilSpec {
+                    color: [150, 150, 145],
+                    texture: 0.05,
+                    stones_per_m2: 0.0,
+                    tyre_tracks: false,
+                },
+                lighting: LightingSpec {
+                    sun: false,
+                    ..Default::default()
+                },
+                bands: BandSpec {
+                    enabled: true,
+                    ..Default::default()
+                },
                 ..base
             },
             "tiny" => FieldSpec {
                 name: "tiny".into(),
-                plants: PlantSpec { growth: 0.05, size_variation: 0.4, gaps_per_m: 0.15, ..Default::default() },
-                weeds: WeedSpec { per_m2: 6.0, radius_m: [0.005, 0.02] },
+                plants: PlantSpec {
+                    growth: 0.05,
+                    size_variation: 0.4,
+                    gaps_per_m: 0.15,
+                    ..Default::default()
+                },
+                weeds: WeedSpec {
+                    per_m2: 6.0,
+                    radius_m: [0.005, 0.02],
+                },
                 ..base
             },
             "weedy" => FieldSpec {
                 name: "weedy".into(),
-                weeds: WeedSpec { per_m2: 60.0, radius_m: [0.01, 0.05] },
+                weeds: WeedSpec {
+                    per_m2: 60.0,
+                    radius_m: [0.01, 0.05],
+                },
                 ..base
             },
             "curved" => FieldSpec {
                 name: "curved".into(),
-                curvature: CurvatureSpec { amplitude_m: 0.4, wavelength_m: 24.0 },
+                curvature: CurvatureSpec {
+                    amplitude_m: 0.4,
+                    wavelength_m: 24.0,
+                },
                 row_length_m: 16.0,
                 ..base
             },
@@ -280,13 +332,28 @@ impl FieldSpec {
 
     /// Range checks; the error names the key.
     pub fn validate(&self) -> Result<(), (String, String)> {
-        let pos = |k: &str, v: f64| if v.is_finite() && v > 0.0 { Ok(()) } else { Err((k.to_string(), "must be a number > 0".to_string())) };
-        let nonneg = |k: &str, v: f64| if v.is_finite() && v >= 0.0 { Ok(()) } else { Err((k.to_string(), "must be a number >= 0".to_string())) };
+        let pos = |k: &str, v: f64| {
+            if v.is_finite() && v > 0.0 {
+                Ok(())
+            } else {
+                Err((k.to_string(), "must be a number > 0".to_string()))
+            }
+        };
+        let nonneg = |k: &str, v: f64| {
+            if v.is_finite() && v >= 0.0 {
+                Ok(())
+            } else {
+                Err((k.to_string(), "must be a number >= 0".to_string()))
+            }
+        };
         if self.beds == 0 || self.beds > 200 {
             return Err(("beds".into(), "must be in 1..=200".into()));
         }
         if self.rows_per_bed % 2 == 0 || self.rows_per_bed > 15 {
-            return Err(("rows_per_bed".into(), "must be odd (the robot follows the middle row) and <= 15".into()));
+            return Err((
+                "rows_per_bed".into(),
+                "must be odd (the robot follows the middle row) and <= 15".into(),
+            ));
         }
         if let Some(b) = self.bed_spacing_m {
             pos("bed_spacing_m", b)?;
@@ -307,24 +374,41 @@ impl FieldSpec {
         nonneg("plants.lateral_jitter_m", self.plants.lateral_jitter_m)?;
         nonneg("plants.size_variation", self.plants.size_variation)?;
         nonneg("plants.gaps_per_m", self.plants.gaps_per_m)?;
-        if !(self.plants.gap_length_m[0] >= 0.0 && self.plants.gap_length_m[1] >= self.plants.gap_length_m[0]) {
-            return Err(("plants.gap_length_m".into(), "must be [min, max] with 0 <= min <= max".into()));
+        if !(self.plants.gap_length_m[0] >= 0.0
+            && self.plants.gap_length_m[1] >= self.plants.gap_length_m[0])
+        {
+            return Err((
+                "plants.gap_length_m".into(),
+                "must be [min, max] with 0 <= min <= max".into(),
+            ));
         }
-        if self.plants.leaves[0] == 0 || self.plants.leaves[1] < self.plants.leaves[0] || self.plants.leaves[1] > 12 {
-            return Err(("plants.leaves".into(), "must be [min, max] with 1 <= min <= max <= 12".into()));
+        if self.plants.leaves[0] == 0
+            || self.plants.leaves[1] < self.plants.leaves[0]
+            || self.plants.leaves[1] > 12
+        {
+            return Err((
+                "plants.leaves".into(),
+                "must be [min, max] with 1 <= min <= max <= 12".into(),
+            ));
         }
         nonneg("weeds.per_m2", self.weeds.per_m2)?;
         if self.weeds.per_m2 > 1000.0 {
             return Err(("weeds.per_m2".into(), "must be <= 1000".into()));
         }
         if !(self.weeds.radius_m[0] > 0.0 && self.weeds.radius_m[1] >= self.weeds.radius_m[0]) {
-            return Err(("weeds.radius_m".into(), "must be [min, max] with 0 < min <= max".into()));
+            return Err((
+                "weeds.radius_m".into(),
+                "must be [min, max] with 0 < min <= max".into(),
+            ));
         }
         nonneg("soil.texture", self.soil.texture)?;
         nonneg("soil.stones_per_m2", self.soil.stones_per_m2)?;
         pos("lighting.brightness", self.lighting.brightness)?;
         if !(5.0..=90.0).contains(&self.lighting.sun_elevation_deg) {
-            return Err(("lighting.sun_elevation_deg".into(), "must be in [5, 90]".into()));
+            return Err((
+                "lighting.sun_elevation_deg".into(),
+                "must be in [5, 90]".into(),
+            ));
         }
         nonneg("curvature.amplitude_m", self.curvature.amplitude_m)?;
         pos("curvature.wavelength_m", self.curvature.wavelength_m)?;
@@ -419,7 +503,10 @@ impl Field {
         let bed = spec.bed_spacing_m.unwrap_or(track_m);
         let mut rng = Rng::new(seed, 0xF1E1D);
         let (amp, k) = if spec.curvature.amplitude_m > 0.0 {
-            (spec.curvature.amplitude_m, std::f64::consts::TAU / spec.curvature.wavelength_m)
+            (
+                spec.curvature.amplitude_m,
+                std::f64::consts::TAU / spec.curvature.wavelength_m,
+            )
         } else {
             (0.0, 0.0)
         };
@@ -450,13 +537,15 @@ impl Field {
                         x += rng.range(p.gap_length_m[0], p.gap_length_m[1]);
                         continue;
                     }
-                    let radius = (r_mean * (1.0 + p.size_variation * rng.normal())).clamp(0.3 * r_mean, 2.5 * r_mean);
+                    let radius = (r_mean * (1.0 + p.size_variation * rng.normal()))
+                        .clamp(0.3 * r_mean, 2.5 * r_mean);
                     plants.push(Plant {
                         x,
                         y: row.y_at(x) + p.lateral_jitter_m * rng.normal(),
                         radius,
                         angle: rng.range(0.0, std::f64::consts::TAU),
-                        leaves: p.leaves[0] + (rng.next_u64() % (p.leaves[1] - p.leaves[0] + 1) as u64) as u32,
+                        leaves: p.leaves[0]
+                            + (rng.next_u64() % (p.leaves[1] - p.leaves[0] + 1) as u64) as u32,
                         tint: rng.range(-1.0, 1.0) as f32,
                         kind: PlantKind::Crop,
                         row: ri as u32,
@@ -485,9 +574,24 @@ impl Field {
         }
         let nstones = rng.poisson(spec.soil.stones_per_m2 * (xmax - xmin) * (ymax - ymin));
         let stones = (0..nstones)
-            .map(|_| (rng.range(xmin, xmax), rng.range(ymin, ymax), rng.range(0.008, 0.03), rng.range(0.7, 1.2) as f32))
+            .map(|_| {
+                (
+                    rng.range(xmin, xmax),
+                    rng.range(ymin, ymax),
+                    rng.range(0.008, 0.03),
+                    rng.range(0.7, 1.2) as f32,
+                )
+            })
             .collect();
-        Field { spec: spec.clone(), seed, bed_spacing_m: bed, rows, plants, stones, bounds: [xmin, ymin, xmax, ymax] }
+        Field {
+            spec: spec.clone(),
+            seed,
+            bed_spacing_m: bed,
+            rows,
+            plants,
+            stones,
+            bounds: [xmin, ymin, xmax, ymax],
+        }
     }
 
     /// The followed (middle) row of each bed, in bed order.
@@ -497,7 +601,10 @@ impl Field {
 
     /// The start pose of the robot: in bed 0, `before_m` before the row start, facing along the rows.
     pub fn start_pose(&self, before_m: f64) -> rowpilot_core::Pose2 {
-        let r = self.followed_rows().next().expect("a field has at least one bed");
+        let r = self
+            .followed_rows()
+            .next()
+            .expect("a field has at least one bed");
         rowpilot_core::Pose2::new(r.x0 - before_m, r.y_at(r.x0 - before_m), r.heading_at(r.x0))
     }
 }
@@ -516,7 +623,10 @@ mod tests {
             assert_eq!(a.plants, b.plants, "{name}");
             let c = Field::generate(&spec, 8, 0.985);
             if !spec.bands.enabled {
-                assert_ne!(a.plants, c.plants, "{name}: another seed gives another field");
+                assert_ne!(
+                    a.plants, c.plants,
+                    "{name}: another seed gives another field"
+                );
             }
             assert_eq!(a.followed_rows().count(), spec.beds as usize);
         }
@@ -525,13 +635,26 @@ mod tests {
     #[test]
     fn bad_specs_name_the_key() {
         let e = FieldSpec::from_toml("beds = 3\nrows_per_bed = 2\n", "f.toml").unwrap_err();
-        assert_eq!(e.to_string(), "f.toml: key `rows_per_bed`: must be odd (the robot follows the middle row) and <= 15");
+        assert_eq!(
+            e.to_string(),
+            "f.toml: key `rows_per_bed`: must be odd (the robot follows the middle row) and <= 15"
+        );
         let e = FieldSpec::load(Path::new("/nonexistent/field.toml")).unwrap_err();
-        assert!(e.to_string().starts_with("/nonexistent/field.toml: cannot read"), "{e}");
+        assert!(
+            e.to_string()
+                .starts_with("/nonexistent/field.toml: cannot read"),
+            "{e}"
+        );
         let e = FieldSpec::from_toml("[plants]\ngrowht = 0.5\n", "f.toml").unwrap_err();
-        assert!(e.to_string().starts_with("f.toml:2:1: key `plants.growht`"), "{e}");
+        assert!(
+            e.to_string().starts_with("f.toml:2:1: key `plants.growht`"),
+            "{e}"
+        );
         let e = FieldSpec::from_toml("[plants]\ngrowth = \"big\"\n", "f.toml").unwrap_err();
         assert!(e.to_string().contains("plants.growth"), "{e}");
-        assert!(matches!(FieldSpec::from_name_or_path("potato"), Err(FieldError::UnknownPreset(_))));
+        assert!(matches!(
+            FieldSpec::from_name_or_path("potato"),
+            Err(FieldError::UnknownPreset(_))
+        ));
     }
 }

@@ -66,7 +66,10 @@ fn value_noise(seed: u64, x: f64, y: f64) -> f32 {
     let (xf, yf) = (x.floor(), y.floor());
     let (ix, iy) = (xf as i64, yf as i64);
     let (fx, fy) = ((x - xf) as f32, (y - yf) as f32);
-    let h = |a: i64, b: i64| (hash2(seed, (a as u64) << 32 ^ (b as u64 & 0xFFFF_FFFF)) >> 40) as f32 / (1u64 << 24) as f32;
+    let h = |a: i64, b: i64| {
+        (hash2(seed, (a as u64) << 32 ^ (b as u64 & 0xFFFF_FFFF)) >> 40) as f32
+            / (1u64 << 24) as f32
+    };
     let (sx, sy) = (fx * fx * (3.0 - 2.0 * fx), fy * fy * (3.0 - 2.0 * fy));
     let top = h(ix, iy) + sx * (h(ix + 1, iy) - h(ix, iy));
     let bot = h(ix, iy + 1) + sx * (h(ix + 1, iy + 1) - h(ix, iy + 1));
@@ -109,7 +112,11 @@ impl Ground {
             bucket(&mut stone_buckets, k, s.0, s.1, s.2);
         }
         let gain = gain as f32;
-        let outside = field.spec.soil.color.map(|c| (c as f32 * gain).clamp(0.0, 255.0) as u8);
+        let outside = field
+            .spec
+            .soil
+            .color
+            .map(|c| (c as f32 * gain).clamp(0.0, 255.0) as u8);
         Ground {
             field,
             origin: [xmin, ymin],
@@ -199,7 +206,11 @@ impl Ground {
         let iy = ((y - self.origin[1]) / RES_M).floor() as i64;
         let outside = self.outside;
         match self.tile(ix >> 8, iy >> 8) {
-            Some(t) => t.texel(level, ((ix & 255) as usize) >> level, ((iy & 255) as usize) >> level),
+            Some(t) => t.texel(
+                level,
+                ((ix & 255) as usize) >> level,
+                ((iy & 255) as usize) >> level,
+            ),
             None => outside,
         }
     }
@@ -226,7 +237,9 @@ impl Ground {
             };
             for i in 0..TILE {
                 let x = x0 + (i as f64 + 0.5) * RES_M;
-                let n = 0.6 * value_noise(seed, x / 0.06, y / 0.06) + 0.4 * value_noise(seed ^ 1, x / 0.012, y / 0.012) - 0.5;
+                let n = 0.6 * value_noise(seed, x / 0.06, y / 0.06)
+                    + 0.4 * value_noise(seed ^ 1, x / 0.012, y / 0.012)
+                    - 0.5;
                 let mut k = (1.0 + 2.0 * tex * n) * track_dark;
                 if track_dark < 1.0 && ((x / 0.09).fract() < 0.3) {
                     k *= 0.93; // tread marks
@@ -269,14 +282,30 @@ impl Ground {
             for &p in &self.plant_buckets[bucket] {
                 let p = &f.plants[p as usize];
                 let h = 0.8 * p.radius;
-                self.fill(&mut img, x0, y0, p.x + sh[0] * h, p.y + sh[1] * h, p.radius * 0.9, |_, _, _| Some([-0.55; 3]));
+                self.fill(
+                    &mut img,
+                    x0,
+                    y0,
+                    p.x + sh[0] * h,
+                    p.y + sh[1] * h,
+                    p.radius * 0.9,
+                    |_, _, _| Some([-0.55; 3]),
+                );
             }
         }
         for &pi in &self.plant_buckets[bucket] {
             let p = f.plants[pi as usize];
             let base = match p.kind {
-                PlantKind::Crop => [58.0 + 12.0 * p.tint, 128.0 + 18.0 * p.tint, 38.0 + 6.0 * p.tint],
-                PlantKind::Weed => [84.0 + 16.0 * p.tint, 136.0 + 14.0 * p.tint, 52.0 + 10.0 * p.tint],
+                PlantKind::Crop => [
+                    58.0 + 12.0 * p.tint,
+                    128.0 + 18.0 * p.tint,
+                    38.0 + 6.0 * p.tint,
+                ],
+                PlantKind::Weed => [
+                    84.0 + 16.0 * p.tint,
+                    136.0 + 14.0 * p.tint,
+                    52.0 + 10.0 * p.tint,
+                ],
             };
             let n = p.leaves.max(1) as usize;
             let (leaf_a, leaf_b) = match p.kind {
@@ -330,8 +359,11 @@ impl Ground {
                     for i in 0..half {
                         for c in 0..3 {
                             let a = |ii: usize, jj: usize| cur[(jj * side + ii) * 3 + c];
-                            next[(j * half + i) * 3 + c] =
-                                0.25 * (a(2 * i, 2 * j) + a(2 * i + 1, 2 * j) + a(2 * i, 2 * j + 1) + a(2 * i + 1, 2 * j + 1));
+                            next[(j * half + i) * 3 + c] = 0.25
+                                * (a(2 * i, 2 * j)
+                                    + a(2 * i + 1, 2 * j)
+                                    + a(2 * i, 2 * j + 1)
+                                    + a(2 * i + 1, 2 * j + 1));
                         }
                     }
                 }
@@ -345,7 +377,16 @@ impl Ground {
     /// Paint the texels of this tile within radius `r` of (cx, cy): `paint(dx, dy, (d/r)²)` returns the new
     /// colour, or `[-k, _, _]` to multiply the existing colour by k (a shadow).
     #[allow(clippy::too_many_arguments)]
-    fn fill(&self, img: &mut [f32], x0: f64, y0: f64, cx: f64, cy: f64, r: f64, mut paint: impl FnMut(f64, f64, f64) -> Option<[f32; 3]>) {
+    fn fill(
+        &self,
+        img: &mut [f32],
+        x0: f64,
+        y0: f64,
+        cx: f64,
+        cy: f64,
+        r: f64,
+        mut paint: impl FnMut(f64, f64, f64) -> Option<[f32; 3]>,
+    ) {
         let i0 = (((cx - r - x0) / RES_M).floor().max(0.0)) as usize;
         let i1 = (((cx + r - x0) / RES_M).ceil().max(0.0) as usize).min(TILE);
         let j0 = (((cy - r - y0) / RES_M).floor().max(0.0)) as usize;

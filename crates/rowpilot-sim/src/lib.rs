@@ -22,4 +22,4 @@ pub mod sim;
 pub mod urdf;
 
 pub use field::{Field, FieldSpec};
-pub use sim::{Readings, SimError, SimOptions, Sim, WheelCommand, load_robot};
+pub use sim::{Readings, Sim, SimError, SimOptions, WheelCommand, load_robot};

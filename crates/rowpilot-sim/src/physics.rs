@@ -35,7 +35,13 @@ pub struct MotorSpec {
 
 impl Default for MotorSpec {
     fn default() -> Self {
-        MotorSpec { max_accel_rad_s2: 3.0, max_torque_nm: 120.0, gain: 1000.0, friction: 0.9, physics_hz: 200.0 }
+        MotorSpec {
+            max_accel_rad_s2: 3.0,
+            max_torque_nm: 120.0,
+            gain: 1000.0,
+            friction: 0.9,
+            physics_hz: 200.0,
+        }
     }
 }
 
@@ -53,7 +59,9 @@ fn from_glam(p: &Pose) -> Isometry3<f64> {
     let q = p.rotation;
     Isometry3::from_parts(
         Translation3::new(t.x as f64, t.y as f64, t.z as f64),
-        UnitQuaternion::new_normalize(nalgebra::Quaternion::new(q.w as f64, q.x as f64, q.y as f64, q.z as f64)),
+        UnitQuaternion::new_normalize(nalgebra::Quaternion::new(
+            q.w as f64, q.x as f64, q.y as f64, q.z as f64,
+        )),
     )
 }
 
@@ -104,7 +112,11 @@ impl PhysicsRobot {
             ColliderBuilder::cuboid(5000.0, 5000.0, 0.5)
                 .translation(Vector::new(0.0, 0.0, -0.5))
                 .friction(spec.friction as f32)
-                .collision_groups(InteractionGroups::new(GROUND, CHASSIS | WHEELS, InteractionTestMode::And)),
+                .collision_groups(InteractionGroups::new(
+                    GROUND,
+                    CHASSIS | WHEELS,
+                    InteractionTestMode::And,
+                )),
             None,
         );
         let start3 = Isometry3::from_parts(
@@ -121,7 +133,11 @@ impl PhysicsRobot {
             let parent = order[k];
             for j in model.joints.iter().filter(|j| j.parent == parent) {
                 let (pb, ppose) = body_of[parent].expect("parent placed");
-                body_of[j.child] = Some(if j.kind == JointKind::Fixed { (pb, ppose * j.origin) } else { (j.child, Isometry3::identity()) });
+                body_of[j.child] = Some(if j.kind == JointKind::Fixed {
+                    (pb, ppose * j.origin)
+                } else {
+                    (j.child, Isometry3::identity())
+                });
                 order.push(j.child);
             }
             k += 1;
@@ -143,15 +159,26 @@ impl PhysicsRobot {
                     let l = &model.links[lj];
                     let io = off * l.inertial_origin;
                     let m = MassProperties::with_principal_inertia_frame(
-                        Vector::new(io.translation.x as f32, io.translation.y as f32, io.translation.z as f32),
+                        Vector::new(
+                            io.translation.x as f32,
+                            io.translation.y as f32,
+                            io.translation.z as f32,
+                        ),
                         l.mass as f32,
-                        Vector::new(l.inertia[0] as f32, l.inertia[1] as f32, l.inertia[2] as f32),
+                        Vector::new(
+                            l.inertia[0] as f32,
+                            l.inertia[1] as f32,
+                            l.inertia[2] as f32,
+                        ),
                         to_glam(&io).rotation,
                     );
                     mp += m;
                 }
             }
-            let builder = RigidBodyBuilder::dynamic().pose(to_glam(&pose)).can_sleep(false).additional_mass_properties(mp);
+            let builder = RigidBodyBuilder::dynamic()
+                .pose(to_glam(&pose))
+                .can_sleep(false)
+                .additional_mass_properties(mp);
             let h = world.bodies.insert(builder);
             handles[li] = Some(h);
         }
@@ -163,21 +190,38 @@ impl PhysicsRobot {
             for (pose, shape) in &model.links[li].collisions {
                 let p = off * pose;
                 let (builder, p) = match shape {
-                    Shape::Box(h) => (ColliderBuilder::cuboid(h[0] as f32, h[1] as f32, h[2] as f32), p),
+                    Shape::Box(h) => (
+                        ColliderBuilder::cuboid(h[0] as f32, h[1] as f32, h[2] as f32),
+                        p,
+                    ),
                     Shape::Sphere { radius } => (ColliderBuilder::ball(*radius as f32), p),
                     // rapier's cylinders run along y, URDF's along z.
                     Shape::Cylinder { radius, length } => (
                         ColliderBuilder::cylinder((*length / 2.0) as f32, *radius as f32),
-                        p * UnitQuaternion::from_euler_angles(std::f64::consts::FRAC_PI_2, 0.0, 0.0),
+                        p * UnitQuaternion::from_euler_angles(
+                            std::f64::consts::FRAC_PI_2,
+                            0.0,
+                            0.0,
+                        ),
                     ),
                 };
                 let groups = if is_chassis { CHASSIS } else { WHEELS };
                 let c = builder
                     .position(to_glam(&p))
                     .density(0.0)
-                    .friction(if is_chassis { 0.5 } else { spec.friction as f32 })
-                    .collision_groups(InteractionGroups::new(groups, GROUND, InteractionTestMode::And));
-                world.colliders.insert_with_parent(c, body, &mut world.bodies);
+                    .friction(if is_chassis {
+                        0.5
+                    } else {
+                        spec.friction as f32
+                    })
+                    .collision_groups(InteractionGroups::new(
+                        groups,
+                        GROUND,
+                        InteractionTestMode::And,
+                    ));
+                world
+                    .colliders
+                    .insert_with_parent(c, body, &mut world.bodies);
             }
         }
         // Joints.
@@ -186,30 +230,61 @@ impl PhysicsRobot {
             let (pb, ppose) = body_of[j.parent].expect("placed");
             let frame = ppose * j.origin;
             // Joint frames with x along the axis.
-            let align = UnitQuaternion::rotation_between(&Vector3::x(), &j.axis).unwrap_or_else(|| UnitQuaternion::from_euler_angles(0.0, 0.0, std::f64::consts::PI));
+            let align =
+                UnitQuaternion::rotation_between(&Vector3::x(), &j.axis).unwrap_or_else(|| {
+                    UnitQuaternion::from_euler_angles(0.0, 0.0, std::f64::consts::PI)
+                });
             let f1 = frame * Isometry3::from_parts(Translation3::identity(), align);
             let f2 = Isometry3::from_parts(Translation3::identity(), align);
-            let mut b = GenericJointBuilder::new(JointAxesMask::LOCKED_REVOLUTE_AXES).local_frame1(to_glam(&f1)).local_frame2(to_glam(&f2));
+            let mut b = GenericJointBuilder::new(JointAxesMask::LOCKED_REVOLUTE_AXES)
+                .local_frame1(to_glam(&f1))
+                .local_frame2(to_glam(&f2));
             if j.name == "left_wheel_joint" || j.name == "right_wheel_joint" {
-                b = b.motor_velocity(JointAxis::AngX, 0.0, spec.gain as f32).motor_max_force(JointAxis::AngX, spec.max_torque_nm as f32);
+                b = b
+                    .motor_velocity(JointAxis::AngX, 0.0, spec.gain as f32)
+                    .motor_max_force(JointAxis::AngX, spec.max_torque_nm as f32);
             }
-            let h = world.impulse_joints.insert(handles[pb].expect("body"), handles[j.child].expect("body"), b.build(), true);
+            let h = world.impulse_joints.insert(
+                handles[pb].expect("body"),
+                handles[j.child].expect("body"),
+                b.build(),
+                true,
+            );
             joint_handles.insert(j.name.clone(), h);
         }
         let wheel = |name: &str| {
             let j = model.joint(name).expect("checked by the loader");
             let (pb, ppose) = body_of[j.parent].expect("placed");
-            let axis_in_base = if pb == 0 { (ppose * j.origin).rotation * j.axis } else { j.axis };
-            (joint_handles[name], handles[j.child].expect("body"), axis_in_base)
+            let axis_in_base = if pb == 0 {
+                (ppose * j.origin).rotation * j.axis
+            } else {
+                j.axis
+            };
+            (
+                joint_handles[name],
+                handles[j.child].expect("body"),
+                axis_in_base,
+            )
         };
-        let caster_wheel = model.joint("caster_wheel_joint").and_then(|j| handles[j.child]);
-        let caster_radius = model.joint("caster_wheel_joint").and_then(|_| model.wheel_radius("caster_wheel_joint")).unwrap_or(0.0);
+        let caster_wheel = model
+            .joint("caster_wheel_joint")
+            .and_then(|j| handles[j.child]);
+        let caster_radius = model
+            .joint("caster_wheel_joint")
+            .and_then(|_| model.wheel_radius("caster_wheel_joint"))
+            .unwrap_or(0.0);
         PhysicsRobot {
             wheels: [wheel("left_wheel_joint"), wheel("right_wheel_joint")],
             base: handles[0].expect("base"),
             caster_wheel,
-            wheel_radius: [model.wheel_radius("left_wheel_joint").unwrap_or(0.1), model.wheel_radius("right_wheel_joint").unwrap_or(0.1)],
-            wheel_width: [model.wheel_width("left_wheel_joint").unwrap_or(0.1), model.wheel_width("right_wheel_joint").unwrap_or(0.1)],
+            wheel_radius: [
+                model.wheel_radius("left_wheel_joint").unwrap_or(0.1),
+                model.wheel_radius("right_wheel_joint").unwrap_or(0.1),
+            ],
+            wheel_width: [
+                model.wheel_width("left_wheel_joint").unwrap_or(0.1),
+                model.wheel_width("right_wheel_joint").unwrap_or(0.1),
+            ],
             caster_radius,
             caster_width: model.wheel_width("caster_wheel_joint").unwrap_or(0.05),
             world,
@@ -239,7 +314,11 @@ impl PhysicsRobot {
             self.setpoint[i] += d;
             let (jh, _, _) = self.wheels[i];
             if let Some(j) = self.world.impulse_joints.get_mut(jh, false) {
-                j.data.set_motor_velocity(JointAxis::AngX, self.setpoint[i] as f32, self.spec.gain as f32);
+                j.data.set_motor_velocity(
+                    JointAxis::AngX,
+                    self.setpoint[i] as f32,
+                    self.spec.gain as f32,
+                );
             }
         }
         self.world.step();
@@ -288,14 +367,32 @@ impl PhysicsRobot {
         let c = |h: RigidBodyHandle, r: f64, w: f64| {
             let p = self.world.bodies[h].translation();
             let vel = self.world.bodies[h].linvel();
-            let heading = if vel.x.hypot(vel.y) > 1e-3 { (vel.y as f64).atan2(vel.x as f64) } else { yaw };
+            let heading = if vel.x.hypot(vel.y) > 1e-3 {
+                (vel.y as f64).atan2(vel.x as f64)
+            } else {
+                yaw
+            };
             let _ = r;
-            ContactPoint { x: p.x as f64, y: p.y as f64, half_width: w / 2.0, heading }
+            ContactPoint {
+                x: p.x as f64,
+                y: p.y as f64,
+                half_width: w / 2.0,
+                heading,
+            }
         };
         [
-            Some(c(self.wheels[0].1, self.wheel_radius[0], self.wheel_width[0])),
-            Some(c(self.wheels[1].1, self.wheel_radius[1], self.wheel_width[1])),
-            self.caster_wheel.map(|h| c(h, self.caster_radius, self.caster_width)),
+            Some(c(
+                self.wheels[0].1,
+                self.wheel_radius[0],
+                self.wheel_width[0],
+            )),
+            Some(c(
+                self.wheels[1].1,
+                self.wheel_radius[1],
+                self.wheel_width[1],
+            )),
+            self.caster_wheel
+                .map(|h| c(h, self.caster_radius, self.caster_width)),
         ]
     }
 

@@ -64,11 +64,19 @@ impl CameraSpec {
         if !(self.rate_hz > 0.0 && self.rate_hz <= 1000.0) {
             return Err(("camera.rate_hz".into(), "must be in (0, 1000]".into()));
         }
-        if !(self.exposure > 0.0 && self.exposure.is_finite()) || !(self.noise >= 0.0 && self.noise.is_finite()) {
-            return Err(("camera.exposure/noise".into(), "exposure must be > 0 and noise >= 0".into()));
+        if !(self.exposure > 0.0 && self.exposure.is_finite())
+            || !(self.noise >= 0.0 && self.noise.is_finite())
+        {
+            return Err((
+                "camera.exposure/noise".into(),
+                "exposure must be > 0 and noise >= 0".into(),
+            ));
         }
         if !(1..=16).contains(&self.motion_blur_samples) {
-            return Err(("camera.motion_blur_samples".into(), "must be in 1..=16".into()));
+            return Err((
+                "camera.motion_blur_samples".into(),
+                "must be in 1..=16".into(),
+            ));
         }
         Ok(())
     }
@@ -101,15 +109,27 @@ impl Renderer {
     /// A renderer for `spec` mounted at `link_in_base` (the URDF's camera_link pose in base_link).
     pub fn new(spec: CameraSpec, link_in_base: &Isometry3<f64>, brightness: f64) -> Self {
         let intrinsics = Intrinsics::from_hfov(spec.width, spec.height, spec.hfov_deg.to_radians());
-        let camera = PinholeCamera { intrinsics, pose: optical_from_link(link_in_base) };
+        let camera = PinholeCamera {
+            intrinsics,
+            pose: optical_from_link(link_in_base),
+        };
         let k = spec.exposure * brightness;
         let mut lut = [0u8; 256];
         for (i, v) in lut.iter_mut().enumerate() {
             *v = (i as f64 * k).round().clamp(0.0, 255.0) as u8;
         }
         let amp = spec.noise / 32.0;
-        let noise = NOISE.iter().map(|n| (*n as f64 * amp).round().clamp(-127.0, 127.0) as i8).collect();
-        Renderer { spec, camera, lut, noise, accum: Vec::new() }
+        let noise = NOISE
+            .iter()
+            .map(|n| (*n as f64 * amp).round().clamp(-127.0, 127.0) as i8)
+            .collect();
+        Renderer {
+            spec,
+            camera,
+            lut,
+            noise,
+            accum: Vec::new(),
+        }
     }
 
     /// Bytes of one RGB frame.
@@ -149,7 +169,14 @@ impl Renderer {
         self.accum = accum;
     }
 
-    fn render_one(&self, ground: &mut Ground, base_pose: &Isometry3<f64>, shadow: Option<&Quad>, frame: u64, out: &mut [u8]) {
+    fn render_one(
+        &self,
+        ground: &mut Ground,
+        base_pose: &Isometry3<f64>,
+        shadow: Option<&Quad>,
+        frame: u64,
+        out: &mut [u8],
+    ) {
         let (w, h) = (self.spec.width, self.spec.height);
         assert!(out.len() >= w * h * 3, "output buffer too small");
         let cam = base_pose * self.camera.pose;
@@ -171,10 +198,18 @@ impl Renderer {
             ((g[0] - c.x).hypot(g[1] - c.y) <= MAX_RANGE_M).then_some(g)
         };
         // Phase 1: generate every tile the view can touch (the footprint's bounding box, sampled on a grid).
-        let (mut x0, mut y0, mut x1, mut y1) = (f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY);
+        let (mut x0, mut y0, mut x1, mut y1) = (
+            f64::INFINITY,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::NEG_INFINITY,
+        );
         for j in 0..=16 {
             for i in 0..=16 {
-                if let Some(g) = hit(ray(i as f64 * (w - 1) as f64 / 16.0, j as f64 * (h - 1) as f64 / 16.0)) {
+                if let Some(g) = hit(ray(
+                    i as f64 * (w - 1) as f64 / 16.0,
+                    j as f64 * (h - 1) as f64 / 16.0,
+                )) {
                     x0 = x0.min(g[0]);
                     y0 = y0.min(g[1]);
                     x1 = x1.max(g[0]);
@@ -204,9 +239,14 @@ impl Renderer {
         });
         for v in 0..h {
             let row = &mut out[v * w * 3..(v + 1) * w * 3];
-            let level = match (hit(ray(k.cx, v as f64)), hit(ray(k.cx + 1.0, v as f64)), hit(ray(k.cx, v as f64 + 1.0))) {
+            let level = match (
+                hit(ray(k.cx, v as f64)),
+                hit(ray(k.cx + 1.0, v as f64)),
+                hit(ray(k.cx, v as f64 + 1.0)),
+            ) {
                 (Some(a), Some(b), Some(cc)) => {
-                    let fp = ((a[0] - b[0]).hypot(a[1] - b[1])).max((a[0] - cc[0]).hypot(a[1] - cc[1]));
+                    let fp =
+                        ((a[0] - b[0]).hypot(a[1] - b[1])).max((a[0] - cc[0]).hypot(a[1] - cc[1]));
                     ((fp / RES_M).max(1.0).log2().round() as usize).min(LEVELS - 1)
                 }
                 _ => LEVELS - 1,
@@ -223,10 +263,16 @@ impl Renderer {
             let (cz, max2) = (c.z, (MAX_RANGE_M * inv_res).powi(2));
             let mut cached = (i64::MIN, i64::MIN);
             let mut texels: Option<&[u8]> = None;
-            let row_in_shadow = shadow_bbox.is_some_and(|b| match (hit(d0), hit(d0 + dd * (w - 1) as f64)) {
-                (Some(a), Some(e)) => !(a[0].max(e[0]) < b[0] || a[0].min(e[0]) > b[2] || a[1].max(e[1]) < b[1] || a[1].min(e[1]) > b[3]),
-                _ => true,
-            });
+            let row_in_shadow =
+                shadow_bbox.is_some_and(|b| match (hit(d0), hit(d0 + dd * (w - 1) as f64)) {
+                    (Some(a), Some(e)) => {
+                        !(a[0].max(e[0]) < b[0]
+                            || a[0].min(e[0]) > b[2]
+                            || a[1].max(e[1]) < b[1]
+                            || a[1].min(e[1]) > b[3])
+                    }
+                    _ => true,
+                });
             let nidx = (crate::rng::hash2(frame, v as u64) as usize) % (NOISE_LEN - 3 * w);
             let noise = &self.noise[..];
             // Exact texel coordinates of pixel u, or None for sky / beyond the range.
@@ -242,7 +288,11 @@ impl Renderer {
             };
             // The depth of a ray changes along an image row only with the camera's roll; when it is constant the
             // chord is exact over the whole row, otherwise spans of 32 pixels keep the error far below a texel.
-            let span = if (dd.z * w as f64).abs() < 1e-6 * d0.z.abs().max(1e-9) { w } else { 32 };
+            let span = if (dd.z * w as f64).abs() < 1e-6 * d0.z.abs().max(1e-9) {
+                w
+            } else {
+                32
+            };
             const FRAC: f64 = 65536.0;
             let mut u = 0;
             while u < w {
@@ -264,8 +314,15 @@ impl Renderer {
                 // Fast path: the whole span in one generated tile, no shadow: integer stepping only.
                 if let Some((x0, y0, sx, sy)) = fixed {
                     let (xe, ye) = (x0 + sx * (n as i64 - 1), y0 + sy * (n as i64 - 1));
-                    let (k0, k1) = (((x0 >> 16) >> 8, (y0 >> 16) >> 8), ((xe >> 16) >> 8, (ye >> 16) >> 8));
-                    let tile = if k0 == k1 { ground.get(k0.0, k0.1) } else { None };
+                    let (k0, k1) = (
+                        ((x0 >> 16) >> 8, (y0 >> 16) >> 8),
+                        ((xe >> 16) >> 8, (ye >> 16) >> 8),
+                    );
+                    let tile = if k0 == k1 {
+                        ground.get(k0.0, k0.1)
+                    } else {
+                        None
+                    };
                     if let Some(tile) = tile
                         && !row_in_shadow
                     {
@@ -275,8 +332,13 @@ impl Renderer {
                         let (sh, lmask) = (16 + level as u32, (side - 1) as i64);
                         let blocks = side >> 3;
                         for px in out.chunks_exact_mut(3) {
-                            let (i, j) = (((fxp >> sh) & lmask) as usize, ((fyp >> sh) & lmask) as usize);
-                            let o = ((((j >> 3) * blocks + (i >> 3)) << 6) | ((j & 7) << 3) | (i & 7)) * 4;
+                            let (i, j) = (
+                                ((fxp >> sh) & lmask) as usize,
+                                ((fyp >> sh) & lmask) as usize,
+                            );
+                            let o =
+                                ((((j >> 3) * blocks + (i >> 3)) << 6) | ((j & 7) << 3) | (i & 7))
+                                    * 4;
                             let q: [u8; 4] = t[o..o + 4].try_into().expect("4 bytes");
                             px.copy_from_slice(&q[..3]);
                             fxp += sx;
@@ -305,7 +367,11 @@ impl Renderer {
                             }
                             let mut texel = match texels {
                                 Some(t) => {
-                                    let o = crate::ground::block_index(side, ((ix & mask) >> level) as usize, ((iy & mask) >> level) as usize) * 4;
+                                    let o = crate::ground::block_index(
+                                        side,
+                                        ((ix & mask) >> level) as usize,
+                                        ((iy & mask) >> level) as usize,
+                                    ) * 4;
                                     let q: [u8; 4] = t[o..o + 4].try_into().expect("4 bytes");
                                     [q[0], q[1], q[2]]
                                 }
@@ -313,14 +379,22 @@ impl Renderer {
                             };
                             if row_in_shadow
                                 && let Some(q) = shadow
-                                && inside(q, origin[0] + (ix as f64 + 0.5) * RES_M, origin[1] + (iy as f64 + 0.5) * RES_M)
+                                && inside(
+                                    q,
+                                    origin[0] + (ix as f64 + 0.5) * RES_M,
+                                    origin[1] + (iy as f64 + 0.5) * RES_M,
+                                )
                             {
                                 texel = texel.map(|t| (t as u32 * 140 / 256) as u8);
                             }
                             texel
                         }
                         None => {
-                            if exact_dz_is_ground(d0.z + dd.z * pu as f64, cz) { outside } else { sky }
+                            if exact_dz_is_ground(d0.z + dd.z * pu as f64, cz) {
+                                outside
+                            } else {
+                                sky
+                            }
                         }
                     };
                     let o = pu * 3;
@@ -363,7 +437,13 @@ const NOISE_LEN: usize = 1 << 17;
 /// Zero-mean noise with standard deviation 32 (triangular), a fixed table indexed from a per-row hash.
 static NOISE: std::sync::LazyLock<Vec<i8>> = std::sync::LazyLock::new(|| {
     let mut r = crate::rng::Rng::new(0x401CE, 0);
-    (0..NOISE_LEN).map(|_| ((r.uniform() + r.uniform() - 1.0) * 32.0 * 2.449).round().clamp(-127.0, 127.0) as i8).collect()
+    (0..NOISE_LEN)
+        .map(|_| {
+            ((r.uniform() + r.uniform() - 1.0) * 32.0 * 2.449)
+                .round()
+                .clamp(-127.0, 127.0) as i8
+        })
+        .collect()
 });
 
 fn inside(q: &Quad, x: f64, y: f64) -> bool {

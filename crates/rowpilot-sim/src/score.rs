@@ -135,7 +135,12 @@ impl Scorer {
                 best = Some((d, r));
             }
         }
-        let Some((_, r)) = best else { return Truth { pose: *pose, ..Default::default() } };
+        let Some((_, r)) = best else {
+            return Truth {
+                pose: *pose,
+                ..Default::default()
+            };
+        };
         let x = pose.x.clamp(r.x0, r.x1);
         let (y, a) = (r.y_at(x), r.heading_at(x));
         let line = rowpilot_core::Line2::new(x, y, a);
@@ -149,7 +154,13 @@ impl Scorer {
     }
 
     /// Fold in one instant: the robot at `pose` with its ground `contacts`, `following` a row or not.
-    pub fn update(&mut self, field: &Field, pose: &Pose2, contacts: &[Option<ContactPoint>; 3], following: bool) -> Truth {
+    pub fn update(
+        &mut self,
+        field: &Field,
+        pose: &Pose2,
+        contacts: &[Option<ContactPoint>; 3],
+        following: bool,
+    ) -> Truth {
         let t = Self::truth(field, pose);
         if following {
             self.samples += 1;
@@ -158,7 +169,11 @@ impl Scorer {
             self.sum_head2 += t.heading_rad * t.heading_rad;
             self.max_lat = self.max_lat.max(t.lateral_m.abs());
             if !self.was_following {
-                self.entries.push(RowEntry { row: t.row, lateral_m: t.lateral_m, heading_rad: t.heading_rad });
+                self.entries.push(RowEntry {
+                    row: t.row,
+                    lateral_m: t.lateral_m,
+                    heading_rad: t.heading_rad,
+                });
             }
             if t.lateral_m.abs() < 0.3 {
                 let c = &mut self.coverage[t.row as usize];
@@ -170,8 +185,14 @@ impl Scorer {
         for (k, c) in contacts.iter().enumerate() {
             let Some(c) = c else { continue };
             let r = c.half_width;
-            let (x0, x1) = (((c.x - r - self.origin[0]) / self.cell).floor(), ((c.x + r - self.origin[0]) / self.cell).floor());
-            let (y0, y1) = (((c.y - r - self.origin[1]) / self.cell).floor(), ((c.y + r - self.origin[1]) / self.cell).floor());
+            let (x0, x1) = (
+                ((c.x - r - self.origin[0]) / self.cell).floor(),
+                ((c.x + r - self.origin[0]) / self.cell).floor(),
+            );
+            let (y0, y1) = (
+                ((c.y - r - self.origin[1]) / self.cell).floor(),
+                ((c.y + r - self.origin[1]) / self.cell).floor(),
+            );
             if x1 < 0.0 || y1 < 0.0 {
                 continue;
             }
@@ -180,7 +201,9 @@ impl Scorer {
                     for &pi in &self.grid[cy * self.nx + cx] {
                         let p = &field.plants[pi as usize];
                         // The stem (a third of the canopy) under the tyre.
-                        if !self.damaged[pi as usize] && (p.x - c.x).hypot(p.y - c.y) < r + p.radius / 3.0 {
+                        if !self.damaged[pi as usize]
+                            && (p.x - c.x).hypot(p.y - c.y) < r + p.radius / 3.0
+                        {
                             self.damaged[pi as usize] = true;
                             self.crop_damage += 1;
                             if k == 2 {
@@ -217,7 +240,11 @@ impl Scorer {
             heading_rms_rad: (self.sum_head2 / n).sqrt(),
             crop_damage: self.crop_damage,
             crop_damage_caster: self.caster_damage,
-            crop_plants: field.plants.iter().filter(|p| p.kind == PlantKind::Crop).count() as u64,
+            crop_plants: field
+                .plants
+                .iter()
+                .filter(|p| p.kind == PlantKind::Crop)
+                .count() as u64,
             rows_total: field.spec.beds,
             rows_completed,
             row_entries: self.entries.clone(),

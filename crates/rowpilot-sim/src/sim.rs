@@ -73,7 +73,12 @@ pub struct SimOptions {
 
 impl Default for SimOptions {
     fn default() -> Self {
-        SimOptions { camera: CameraSpec::default(), motors: MotorSpec::default(), sensors: SensorSpec::default(), start_before_m: 1.2 }
+        SimOptions {
+            camera: CameraSpec::default(),
+            motors: MotorSpec::default(),
+            sensors: SensorSpec::default(),
+            start_before_m: 1.2,
+        }
     }
 }
 
@@ -97,8 +102,14 @@ pub const ROBOTS: [&str; 2] = ["dogmatix", "asterix"];
 /// A shipped robot by name, or a URDF file.
 pub fn load_robot(name_or_path: &str) -> Result<RobotModel, UrdfError> {
     match name_or_path {
-        "dogmatix" => RobotModel::from_str(include_str!("../../../sim-assets/robots/dogmatix.urdf"), Path::new("sim-assets/robots/dogmatix.urdf")),
-        "asterix" => RobotModel::from_str(include_str!("../../../sim-assets/robots/asterix.urdf"), Path::new("sim-assets/robots/asterix.urdf")),
+        "dogmatix" => RobotModel::from_str(
+            include_str!("../../../sim-assets/robots/dogmatix.urdf"),
+            Path::new("sim-assets/robots/dogmatix.urdf"),
+        ),
+        "asterix" => RobotModel::from_str(
+            include_str!("../../../sim-assets/robots/asterix.urdf"),
+            Path::new("sim-assets/robots/asterix.urdf"),
+        ),
         path => RobotModel::load(Path::new(path)),
     }
 }
@@ -107,15 +118,25 @@ impl RobotModel {
     /// The ground-contact geometry the controllers plan with (rowpilot-control), from this URDF.
     pub fn geometry(&self) -> rowpilot_control::RobotGeometry {
         let r = self.wheel_radius("left_wheel_joint").unwrap_or(0.2);
-        let caster_pose = self.link_pose("caster_wheel").or_else(|| self.link_pose("caster_swivel"));
+        let caster_pose = self
+            .link_pose("caster_wheel")
+            .or_else(|| self.link_pose("caster_swivel"));
         let swivel = self.link_pose("caster_swivel").or(caster_pose);
         let caster = match (swivel, caster_pose) {
             (Some(s), Some(c)) => {
                 let trail = (s.translation.vector - c.translation.vector).xy().norm();
                 let cw = self.wheel_width("caster_wheel_joint").unwrap_or(0.06);
-                rowpilot_control::Contact { x_m: s.translation.x, y_m: s.translation.y, radius_m: trail + cw / 2.0 + 0.01 }
+                rowpilot_control::Contact {
+                    x_m: s.translation.x,
+                    y_m: s.translation.y,
+                    radius_m: trail + cw / 2.0 + 0.01,
+                }
             }
-            _ => rowpilot_control::Contact { x_m: -0.5, y_m: 0.0, radius_m: 0.1 },
+            _ => rowpilot_control::Contact {
+                x_m: -0.5,
+                y_m: 0.0,
+                radius_m: 0.1,
+            },
         };
         // Length: the chassis boxes' extent along x, and the caster.
         let (mut xmin, mut xmax) = (caster.x_m - caster.radius_m, 0.0f64);
@@ -189,28 +210,63 @@ impl Sim {
     }
 
     /// The same with options and, optionally, a start pose (default: before the first row).
-    pub fn with_options(robot: RobotModel, field: &FieldSpec, seed: u64, options: SimOptions, start: Option<Pose2>) -> Result<Self, SimError> {
-        options.camera.validate().map_err(|(k, m)| SimError::Options(k, m))?;
+    pub fn with_options(
+        robot: RobotModel,
+        field: &FieldSpec,
+        seed: u64,
+        options: SimOptions,
+        start: Option<Pose2>,
+    ) -> Result<Self, SimError> {
+        options
+            .camera
+            .validate()
+            .map_err(|(k, m)| SimError::Options(k, m))?;
         let ms = &options.motors;
         if !(ms.physics_hz >= 50.0 && ms.physics_hz <= 5000.0) {
-            return Err(SimError::Options("motors.physics_hz".into(), "must be in [50, 5000]".into()));
+            return Err(SimError::Options(
+                "motors.physics_hz".into(),
+                "must be in [50, 5000]".into(),
+            ));
         }
-        if !(ms.max_accel_rad_s2 > 0.0 && ms.max_torque_nm > 0.0 && ms.friction > 0.0 && ms.gain > 0.0) {
-            return Err(SimError::Options("motors".into(), "max_accel_rad_s2, max_torque_nm, friction and gain must be > 0".into()));
+        if !(ms.max_accel_rad_s2 > 0.0
+            && ms.max_torque_nm > 0.0
+            && ms.friction > 0.0
+            && ms.gain > 0.0)
+        {
+            return Err(SimError::Options(
+                "motors".into(),
+                "max_accel_rad_s2, max_torque_nm, friction and gain must be > 0".into(),
+            ));
         }
-        field.validate().map_err(|(k, m)| SimError::Options(format!("field.{k}"), m))?;
+        field
+            .validate()
+            .map_err(|(k, m)| SimError::Options(format!("field.{k}"), m))?;
         let geometry = robot.geometry();
         let field = Field::generate(field, seed, geometry.track_m);
         let start = start.unwrap_or_else(|| field.start_pose(options.start_before_m));
         let physics = PhysicsRobot::new(&robot, start, options.motors);
-        let camera_link = robot.link_pose("camera_link").expect("checked by the loader");
+        let camera_link = robot
+            .link_pose("camera_link")
+            .expect("checked by the loader");
         let gain = options.camera.exposure * field.spec.lighting.brightness;
-        let renderer = Renderer::new(options.camera.clone(), &camera_link, field.spec.lighting.brightness);
+        let renderer = Renderer::new(
+            options.camera.clone(),
+            &camera_link,
+            field.spec.lighting.brightness,
+        );
         let scorer = Scorer::new(&field);
         let shadow_box = (field.spec.lighting.sun && field.spec.lighting.robot_shadow)
             .then(|| {
                 robot.links[0].collisions.iter().find_map(|(p, s)| match s {
-                    Shape::Box(h) => Some(([p.translation.x - h[0], p.translation.y - h[1], p.translation.x + h[0], p.translation.y + h[1]], p.translation.z + h[2])),
+                    Shape::Box(h) => Some((
+                        [
+                            p.translation.x - h[0],
+                            p.translation.y - h[1],
+                            p.translation.x + h[0],
+                            p.translation.y + h[1],
+                        ],
+                        p.translation.z + h[2],
+                    )),
                     _ => None,
                 })
             })
@@ -274,14 +330,20 @@ impl Sim {
         self.prev_pose = self.robot.base_pose();
         self.robot.command(cmd.left_rad_s, cmd.right_rad_s);
         let pdt = self.robot.dt();
-        let n = if dt_s.is_finite() && dt_s > 0.0 { ((dt_s / pdt).round() as usize).max(1) } else { 0 };
+        let n = if dt_s.is_finite() && dt_s > 0.0 {
+            ((dt_s / pdt).round() as usize).max(1)
+        } else {
+            0
+        };
         for _ in 0..n {
             self.robot.step();
             self.steps += 1;
             self.t_s = self.steps as f64 * pdt;
             let pose = self.pose();
             let contacts = self.robot.contacts();
-            self.truth = self.scorer.update(self.ground.field(), &pose, &contacts, self.following);
+            self.truth = self
+                .scorer
+                .update(self.ground.field(), &pose, &contacts, self.following);
         }
         if n > 0 {
             self.update_readings(n as f64 * pdt);
@@ -299,7 +361,10 @@ impl Sim {
         let acc_body = pose.rotation.inverse() * acc_world;
         let rng = &mut self.rng;
         let gps = (s.gps && self.t_s - self.last_gps_t >= 1.0 / s.gps_rate_hz).then(|| {
-            [pose.translation.x + s.gps_noise_m * rng.normal(), pose.translation.y + s.gps_noise_m * rng.normal()]
+            [
+                pose.translation.x + s.gps_noise_m * rng.normal(),
+                pose.translation.y + s.gps_noise_m * rng.normal(),
+            ]
         });
         if gps.is_some() {
             self.last_gps_t = self.t_s;
@@ -309,7 +374,9 @@ impl Sim {
             t_s: self.t_s,
             encoder_counts: angles.map(|a| (a * cpr).floor() as i64),
             wheel_speeds_rad_s: speeds.map(|w| w + s.wheel_speed_noise * rng.normal()),
-            gyro_z_rad_s: (pose.rotation.inverse() * ang).z + s.gyro_bias + s.gyro_noise * rng.normal(),
+            gyro_z_rad_s: (pose.rotation.inverse() * ang).z
+                + s.gyro_bias
+                + s.gyro_noise * rng.normal(),
             accel_mps2: [0, 1, 2].map(|i| acc_body[i] + s.accel_noise * rng.normal()),
             gps,
         };
@@ -328,7 +395,11 @@ impl Sim {
     /// base_link in the world, projected to the ground plane.
     pub fn pose(&self) -> Pose2 {
         let p = self.robot.base_pose();
-        Pose2::new(p.translation.x, p.translation.y, p.rotation.euler_angles().2)
+        Pose2::new(
+            p.translation.x,
+            p.translation.y,
+            p.rotation.euler_angles().2,
+        )
     }
 
     /// Ground truth at the current step.
@@ -356,13 +427,18 @@ impl Sim {
         let (p0, p1) = (self.prev_pose, self.robot.base_pose());
         let shadow = self.shadow_box.map(|(b, h)| self.shadow_quad(&p1, b, h));
         let blur = self.options.camera.exposure_time_s;
-        let span = if self.t_s > 0.0 { (blur / self.options.camera.rate_hz.recip()).min(1.0) } else { 0.0 };
+        let span = if self.t_s > 0.0 {
+            (blur / self.options.camera.rate_hz.recip()).min(1.0)
+        } else {
+            0.0
+        };
         let at = move |t: f64| {
             // Interpolate over the last `span` of the step for the exposure.
             let s = 1.0 - span * (1.0 - t);
             p0.lerp_slerp(&p1, s)
         };
-        self.renderer.render(&mut self.ground, &at, shadow.as_ref(), self.frame, out);
+        self.renderer
+            .render(&mut self.ground, &at, shadow.as_ref(), self.frame, out);
         self.frame += 1;
     }
 

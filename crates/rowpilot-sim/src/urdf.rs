@@ -96,7 +96,10 @@ pub struct UrdfError {
 fn iso(p: &urdf_rs::Pose) -> Isometry3<f64> {
     let [x, y, z] = p.xyz.0;
     let [r, pi, ya] = p.rpy.0;
-    Isometry3::from_parts(Translation3::new(x, y, z), UnitQuaternion::from_euler_angles(r, pi, ya))
+    Isometry3::from_parts(
+        Translation3::new(x, y, z),
+        UnitQuaternion::from_euler_angles(r, pi, ya),
+    )
 }
 
 fn shape(g: &urdf_rs::Geometry) -> Result<Shape, String> {
@@ -113,7 +116,10 @@ fn shape(g: &urdf_rs::Geometry) -> Result<Shape, String> {
             if !(ok(*radius) && ok(*length)) {
                 return Err("cylinder radius and length must be positive".into());
             }
-            Ok(Shape::Cylinder { radius: *radius, length: *length })
+            Ok(Shape::Cylinder {
+                radius: *radius,
+                length: *length,
+            })
         }
         urdf_rs::Geometry::Sphere { radius } => {
             if !ok(*radius) {
@@ -121,10 +127,12 @@ fn shape(g: &urdf_rs::Geometry) -> Result<Shape, String> {
             }
             Ok(Shape::Sphere { radius: *radius })
         }
-        urdf_rs::Geometry::Capsule { .. } => Err("capsule geometry is not supported (use box, cylinder or sphere)".into()),
-        urdf_rs::Geometry::Mesh { filename, .. } => {
-            Err(format!("mesh geometry ({filename}) is not supported (use box, cylinder or sphere)"))
+        urdf_rs::Geometry::Capsule { .. } => {
+            Err("capsule geometry is not supported (use box, cylinder or sphere)".into())
         }
+        urdf_rs::Geometry::Mesh { filename, .. } => Err(format!(
+            "mesh geometry ({filename}) is not supported (use box, cylinder or sphere)"
+        )),
     }
 }
 
@@ -142,17 +150,29 @@ impl RobotModel {
     /// Parse and check URDF text; `source` names it in messages.
     pub fn from_str(text: &str, source: &Path) -> Result<Self, UrdfError> {
         let file = source.display().to_string();
-        let err = |element: String, message: String| UrdfError { file: file.clone(), element, message };
-        let robot = urdf_rs::read_from_string(text).map_err(|e| err("robot".into(), format!("not valid URDF: {e}")))?;
+        let err = |element: String, message: String| UrdfError {
+            file: file.clone(),
+            element,
+            message,
+        };
+        let robot = urdf_rs::read_from_string(text)
+            .map_err(|e| err("robot".into(), format!("not valid URDF: {e}")))?;
         // Links, base_link first.
         let mut names: Vec<&str> = robot.links.iter().map(|l| l.name.as_str()).collect();
         let Some(bi) = names.iter().position(|n| *n == "base_link") else {
-            return Err(err("robot".into(), "no link named `base_link` (the root, REP-105)".into()));
+            return Err(err(
+                "robot".into(),
+                "no link named `base_link` (the root, REP-105)".into(),
+            ));
         };
         names.swap(0, bi);
         let mut links = Vec::with_capacity(robot.links.len());
         for name in &names {
-            let l = robot.links.iter().find(|l| l.name == *name).expect("name from the list");
+            let l = robot
+                .links
+                .iter()
+                .find(|l| l.name == *name)
+                .expect("name from the list");
             let el = format!("link `{}`", l.name);
             let mass = l.inertial.mass.value;
             if !(mass.is_finite() && mass >= 0.0) {
@@ -165,7 +185,10 @@ impl RobotModel {
             }
             let mut collisions = vec![];
             for (k, c) in l.collision.iter().enumerate() {
-                collisions.push((iso(&c.origin), shape(&c.geometry).map_err(|m| err(format!("{el} collision {k}"), m))?));
+                collisions.push((
+                    iso(&c.origin),
+                    shape(&c.geometry).map_err(|m| err(format!("{el} collision {k}"), m))?,
+                ));
             }
             let mut visuals = vec![];
             for v in &l.visual {
@@ -191,10 +214,27 @@ impl RobotModel {
                 urdf_rs::JointType::Continuous => JointKind::Continuous,
                 urdf_rs::JointType::Revolute => JointKind::Revolute,
                 urdf_rs::JointType::Fixed => JointKind::Fixed,
-                ref other => return Err(err(el, format!("joint type {other:?} is not supported (continuous, revolute, fixed)"))),
+                ref other => {
+                    return Err(err(
+                        el,
+                        format!(
+                            "joint type {other:?} is not supported (continuous, revolute, fixed)"
+                        ),
+                    ));
+                }
             };
-            let parent = index(&j.parent.link).ok_or_else(|| err(el.clone(), format!("parent link `{}` does not exist", j.parent.link)))?;
-            let child = index(&j.child.link).ok_or_else(|| err(el.clone(), format!("child link `{}` does not exist", j.child.link)))?;
+            let parent = index(&j.parent.link).ok_or_else(|| {
+                err(
+                    el.clone(),
+                    format!("parent link `{}` does not exist", j.parent.link),
+                )
+            })?;
+            let child = index(&j.child.link).ok_or_else(|| {
+                err(
+                    el.clone(),
+                    format!("child link `{}` does not exist", j.child.link),
+                )
+            })?;
             if child == 0 {
                 return Err(err(el, "`base_link` must be the root, not a child".into()));
             }
@@ -211,26 +251,52 @@ impl RobotModel {
                 parent,
                 child,
                 origin: iso(&j.origin),
-                axis: if kind == JointKind::Fixed { Vector3::x() } else { a.normalize() },
+                axis: if kind == JointKind::Fixed {
+                    Vector3::x()
+                } else {
+                    a.normalize()
+                },
             });
         }
         for (i, l) in links.iter().enumerate().skip(1) {
             if !has_parent[i] {
-                return Err(err(format!("link `{}`", l.name), "not connected to base_link by any joint".into()));
+                return Err(err(
+                    format!("link `{}`", l.name),
+                    "not connected to base_link by any joint".into(),
+                ));
             }
         }
-        let model = RobotModel { source: source.to_path_buf(), name: robot.name.clone(), links, joints };
+        let model = RobotModel {
+            source: source.to_path_buf(),
+            name: robot.name.clone(),
+            links,
+            joints,
+        };
         for required in ["left_wheel_joint", "right_wheel_joint"] {
-            let j = model.joint(required).ok_or_else(|| err(format!("joint `{required}`"), "missing (a rowpilot robot drives two wheels)".into()))?;
+            let j = model.joint(required).ok_or_else(|| {
+                err(
+                    format!("joint `{required}`"),
+                    "missing (a rowpilot robot drives two wheels)".into(),
+                )
+            })?;
             if j.kind == JointKind::Fixed {
-                return Err(err(format!("joint `{required}`"), "must be continuous or revolute".into()));
+                return Err(err(
+                    format!("joint `{required}`"),
+                    "must be continuous or revolute".into(),
+                ));
             }
             if model.wheel_radius(required).is_none() {
-                return Err(err(format!("link `{}`", model.links[j.child].name), "a wheel needs a sphere or cylinder collision shape".into()));
+                return Err(err(
+                    format!("link `{}`", model.links[j.child].name),
+                    "a wheel needs a sphere or cylinder collision shape".into(),
+                ));
             }
         }
         if model.link_pose("camera_link").is_none() {
-            return Err(err("link `camera_link`".into(), "missing (the camera's mount)".into()));
+            return Err(err(
+                "link `camera_link`".into(),
+                "missing (the camera's mount)".into(),
+            ));
         }
         Ok(model)
     }
@@ -260,25 +326,39 @@ impl RobotModel {
     /// Radius of the wheel driven by joint `joint` (from its child's collision sphere or cylinder).
     pub fn wheel_radius(&self, joint: &str) -> Option<f64> {
         let j = self.joint(joint)?;
-        self.links[j.child].collisions.iter().find_map(|(_, s)| match s {
-            Shape::Sphere { radius } | Shape::Cylinder { radius, .. } => Some(*radius),
-            Shape::Box(_) => None,
-        })
+        self.links[j.child]
+            .collisions
+            .iter()
+            .find_map(|(_, s)| match s {
+                Shape::Sphere { radius } | Shape::Cylinder { radius, .. } => Some(*radius),
+                Shape::Box(_) => None,
+            })
     }
 
     /// Tyre width of the wheel driven by `joint` (its visual cylinder's length), if given.
     pub fn wheel_width(&self, joint: &str) -> Option<f64> {
         let j = self.joint(joint)?;
-        self.links[j.child].visuals.iter().find_map(|(_, s)| match s {
-            Shape::Cylinder { length, .. } => Some(*length),
-            _ => None,
-        })
+        self.links[j.child]
+            .visuals
+            .iter()
+            .find_map(|(_, s)| match s {
+                Shape::Cylinder { length, .. } => Some(*length),
+                _ => None,
+            })
     }
 
     /// Distance between the wheel centres (m).
     pub fn track(&self) -> f64 {
-        let l = self.link_pose(&self.links[self.joint("left_wheel_joint").map(|j| j.child).unwrap_or(0)].name);
-        let r = self.link_pose(&self.links[self.joint("right_wheel_joint").map(|j| j.child).unwrap_or(0)].name);
+        let l = self.link_pose(
+            &self.links[self.joint("left_wheel_joint").map(|j| j.child).unwrap_or(0)].name,
+        );
+        let r = self.link_pose(
+            &self.links[self
+                .joint("right_wheel_joint")
+                .map(|j| j.child)
+                .unwrap_or(0)]
+            .name,
+        );
         match (l, r) {
             (Some(l), Some(r)) => (l.translation.vector - r.translation.vector).norm(),
             _ => 0.0,
@@ -302,27 +382,57 @@ mod tests {
         let a = RobotModel::load(&Path::new(ASSETS).join("asterix.urdf")).unwrap();
         assert!((a.track() - 1.5).abs() < 1e-9);
         let caster = a.link_pose("caster_wheel").unwrap();
-        assert!((caster.translation.y - 0.75).abs() < 1e-9, "Asterix's caster runs in the left wheel track");
+        assert!(
+            (caster.translation.y - 0.75).abs() < 1e-9,
+            "Asterix's caster runs in the left wheel track"
+        );
     }
 
     #[test]
     fn malformed_files_name_the_file_and_the_element() {
         let p = Path::new("bad.urdf");
-        let e = RobotModel::from_str("<robot name=\"x\"><link name=\"a\"/></robot>", p).unwrap_err();
-        assert_eq!(e.to_string(), "bad.urdf: robot: no link named `base_link` (the root, REP-105)");
+        let e =
+            RobotModel::from_str("<robot name=\"x\"><link name=\"a\"/></robot>", p).unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "bad.urdf: robot: no link named `base_link` (the root, REP-105)"
+        );
         let e = RobotModel::from_str("not xml at all <", p).unwrap_err();
-        assert!(e.to_string().starts_with("bad.urdf: robot: not valid URDF"), "{e}");
+        assert!(
+            e.to_string().starts_with("bad.urdf: robot: not valid URDF"),
+            "{e}"
+        );
         let text = std::fs::read_to_string(Path::new(ASSETS).join("dogmatix.urdf")).unwrap();
-        let broken = text.replacen("<sphere radius=\"0.2698\"/>", "<mesh filename=\"wheel.stl\"/>", 1);
+        let broken = text.replacen(
+            "<sphere radius=\"0.2698\"/>",
+            "<mesh filename=\"wheel.stl\"/>",
+            1,
+        );
         let e = RobotModel::from_str(&broken, p).unwrap_err();
-        assert!(e.to_string().starts_with("bad.urdf: link `left_wheel` collision 0: mesh geometry"), "{e}");
-        let broken = text.replace("<parent link=\"caster_swivel\"/>", "<parent link=\"nowhere\"/>");
+        assert!(
+            e.to_string()
+                .starts_with("bad.urdf: link `left_wheel` collision 0: mesh geometry"),
+            "{e}"
+        );
+        let broken = text.replace(
+            "<parent link=\"caster_swivel\"/>",
+            "<parent link=\"nowhere\"/>",
+        );
         let e = RobotModel::from_str(&broken, p).unwrap_err();
-        assert_eq!(e.to_string(), "bad.urdf: joint `caster_wheel_joint`: parent link `nowhere` does not exist");
+        assert_eq!(
+            e.to_string(),
+            "bad.urdf: joint `caster_wheel_joint`: parent link `nowhere` does not exist"
+        );
         let broken = text.replace("name=\"left_wheel_joint\"", "name=\"lw\"");
         let e = RobotModel::from_str(&broken, p).unwrap_err();
-        assert!(e.to_string().contains("joint `left_wheel_joint`: missing"), "{e}");
+        assert!(
+            e.to_string().contains("joint `left_wheel_joint`: missing"),
+            "{e}"
+        );
         let e = RobotModel::load(Path::new("/nonexistent/robot.urdf")).unwrap_err();
-        assert!(e.to_string().starts_with("/nonexistent/robot.urdf: file:"), "{e}");
+        assert!(
+            e.to_string().starts_with("/nonexistent/robot.urdf: file:"),
+            "{e}"
+        );
     }
 }

@@ -6,7 +6,12 @@ use rowpilot_sim::urdf::RobotModel;
 use std::path::Path;
 
 fn model(name: &str) -> RobotModel {
-    RobotModel::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("../../sim-assets/robots").join(format!("{name}.urdf"))).unwrap()
+    RobotModel::load(
+        &Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("../../sim-assets/robots")
+            .join(format!("{name}.urdf")),
+    )
+    .unwrap()
 }
 
 fn yaw(p: &nalgebra::Isometry3<f64>) -> f64 {
@@ -42,8 +47,14 @@ fn constant_wheel_speeds_match_the_kinematic_model_within_1_percent() {
             let (u, w) = (path / t, heading_change / t);
             let (u_k, w_k) = (r / 2.0 * (wl + wr), r / d * (wr - wl));
             println!("{name} ({wl}, {wr}): u {u:.4} vs {u_k:.4}, ω {w:.4} vs {w_k:.4}");
-            assert!((u - u_k).abs() <= 0.01 * u_k.abs(), "{name}: u {u} vs {u_k}");
-            assert!((w - w_k).abs() <= 0.01 * w_k.abs().max(0.05), "{name}: ω {w} vs {w_k}");
+            assert!(
+                (u - u_k).abs() <= 0.01 * u_k.abs(),
+                "{name}: u {u} vs {u_k}"
+            );
+            assert!(
+                (w - w_k).abs() <= 0.01 * w_k.abs().max(0.05),
+                "{name}: ω {w} vs {w_k}"
+            );
         }
     }
 }

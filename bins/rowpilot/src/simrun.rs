@@ -1,0 +1,190 @@
+//! `rowpilot sim` (and `rowpilot` with no arguments): the whole system drives a simulated field in lock-step
+//! and reports. Writes `summary.json`, `run.mcap`, `trajectory.png` and `states.png` to `--out`.
+
+use crate::config::SystemConfig;
+use std::io::Write;
+use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, Ordering};
+
+/// Options of a simulated field run.
+#[derive(clap::Args, Debug, Clone)]
+pub struct SimArgs {
+    /// Robot: dogmatix, asterix or a URDF file.
+    #[arg(long, default_value = "dogmatix")]
+    pub robot: String,
+    /// Field: carrot, lab, tiny, weedy, curved or a TOML file.
+    #[arg(long, default_value = "carrot")]
+    pub field: String,
+    /// Seed of the field and the sensor noise.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Forward speed while following (m/s); default from the configuration (0.3).
+    #[arg(long)]
+    pub speed: Option<f64>,
+    /// Output directory (default runs/<timestamp>/).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Do not write run.mcap.
+    #[arg(long)]
+    pub no_record: bool,
+    /// Do not tell the state machine how many rows there are (the thesis's behaviour: after the last turn it
+    /// searches, then stops on the search timeout).
+    #[arg(long)]
+    pub rows_unknown: bool,
+    /// Longest simulated time (s).
+    #[arg(long, default_value_t = 1800.0)]
+    pub max_sim_s: f64,
+    /// No progress bar.
+    #[arg(long, short)]
+    pub quiet: bool,
+}
+
+impl Default for SimArgs {
+    fn default() -> Self {
+        SimArgs {
+            robot: "dogmatix".into(),
+            field: "carrot".into(),
+            seed: 1,
+            speed: None,
+            out: None,
+            no_record: false,
+            rows_unknown: false,
+            max_sim_s: 1800.0,
+            quiet: false,
+        }
+    }
+}
+
+static STOP: AtomicBool = AtomicBool::new(false);
+
+extern "C" fn on_signal(_: libc::c_int) {
+    STOP.store(true, Ordering::SeqCst);
+}
+
+fn timestamp_dir() -> PathBuf {
+    let secs = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map(|d| d.as_secs())
+        .unwrap_or(0);
+    // UTC date-time from the epoch seconds (civil-from-days).
+    let (days, rem) = (secs / 86_400, secs % 86_400);
+    let z = days as i64 + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z - era * 146_097;
+    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let d = doy - (153 * mp + 2) / 5 + 1;
+    let m = if mp < 10 { mp + 3 } else { mp - 9 };
+    let y = yoe + era * 400 + (m <= 2) as i64;
+    PathBuf::from(format!(
+        "runs/{y:04}{m:02}{d:02}-{:02}{:02}{:02}",
+        rem / 3600,
+        rem / 60 % 60,
+        rem % 60
+    ))
+}
+
+/// Run and report; returns an error if the run could not start, and `Err` with the summary when it failed.
+pub fn run(args: &SimArgs, cfg: &SystemConfig) -> Result<bool, Box<dyn std::error::Error>> {
+    let field = rowpilot_sim::FieldSpec::from_name_or_path(&args.field)?;
+    let mut nav = cfg.nav;
+    if let Some(s) = args.speed {
+        if !(s.is_finite() && s > 0.0 && s <= 2.0) {
+            return Err(format!("--speed must be in (0, 2] m/s, got {s}").into());
+        }
+        nav.speed_mps = s;
+    }
+    if !(args.max_sim_s.is_finite() && args.max_sim_s > 0.0) {
+        return Err(format!("--max-sim-s must be > 0, got {}", args.max_sim_s).into());
+    }
+    let out = args.out.clone().unwrap_or_else(timestamp_dir);
+    std::fs::create_dir_all(&out)
+        .map_err(|e| format!("{}: cannot create the output directory: {e}", out.display()))?;
+    let config = rowpilot_nodes::RunConfig {
+        robot: args.robot.clone(),
+        field_name: field.name.clone(),
+        field: field.clone(),
+        seed: args.seed,
+        filter: cfg.filter.clone(),
+        odometry: cfg.odometry,
+        nav,
+        rows_known: !args.rows_unknown,
+        max_sim_s: args.max_sim_s,
+        record: (!args.no_record).then(|| out.join("run.mcap")),
+        ..Default::default()
+    };
+    // SAFETY: installing a handler that only stores to an atomic is async-signal-safe.
+    unsafe {
+        libc::signal(libc::SIGINT, on_signal as *const () as libc::sighandler_t);
+        libc::signal(libc::SIGTERM, on_signal as *const () as libc::sighandler_t);
+    }
+    if !args.quiet {
+        eprintln!(
+            "rowpilot: {} in the `{}` field (seed {}), output in {}",
+            args.robot,
+            field.name,
+            args.seed,
+            out.display()
+        );
+    }
+    let quiet = args.quiet;
+    let mut progress = |f: f64, t: f64| {
+        if !quiet {
+            let n = (f * 40.0).round() as usize;
+            eprint!(
+                "\r[{}{}] {:3.0} %  t = {:6.1} s",
+                "#".repeat(n),
+                " ".repeat(40 - n.min(40)),
+                f * 100.0,
+                t
+            );
+            let _ = std::io::stderr().flush();
+        }
+    };
+    let report = rowpilot_nodes::run(&config, &mut progress, &|| STOP.load(Ordering::Relaxed))?;
+    if !quiet {
+        eprintln!();
+    }
+    std::fs::write(
+        out.join("summary.json"),
+        serde_json::to_string_pretty(&report)? + "\n",
+    )?;
+    let track = rowpilot_sim::load_robot(&args.robot)?.geometry().track_m;
+    let f = rowpilot_sim::Field::generate(&field, args.seed, track);
+    crate::plot::trajectory(&f, &report.samples, &out.join("trajectory.png"))?;
+    crate::plot::states(&report.samples, &out.join("states.png"))?;
+    println!("robot            {}", report.robot);
+    println!("field            {} (seed {})", report.field, report.seed);
+    println!("success          {}", report.success);
+    println!(
+        "rows completed   {} / {}",
+        report.rows_completed, report.rows_total
+    );
+    println!(
+        "lateral error    RMS {:.2} cm, mean {:.2} cm, max {:.2} cm (while following, ground truth)",
+        report.lateral_rms_m * 100.0,
+        report.lateral_mean_m * 100.0,
+        report.lateral_max_m * 100.0
+    );
+    println!(
+        "heading error    RMS {:.2}°",
+        report.heading_rms_rad.to_degrees()
+    );
+    println!(
+        "crop damage      {} of {} plants ({} under the caster)",
+        report.crop_damage, report.crop_plants, report.crop_damage_caster
+    );
+    println!("turns            {}", report.turns);
+    println!("ended            {}", report.end_reason);
+    println!(
+        "time             {:.1} s simulated in {:.1} s (RTF {:.1}); vision {:.2} ms/frame",
+        report.sim_time_s, report.wall_time_s, report.rtf, report.vision_ms_mean
+    );
+    println!(
+        "output           {}/{{summary.json, {}trajectory.png, states.png}}",
+        out.display(),
+        if args.no_record { "" } else { "run.mcap, " }
+    );
+    Ok(report.success)
+}

@@ -1,0 +1,10 @@
+//! # rowpilot-nodes: the system's nodes and the simulated field run
+//!
+//! * [`nodes`]: vision, row filter, odometry and controller nodes as plain structs on wire messages (the
+//!   thesis's ROS graph, 5.7.1), the same code in one process or in several.
+//! * [`run`]: the whole system driving a simulated field in lock-step, scored against ground truth.
+
+pub mod nodes;
+pub mod run;
+
+pub use run::{Report, RunConfig, RunError, run};

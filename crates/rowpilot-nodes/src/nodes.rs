@@ -1,0 +1,365 @@
+//! The nodes of thesis 5.7.1 as plain structs: wire messages in, wire messages out, no I/O.
+//!
+//! The same structs run inside `rowpilot sim` (one process, lock-step, called in order) and behind iceoryx2
+//! in separate processes (`rowpilot launch`), so the simulator swaps processes, not code.
+//!
+//! * [`VisionNode`] (`vision_hough_node`): camera image → [`RowPose`] in base_link (detector + ground
+//!   homography of the camera, eq. 5.5).
+//! * [`FilterNode`] (`row_global_kalman_filter_node`): row poses + odometry → [`RowEstimate`] in odom.
+//! * [`ControllerNode`] (`row_global_controller_node`): row estimates + odometry → the state machine →
+//!   [`VelocityCommand`], wheel speed references and [`NavState`].
+//! * [`OdometryNode`]: measured wheel speeds (and the gyro) → [`WheelOdometry`].
+
+use rowpilot_control::{NavConfig, NavInput, NavOutput, Navigator, WheelLimits};
+use rowpilot_core::{Frame, Line2, Pose2, Stamp, TransformBuffer};
+use rowpilot_estimation::{
+    Odometry, OdometryConfig, RowFilter, RowFilterConfig, row_in_odom_fresh,
+};
+use rowpilot_msgs::{
+    DetectionMethod, ImageHeader, NavState, RowEstimate, RowPose, VelocityCommand, WheelOdometry,
+    WheelSpeeds,
+};
+use rowpilot_vision::geometry::PinholeCamera;
+use rowpilot_vision::{Detection, RgbView, VpConfig, VpDetector};
+
+/// Vision node parameters.
+#[derive(Clone, Debug, PartialEq, serde::Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct VisionConfig {
+    /// Our vanishing-point detector's parameters.
+    pub vp: VpConfig,
+    /// Detections below this quality are reported as invalid.
+    pub min_quality: f64,
+}
+
+impl Default for VisionConfig {
+    fn default() -> Self {
+        VisionConfig {
+            vp: VpConfig::default(),
+            min_quality: 0.05,
+        }
+    }
+}
+
+/// Camera image → row in base_link.
+pub struct VisionNode {
+    detector: VpDetector,
+    camera: PinholeCamera,
+    config: VisionConfig,
+    detection: Detection,
+}
+
+impl VisionNode {
+    /// A vision node for `camera` (optical frame in base_link).
+    pub fn new(config: VisionConfig, camera: PinholeCamera) -> Self {
+        VisionNode {
+            detector: VpDetector::new(config.vp.clone()),
+            camera,
+            config,
+            detection: Detection::default(),
+        }
+    }
+
+    /// The last detection (image coordinates), for overlays.
+    pub fn detection(&self) -> &Detection {
+        &self.detection
+    }
+
+    /// Process one RGB frame. An image that cannot be read, or no centre row, gives `valid = 0`.
+    pub fn process(&mut self, header: &ImageHeader, pixels: &[u8]) -> RowPose {
+        let mut out = RowPose {
+            stamp_ns: header.stamp_ns,
+            frame: Frame::BaseLink.code(),
+            method: DetectionMethod::Ours.code(),
+            image_seq: header.seq,
+            ..Default::default()
+        };
+        let Ok(view) = RgbView::new(
+            pixels,
+            header.width as usize,
+            header.height as usize,
+            header.step as usize,
+        ) else {
+            self.detection = Detection::default();
+            return out;
+        };
+        self.detector.detect_into(view, &mut self.detection);
+        out.rows_seen = self.detection.rows.len() as u32;
+        out.quality = self.detection.quality;
+        let Some(center) = self.detection.center else {
+            return out;
+        };
+        if self.detection.quality < self.config.min_quality {
+            return out;
+        }
+        // Points along the centre row, mapped to the ground (a line in the image is a line on the ground).
+        let mut pts = [[0.0f64; 2]; 5];
+        let mut n = 0;
+        for k in 0..5 {
+            let t = k as f64 / 4.0;
+            let px = [
+                center.x1 + t * (center.x2 - center.x1),
+                center.y1 + t * (center.y2 - center.y1),
+            ];
+            if let Some(g) = self.camera.pixel_to_ground(px) {
+                pts[n] = g;
+                n += 1;
+            }
+        }
+        let Some((c, d)) =
+            rowpilot_vision::lines::fit_tls(pts[..n].iter().map(|p| (p[0], p[1], 1.0)))
+                .filter(|_| n >= 2)
+        else {
+            return out;
+        };
+        let line = Line2::new(c[0], c[1], d[1].atan2(d[0])).canonical();
+        // Report the point of the row nearest base_link's origin.
+        let foot = rowpilot_estimation::line_state::foot_of(&line, nalgebra::Point2::new(0.0, 0.0));
+        out.x_m = foot.x;
+        out.y_m = foot.y;
+        out.yaw_rad = line.yaw;
+        out.valid = 1;
+        out
+    }
+}
+
+/// Row poses + odometry → filtered row in odom.
+pub struct FilterNode {
+    filter: RowFilter,
+    tf: TransformBuffer,
+    /// Row poses older than this at arrival are refused (s).
+    pub max_age_s: f64,
+}
+
+impl FilterNode {
+    /// A filter node.
+    pub fn new(config: RowFilterConfig) -> Self {
+        FilterNode {
+            filter: RowFilter::new(config),
+            tf: TransformBuffer::new(512)
+                .with_max_extrapolation(std::time::Duration::from_millis(100)),
+            max_age_s: 0.5,
+        }
+    }
+
+    /// Store an odometry pose (for mapping measurements at their own time).
+    pub fn on_odometry(&mut self, odom: &WheelOdometry) {
+        let _ = self.tf.insert(
+            Stamp::from_ns(odom.stamp_ns),
+            Pose2::new(odom.x_m, odom.y_m, odom.yaw_rad),
+        );
+    }
+
+    /// Forget the row (the controller entered a new one).
+    pub fn reset(&mut self) {
+        self.filter.reset();
+    }
+
+    /// Fold in a row pose received at `now_ns`; returns the estimate to publish.
+    pub fn on_row_pose(&mut self, rp: &RowPose, now_ns: u64) -> RowEstimate {
+        let mut accepted = false;
+        let mut nis = 0.0;
+        if rp.valid == 1 && rp.frame == Frame::BaseLink.code() {
+            let line = Line2::new(rp.x_m, rp.y_m, rp.yaw_rad);
+            if let Ok(m) = row_in_odom_fresh(
+                &line,
+                Stamp::from_ns(rp.stamp_ns),
+                Stamp::from_ns(now_ns),
+                self.max_age_s,
+                &self.tf,
+            ) {
+                let u = self.filter.step(&m.line, m.anchor);
+                accepted = u.outcome.accepted();
+                nis = u.nis;
+            }
+        }
+        self.estimate(rp.stamp_ns, accepted, nis)
+    }
+
+    fn estimate(&self, stamp_ns: u64, accepted: bool, nis: f64) -> RowEstimate {
+        let h = self.filter.health();
+        let mut e = RowEstimate {
+            stamp_ns,
+            frame: Frame::Odom.code(),
+            nis,
+            accepted: accepted as u32,
+            rejected: h.rejected.min(u32::MAX as u64) as u32,
+            ..Default::default()
+        };
+        if let Some(s) = self.filter.state() {
+            e.state = [s.0[0], s.0[1], s.0[2], s.0[3]];
+            e.yaw_rad = s.yaw();
+            e.valid = 1;
+            let p = self.filter.covariance();
+            for r in 0..4 {
+                for c in 0..4 {
+                    e.covariance[r * 4 + c] = p[(r, c)];
+                }
+            }
+        }
+        e
+    }
+}
+
+/// Measured wheel speeds → odometry.
+pub struct OdometryNode {
+    odom: Odometry,
+    last_ns: Option<u64>,
+}
+
+impl OdometryNode {
+    /// Starting at the identity pose of odom.
+    pub fn new(config: OdometryConfig) -> Self {
+        OdometryNode {
+            odom: Odometry::new(config, Pose2::IDENTITY),
+            last_ns: None,
+        }
+    }
+
+    /// Integrate measured speeds (and the gyro, if given) up to their stamp.
+    pub fn on_wheel_speeds(&mut self, w: &WheelSpeeds, gyro_rad_s: Option<f64>) -> WheelOdometry {
+        let mut twist = rowpilot_estimation::Twist::default();
+        if let Some(last) = self.last_ns
+            && w.stamp_ns > last
+            && let Ok(t) = self.odom.step_speeds(
+                w.left_radps,
+                w.right_radps,
+                gyro_rad_s,
+                (w.stamp_ns - last) as f64 * 1e-9,
+            )
+        {
+            twist = t;
+        }
+        if self.last_ns.is_none_or(|l| w.stamp_ns > l) {
+            self.last_ns = Some(w.stamp_ns);
+        }
+        let p = self.odom.pose();
+        WheelOdometry {
+            stamp_ns: w.stamp_ns,
+            x_m: p.x,
+            y_m: p.y,
+            yaw_rad: p.yaw,
+            u_mps: twist.u_mps,
+            omega_radps: twist.omega_rad_s,
+            distance_m: self.odom.distance_m(),
+            frame: Frame::Odom.code(),
+            child_frame: Frame::BaseLink.code(),
+        }
+    }
+}
+
+/// What the controller node produces each step.
+#[derive(Clone, Copy, Debug)]
+pub struct ControllerOutput {
+    /// (u, ω) reference.
+    pub command: VelocityCommand,
+    /// Wheel speed references after the limits.
+    pub wheels: WheelSpeeds,
+    /// The state.
+    pub state: NavState,
+    /// The state machine's full output (transitions, filter reset, line error).
+    pub nav: NavOutput,
+}
+
+/// Row estimates + odometry → state machine → commands.
+pub struct ControllerNode {
+    nav: Navigator,
+    limits: WheelLimits,
+    wheel_radius_m: f64,
+    track_m: f64,
+    row: Option<Line2>,
+    updated: bool,
+    last_wheels: (f64, f64),
+    last_ns: Option<u64>,
+}
+
+impl ControllerNode {
+    /// A controller for a robot with the given wheel radius and track.
+    pub fn new(config: NavConfig, limits: WheelLimits, wheel_radius_m: f64, track_m: f64) -> Self {
+        ControllerNode {
+            nav: Navigator::new(config),
+            limits,
+            wheel_radius_m,
+            track_m,
+            row: None,
+            updated: false,
+            last_wheels: (0.0, 0.0),
+            last_ns: None,
+        }
+    }
+
+    /// The state machine.
+    pub fn navigator(&self) -> &Navigator {
+        &self.nav
+    }
+
+    /// A filtered row arrived.
+    pub fn on_row_estimate(&mut self, e: &RowEstimate) {
+        if e.valid == 1 {
+            self.row = Some(Line2::new(e.state[0], e.state[1], e.yaw_rad));
+        }
+        if e.accepted == 1 {
+            self.updated = true;
+        }
+    }
+
+    /// One control step at odometry `odom` (its stamp is the time); `estop` stops everything.
+    pub fn step(&mut self, odom: &WheelOdometry, estop: bool) -> ControllerOutput {
+        let t_s = odom.stamp_ns as f64 * 1e-9;
+        let pose = Pose2::new(odom.x_m, odom.y_m, odom.yaw_rad);
+        let nav = self.nav.step(&NavInput {
+            t_s,
+            pose,
+            row: self.row,
+            row_updated: self.updated,
+            estop,
+        });
+        self.updated = false;
+        if nav.reset_row_filter {
+            self.row = None;
+        }
+        let dt = self
+            .last_ns
+            .map(|l| (odom.stamp_ns.saturating_sub(l)) as f64 * 1e-9)
+            .unwrap_or(0.0);
+        self.last_ns = Some(odom.stamp_ns);
+        let request = rowpilot_control::wheels::wheels_from_twist(
+            self.wheel_radius_m,
+            self.track_m,
+            nav.u_mps,
+            nav.omega_rad_s,
+        );
+        let wheels = self.limits.apply(request, self.last_wheels, dt);
+        self.last_wheels = wheels;
+        ControllerOutput {
+            command: VelocityCommand {
+                stamp_ns: odom.stamp_ns,
+                u_mps: nav.u_mps,
+                omega_radps: nav.omega_rad_s,
+                source: 0,
+                reserved: 0,
+            },
+            wheels: WheelSpeeds {
+                stamp_ns: odom.stamp_ns,
+                left_radps: wheels.0,
+                right_radps: wheels.1,
+            },
+            state: NavState {
+                stamp_ns: odom.stamp_ns,
+                distance_in_state_m: nav.distance_in_state_m,
+                state: nav.state.code(),
+                reason: nav.reason.code(),
+                row_index: nav.row_index,
+                turn_direction: match nav.turn_direction {
+                    rowpilot_control::TurnDirection::Left => {
+                        rowpilot_msgs::TurnDirection::Left.code()
+                    }
+                    rowpilot_control::TurnDirection::Right => {
+                        rowpilot_msgs::TurnDirection::Right.code()
+                    }
+                },
+            },
+            nav,
+        }
+    }
+}
