@@ -98,6 +98,8 @@ pub fn run(args: &SimArgs, cfg: &SystemConfig) -> Result<bool, Box<dyn std::erro
     if !(args.max_sim_s.is_finite() && args.max_sim_s > 0.0) {
         return Err(format!("--max-sim-s must be > 0, got {}", args.max_sim_s).into());
     }
+    // Check the robot before anything is written.
+    let track = rowpilot_sim::load_robot(&args.robot)?.geometry().track_m;
     let out = args.out.clone().unwrap_or_else(timestamp_dir);
     std::fs::create_dir_all(&out)
         .map_err(|e| format!("{}: cannot create the output directory: {e}", out.display()))?;
@@ -150,7 +152,6 @@ pub fn run(args: &SimArgs, cfg: &SystemConfig) -> Result<bool, Box<dyn std::erro
         out.join("summary.json"),
         serde_json::to_string_pretty(&report)? + "\n",
     )?;
-    let track = rowpilot_sim::load_robot(&args.robot)?.geometry().track_m;
     let f = rowpilot_sim::Field::generate(&field, args.seed, track);
     crate::plot::trajectory(&f, &report.samples, &out.join("trajectory.png"))?;
     crate::plot::states(&report.samples, &out.join("states.png"))?;

@@ -6,11 +6,24 @@ use rowpilot_nodes::{RunConfig, run};
 use rowpilot_sim::FieldSpec;
 
 fn small(beds: u32) -> FieldSpec {
-    FieldSpec { name: "small".into(), beds, row_length_m: 4.0, headland_m: 4.0, ..FieldSpec::preset("carrot").unwrap() }
+    FieldSpec {
+        name: "small".into(),
+        beds,
+        row_length_m: 4.0,
+        headland_m: 4.0,
+        ..FieldSpec::preset("carrot").unwrap()
+    }
 }
 
 fn config(robot: &str, beds: u32) -> RunConfig {
-    RunConfig { robot: robot.into(), field_name: "small".into(), field: small(beds), seed: 3, max_sim_s: 300.0, ..Default::default() }
+    RunConfig {
+        robot: robot.into(),
+        field_name: "small".into(),
+        field: small(beds),
+        seed: 3,
+        max_sim_s: 300.0,
+        ..Default::default()
+    }
 }
 
 #[test]
@@ -27,8 +40,21 @@ fn dogmatix_completes_a_small_field_reproducibly_and_records_it() {
     assert!(a.crop_damage_caster > 0 && a.crop_damage == a.crop_damage_caster);
     let info = rowpilot_log::read_info(dir.path().join("run.mcap")).unwrap();
     assert!(info.truncated.is_none());
-    for topic in ["/camera/image_raw", "/row/pose", "/row/kalman/pose", "/odom", "/nav/state", "/tf", "/sim/ground_truth"] {
-        assert!(info.channels.iter().any(|ch| ch.topic == topic && ch.count > 0), "no {topic} in the recording");
+    for topic in [
+        "/camera/image_raw",
+        "/row/pose",
+        "/row/kalman/pose",
+        "/odom",
+        "/nav/state",
+        "/tf",
+        "/sim/ground_truth",
+    ] {
+        assert!(
+            info.channels
+                .iter()
+                .any(|ch| ch.topic == topic && ch.count > 0),
+            "no {topic} in the recording"
+        );
     }
     // Same inputs, same run.
     c.record = None;
@@ -36,14 +62,21 @@ fn dogmatix_completes_a_small_field_reproducibly_and_records_it() {
     assert_eq!(a.lateral_rms_m.to_bits(), b.lateral_rms_m.to_bits());
     assert_eq!(a.sim_time_s.to_bits(), b.sim_time_s.to_bits());
     assert_eq!(a.crop_damage, b.crop_damage);
-    assert_eq!(serde_json::to_string(&a.transitions).unwrap(), serde_json::to_string(&b.transitions).unwrap());
+    assert_eq!(
+        serde_json::to_string(&a.transitions).unwrap(),
+        serde_json::to_string(&b.transitions).unwrap()
+    );
 }
 
 #[test]
 fn asterix_damages_no_crop() {
     let r = run(&config("asterix", 2), &mut |_, _| {}, &|| false).unwrap();
     assert!(r.success, "run failed: {}", r.end_reason);
-    assert_eq!(r.crop_damage, 0, "Asterix ran over {} plants", r.crop_damage);
+    assert_eq!(
+        r.crop_damage, 0,
+        "Asterix ran over {} plants",
+        r.crop_damage
+    );
     assert!(r.lateral_rms_m < 0.02, "lateral RMS {}", r.lateral_rms_m);
 }
 
@@ -52,10 +85,28 @@ fn unknown_row_count_runs_the_thesis_sequence() {
     let mut c = config("dogmatix", 2);
     c.rows_known = false;
     let r = run(&c, &mut |_, _| {}, &|| false).unwrap();
-    let seq: Vec<&str> = std::iter::once("start").chain(r.transitions.iter().filter(|t| t.from != t.to).map(|t| t.to.as_str())).collect();
+    let seq: Vec<&str> = std::iter::once("start")
+        .chain(
+            r.transitions
+                .iter()
+                .filter(|t| t.from != t.to)
+                .map(|t| t.to.as_str()),
+        )
+        .collect();
     assert_eq!(
         seq,
-        ["start", "follow_row", "turn", "detect_new_row", "start", "follow_row", "turn", "detect_new_row", "start", "done"],
+        [
+            "start",
+            "follow_row",
+            "turn",
+            "detect_new_row",
+            "start",
+            "follow_row",
+            "turn",
+            "detect_new_row",
+            "start",
+            "done"
+        ],
         "{:?}",
         r.transitions
     );
@@ -76,5 +127,10 @@ fn an_interrupted_run_reports_and_leaves_a_complete_recording() {
     .unwrap();
     assert_eq!(r.end_reason, "interrupted");
     assert!(!r.success);
-    assert!(rowpilot_log::read_info(dir.path().join("run.mcap")).unwrap().truncated.is_none());
+    assert!(
+        rowpilot_log::read_info(dir.path().join("run.mcap"))
+            .unwrap()
+            .truncated
+            .is_none()
+    );
 }

@@ -349,7 +349,7 @@ impl FieldSpec {
         if self.beds == 0 || self.beds > 200 {
             return Err(("beds".into(), "must be in 1..=200".into()));
         }
-        if self.rows_per_bed % 2 == 0 || self.rows_per_bed > 15 {
+        if self.rows_per_bed.is_multiple_of(2) || self.rows_per_bed > 15 {
             return Err((
                 "rows_per_bed".into(),
                 "must be odd (the robot follows the middle row) and <= 15".into(),

@@ -64,8 +64,10 @@ impl CameraSpec {
         if !(self.rate_hz > 0.0 && self.rate_hz <= 1000.0) {
             return Err(("camera.rate_hz".into(), "must be in (0, 1000]".into()));
         }
-        if !(self.exposure > 0.0 && self.exposure.is_finite())
-            || !(self.noise >= 0.0 && self.noise.is_finite())
+        if !(self.exposure > 0.0
+            && self.exposure.is_finite()
+            && self.noise >= 0.0
+            && self.noise.is_finite())
         {
             return Err((
                 "camera.exposure/noise".into(),

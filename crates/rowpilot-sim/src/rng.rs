@@ -36,7 +36,7 @@ impl Rng {
 
     /// Poisson-distributed count with mean `lambda` (small means; Knuth's method, capped).
     pub fn poisson(&mut self, lambda: f64) -> u32 {
-        if !(lambda > 0.0) {
+        if lambda.is_nan() || lambda <= 0.0 {
             return 0;
         }
         if lambda > 30.0 {
