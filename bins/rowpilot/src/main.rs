@@ -5,6 +5,7 @@ mod calibrate;
 mod config;
 mod detect;
 mod hist;
+mod launch;
 mod plot;
 mod simrun;
 
@@ -42,6 +43,32 @@ enum Command {
     BenchVision(bench::BenchArgs),
     /// Drive a simulated field with the whole system in lock-step and report (the default command).
     Sim(simrun::SimArgs),
+    /// Run the system as separate processes over iceoryx2: the four nodes and the simulator.
+    Launch {
+        /// With the simulator (the real robot's launch is `rowpilot robot`, not built yet).
+        #[arg(long, required = true)]
+        sim: bool,
+        #[command(flatten)]
+        run: simrun::SimArgs,
+        #[command(flatten)]
+        bus: launch::BusArgs,
+    },
+    /// One pipeline node on the bus: odometry, vision, filter or controller.
+    Node {
+        /// Which node.
+        kind: String,
+        #[command(flatten)]
+        run: simrun::SimArgs,
+        #[command(flatten)]
+        bus: launch::BusArgs,
+    },
+    /// The simulator on the bus (leads the nodes in lock-step; or real time).
+    SimNode {
+        #[command(flatten)]
+        run: simrun::SimArgs,
+        #[command(flatten)]
+        bus: launch::BusArgs,
+    },
     /// Check configuration files: parse, validate, and report the first error with file, line and key.
     CheckConfig {
         /// Files to check.
@@ -93,6 +120,11 @@ fn run(cli: Cli) -> Result<(), Box<dyn std::error::Error>> {
     match cli.command {
         None => sim_exit(simrun::run(&simrun::SimArgs::default(), &cfg)?),
         Some(Command::Sim(a)) => sim_exit(simrun::run(&a, &cfg)?),
+        Some(Command::Launch { sim: _, run, bus }) => {
+            sim_exit(launch::launch(&run, &bus, cli.config.as_deref(), &cfg)?)
+        }
+        Some(Command::Node { kind, run, bus }) => launch::node(&kind, &run, &bus, &cfg),
+        Some(Command::SimNode { run, bus }) => sim_exit(launch::sim_node(&run, &bus, &cfg)?),
         Some(Command::CheckConfig { files }) => {
             for f in &files {
                 SystemConfig::load(Some(f))?;

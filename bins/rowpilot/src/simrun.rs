@@ -85,8 +85,12 @@ fn timestamp_dir() -> PathBuf {
     ))
 }
 
-/// Run and report; returns an error if the run could not start, and `Err` with the summary when it failed.
-pub fn run(args: &SimArgs, cfg: &SystemConfig) -> Result<bool, Box<dyn std::error::Error>> {
+/// The run configuration the arguments and the system configuration describe (identical in every process of a
+/// launch).
+pub fn run_config(
+    args: &SimArgs,
+    cfg: &SystemConfig,
+) -> Result<rowpilot_nodes::RunConfig, Box<dyn std::error::Error>> {
     let field = rowpilot_sim::FieldSpec::from_name_or_path(&args.field)?;
     let mut nav = cfg.nav;
     if let Some(s) = args.speed {
@@ -98,34 +102,48 @@ pub fn run(args: &SimArgs, cfg: &SystemConfig) -> Result<bool, Box<dyn std::erro
     if !(args.max_sim_s.is_finite() && args.max_sim_s > 0.0) {
         return Err(format!("--max-sim-s must be > 0, got {}", args.max_sim_s).into());
     }
-    // Check the robot before anything is written.
-    let track = rowpilot_sim::load_robot(&args.robot)?.geometry().track_m;
-    let out = args.out.clone().unwrap_or_else(timestamp_dir);
-    std::fs::create_dir_all(&out)
-        .map_err(|e| format!("{}: cannot create the output directory: {e}", out.display()))?;
-    let config = rowpilot_nodes::RunConfig {
+    rowpilot_sim::load_robot(&args.robot)?;
+    Ok(rowpilot_nodes::RunConfig {
         robot: args.robot.clone(),
         field_name: field.name.clone(),
-        field: field.clone(),
+        field,
         seed: args.seed,
         filter: cfg.filter.clone(),
         odometry: cfg.odometry,
         nav,
         rows_known: !args.rows_unknown,
         max_sim_s: args.max_sim_s,
-        record: (!args.no_record).then(|| out.join("run.mcap")),
         ..Default::default()
-    };
+    })
+}
+
+/// Install the Ctrl-C / SIGTERM flag.
+pub fn install_signals() {
     // SAFETY: installing a handler that only stores to an atomic is async-signal-safe.
     unsafe {
         libc::signal(libc::SIGINT, on_signal as *const () as libc::sighandler_t);
         libc::signal(libc::SIGTERM, on_signal as *const () as libc::sighandler_t);
     }
+}
+
+/// True after Ctrl-C or SIGTERM.
+pub fn stopped() -> bool {
+    STOP.load(Ordering::Relaxed)
+}
+
+/// Run and report; returns an error if the run could not start, and `Ok(false)` when it did not complete.
+pub fn run(args: &SimArgs, cfg: &SystemConfig) -> Result<bool, Box<dyn std::error::Error>> {
+    let mut config = run_config(args, cfg)?;
+    let out = args.out.clone().unwrap_or_else(timestamp_dir);
+    std::fs::create_dir_all(&out)
+        .map_err(|e| format!("{}: cannot create the output directory: {e}", out.display()))?;
+    config.record = (!args.no_record).then(|| out.join("run.mcap"));
+    install_signals();
     if !args.quiet {
         eprintln!(
             "rowpilot: {} in the `{}` field (seed {}), output in {}",
             args.robot,
-            field.name,
+            config.field_name,
             args.seed,
             out.display()
         );
@@ -144,15 +162,26 @@ pub fn run(args: &SimArgs, cfg: &SystemConfig) -> Result<bool, Box<dyn std::erro
             let _ = std::io::stderr().flush();
         }
     };
-    let report = rowpilot_nodes::run(&config, &mut progress, &|| STOP.load(Ordering::Relaxed))?;
+    let report = rowpilot_nodes::run(&config, &mut progress, &stopped)?;
     if !quiet {
         eprintln!();
     }
+    write_report(&report, &config, &out, !args.no_record)
+}
+
+/// Write `summary.json` and the plots to `out` and print the summary; returns the run's success.
+pub fn write_report(
+    report: &rowpilot_nodes::Report,
+    config: &rowpilot_nodes::RunConfig,
+    out: &std::path::Path,
+    recorded: bool,
+) -> Result<bool, Box<dyn std::error::Error>> {
     std::fs::write(
         out.join("summary.json"),
-        serde_json::to_string_pretty(&report)? + "\n",
+        serde_json::to_string_pretty(report)? + "\n",
     )?;
-    let f = rowpilot_sim::Field::generate(&field, args.seed, track);
+    let track = rowpilot_sim::load_robot(&config.robot)?.geometry().track_m;
+    let f = rowpilot_sim::Field::generate(&config.field, config.seed, track);
     crate::plot::trajectory(&f, &report.samples, &out.join("trajectory.png"))?;
     crate::plot::states(&report.samples, &out.join("states.png"))?;
     println!("robot            {}", report.robot);
@@ -185,7 +214,7 @@ pub fn run(args: &SimArgs, cfg: &SystemConfig) -> Result<bool, Box<dyn std::erro
     println!(
         "output           {}/{{summary.json, {}trajectory.png, states.png}}",
         out.display(),
-        if args.no_record { "" } else { "run.mcap, " }
+        if recorded { "run.mcap, " } else { "" }
     );
     Ok(report.success)
 }

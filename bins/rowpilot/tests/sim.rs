@@ -92,3 +92,83 @@ fn bad_arguments_are_clear_errors() {
         .unwrap();
     assert!(!o.status.success());
 }
+
+/// The system as five processes over iceoryx2 in lock-step gives exactly the in-process run's results: the
+/// simulator swaps processes, not code.
+#[test]
+fn launch_in_separate_processes_equals_the_in_process_run() {
+    let dir = tempfile::tempdir().unwrap();
+    let field = dir.path().join("small.toml");
+    std::fs::write(
+        &field,
+        "name = \"small\"\nbeds = 2\nrow_length_m = 3.0\nheadland_m = 4.0\n",
+    )
+    .unwrap();
+    let args = |cmd: &str, out: &str| {
+        let mut v: Vec<String> = vec![cmd.into()];
+        if cmd == "launch" {
+            v.push("--sim".into());
+        }
+        v.extend(
+            [
+                "--field",
+                field.to_str().unwrap(),
+                "--seed",
+                "4",
+                "-q",
+                "--out",
+            ]
+            .map(String::from),
+        );
+        v.push(dir.path().join(out).to_str().unwrap().into());
+        v
+    };
+    let a = Command::new(ROWPILOT)
+        .args(args("sim", "a"))
+        .arg("--no-record")
+        .output()
+        .unwrap();
+    assert!(a.status.success(), "{}", String::from_utf8_lossy(&a.stderr));
+    let ns = format!("test-launch-{}", std::process::id());
+    let b = Command::new(ROWPILOT)
+        .args(args("launch", "b"))
+        .args(["--ns", &ns])
+        .output()
+        .unwrap();
+    assert!(b.status.success(), "{}", String::from_utf8_lossy(&b.stderr));
+    let read = |d: &str| -> serde_json::Value {
+        serde_json::from_str(
+            &std::fs::read_to_string(dir.path().join(d).join("summary.json")).unwrap(),
+        )
+        .unwrap()
+    };
+    let (sa, sb) = (read("a"), read("b"));
+    assert_eq!(sa["success"], true);
+    for key in [
+        "success",
+        "rows_completed",
+        "lateral_rms_m",
+        "lateral_max_m",
+        "heading_rms_rad",
+        "crop_damage",
+        "turns",
+        "sim_time_s",
+        "frames",
+        "end_reason",
+        "row_entries",
+    ] {
+        assert_eq!(
+            sa[key], sb[key],
+            "`{key}` differs between `rowpilot sim` and `rowpilot launch --sim`"
+        );
+    }
+    let seq = |s: &serde_json::Value| {
+        s["transitions"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|t| (t["to"].clone(), t["reason"].clone()))
+            .collect::<Vec<_>>()
+    };
+    assert_eq!(seq(&sa), seq(&sb));
+}

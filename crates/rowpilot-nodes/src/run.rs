@@ -177,6 +177,83 @@ pub enum RunError {
     /// A configuration value.
     #[error("configuration: {0}")]
     Config(String),
+    /// The bus (multi-process runs).
+    #[error("bus: {0}")]
+    Bus(String),
+}
+
+impl RunError {
+    /// Wrap a bus error.
+    pub fn from_bus(e: rowpilot_bus::BusError) -> Self {
+        RunError::Bus(e.to_string())
+    }
+}
+
+/// What every node derives from the run configuration, identically in every process: the robot model, the
+/// camera model, the contact geometry, and the state machine and odometry configured for them.
+#[derive(Clone, Debug)]
+pub struct Setup {
+    /// The robot.
+    pub model: rowpilot_sim::urdf::RobotModel,
+    /// The camera (optical frame in base_link).
+    pub camera: rowpilot_vision::geometry::PinholeCamera,
+    /// Contact geometry.
+    pub geometry: rowpilot_control::RobotGeometry,
+    /// State machine configuration.
+    pub nav: NavConfig,
+    /// Odometry configuration.
+    pub odometry: OdometryConfig,
+}
+
+impl Setup {
+    /// Derive the set-up of `config`.
+    pub fn new(config: &RunConfig) -> Result<Self, RunError> {
+        let model = rowpilot_sim::load_robot(&config.robot)?;
+        let geometry = model.geometry();
+        config
+            .sim
+            .camera
+            .validate()
+            .map_err(|(k, m)| RunError::Config(format!("{k}: {m}")))?;
+        let link = model
+            .link_pose("camera_link")
+            .expect("checked by the URDF loader");
+        let camera = rowpilot_sim::render::camera_model(&config.sim.camera, &link);
+        let mut nav = config.nav;
+        if !config.keep_nav {
+            nav.track_m = geometry.track_m;
+            // d_b of (5.7): the ground seen at the bottom centre of the image.
+            let (w, h) = (config.sim.camera.width, config.sim.camera.height);
+            let d_b = camera
+                .pixel_to_ground([w as f64 / 2.0, h as f64 - 1.0])
+                .map(|g| g[0])
+                .unwrap_or(0.8)
+                .max(0.0);
+            nav.end_of_row = rowpilot_control::EndOfRowConfig::for_robot(&geometry, d_b, 0.3, 0.2);
+            nav.rows = config.rows_known.then_some(config.field.beds);
+        }
+        nav.validate()
+            .map_err(|e| RunError::Config(format!("nav: {e}")))?;
+        config
+            .filter
+            .validate()
+            .map_err(|e| RunError::Config(format!("filter: {e}")))?;
+        let mut odometry = config.odometry;
+        odometry.drive = rowpilot_estimation::DiffDrive {
+            wheel_radius_m: geometry.wheel_radius_m,
+            track_m: geometry.track_m,
+        };
+        odometry
+            .validate()
+            .map_err(|e| RunError::Config(format!("odometry: {e}")))?;
+        Ok(Setup {
+            model,
+            camera,
+            geometry,
+            nav,
+            odometry,
+        })
+    }
 }
 
 fn state_name(code: u32) -> &'static str {
@@ -200,37 +277,16 @@ pub fn run(
     stop: &dyn Fn() -> bool,
 ) -> Result<Report, RunError> {
     let wall = std::time::Instant::now();
-    let model = rowpilot_sim::load_robot(&config.robot)?;
-    let geometry = model.geometry();
-    let mut sim = Sim::with_options(model, &config.field, config.seed, config.sim.clone(), None)?;
-    let camera = *sim.camera();
-    let mut nav = config.nav;
-    if !config.keep_nav {
-        nav.track_m = geometry.track_m;
-        // d_b of (5.7): the ground seen at the bottom centre of the image.
-        let (w, h) = sim.image_size();
-        let d_b = camera
-            .pixel_to_ground([w as f64 / 2.0, h as f64 - 1.0])
-            .map(|g| g[0])
-            .unwrap_or(0.8)
-            .max(0.0);
-        nav.end_of_row = rowpilot_control::EndOfRowConfig::for_robot(&geometry, d_b, 0.3, 0.2);
-        nav.rows = config.rows_known.then_some(config.field.beds);
-    }
-    nav.validate()
-        .map_err(|e| RunError::Config(format!("nav: {e}")))?;
-    config
-        .filter
-        .validate()
-        .map_err(|e| RunError::Config(format!("filter: {e}")))?;
-    let mut odom_cfg = config.odometry;
-    odom_cfg.drive = rowpilot_estimation::DiffDrive {
-        wheel_radius_m: geometry.wheel_radius_m,
-        track_m: geometry.track_m,
-    };
-    odom_cfg
-        .validate()
-        .map_err(|e| RunError::Config(format!("odometry: {e}")))?;
+    let setup = Setup::new(config)?;
+    let mut sim = Sim::with_options(
+        setup.model.clone(),
+        &config.field,
+        config.seed,
+        config.sim.clone(),
+        None,
+    )?;
+    let (camera, geometry, nav, odom_cfg) =
+        (setup.camera, setup.geometry, setup.nav, setup.odometry);
     let use_gyro = odom_cfg.gyro_weight > 0.0;
 
     let mut vision = VisionNode::new(config.vision.clone(), camera);

@@ -107,14 +107,20 @@ pub struct Renderer {
     accum: Vec<u16>,
 }
 
+/// The pinhole camera (optical frame in base_link) of `spec` mounted at `link_in_base`: what the renderer
+/// draws with and what the vision node maps with.
+pub fn camera_model(spec: &CameraSpec, link_in_base: &Isometry3<f64>) -> PinholeCamera {
+    let intrinsics = Intrinsics::from_hfov(spec.width, spec.height, spec.hfov_deg.to_radians());
+    PinholeCamera {
+        intrinsics,
+        pose: optical_from_link(link_in_base),
+    }
+}
+
 impl Renderer {
     /// A renderer for `spec` mounted at `link_in_base` (the URDF's camera_link pose in base_link).
     pub fn new(spec: CameraSpec, link_in_base: &Isometry3<f64>, brightness: f64) -> Self {
-        let intrinsics = Intrinsics::from_hfov(spec.width, spec.height, spec.hfov_deg.to_radians());
-        let camera = PinholeCamera {
-            intrinsics,
-            pose: optical_from_link(link_in_base),
-        };
+        let camera = camera_model(&spec, link_in_base);
         let k = spec.exposure * brightness;
         let mut lut = [0u8; 256];
         for (i, v) in lut.iter_mut().enumerate() {
