@@ -62,6 +62,75 @@ pub struct Ground {
     gain: f32,
 }
 
+/// Lattice values of [`value_noise`] over a rectangle, so a tile hashes each lattice point once instead of four
+/// times per texel.
+struct Lattice {
+    seed: u64,
+    ix0: i64,
+    iy0: i64,
+    nx: usize,
+    vals: Vec<f32>,
+}
+
+impl Lattice {
+    fn new(seed: u64, x0: f64, y0: f64, x1: f64, y1: f64) -> Self {
+        let (ix0, iy0) = (x0.floor() as i64, y0.floor() as i64);
+        let (ix1, iy1) = (x1.floor() as i64 + 2, y1.floor() as i64 + 2);
+        let nx = (ix1 - ix0 + 1) as usize;
+        let ny = (iy1 - iy0 + 1) as usize;
+        let mut vals = Vec::with_capacity(nx * ny);
+        for j in 0..ny as i64 {
+            for i in 0..nx as i64 {
+                vals.push(lattice_value(seed, ix0 + i, iy0 + j));
+            }
+        }
+        Lattice {
+            seed,
+            ix0,
+            iy0,
+            nx,
+            vals,
+        }
+    }
+
+    #[inline]
+    fn at(&self, ix: i64, iy: i64) -> f32 {
+        let (i, j) = (ix - self.ix0, iy - self.iy0);
+        if i >= 0
+            && j >= 0
+            && (i as usize) < self.nx
+            && ((j as usize) * self.nx + i as usize) < self.vals.len()
+        {
+            self.vals[j as usize * self.nx + i as usize]
+        } else {
+            lattice_value(self.seed, ix, iy)
+        }
+    }
+
+    /// The same value as `value_noise(seed, x, y)`.
+    #[inline]
+    fn noise(&self, x: f64, y: f64) -> f32 {
+        // floor() without the libm call (no SSE4.1 in the x86-64 baseline).
+        let fl = |v: f64| {
+            let t = v as i64 as f64;
+            if t > v { t - 1.0 } else { t }
+        };
+        let (xf, yf) = (fl(x), fl(y));
+        let (ix, iy) = (xf as i64, yf as i64);
+        let (fx, fy) = ((x - xf) as f32, (y - yf) as f32);
+        let (sx, sy) = (fx * fx * (3.0 - 2.0 * fx), fy * fy * (3.0 - 2.0 * fy));
+        let top = self.at(ix, iy) + sx * (self.at(ix + 1, iy) - self.at(ix, iy));
+        let bot = self.at(ix, iy + 1) + sx * (self.at(ix + 1, iy + 1) - self.at(ix, iy + 1));
+        top + sy * (bot - top)
+    }
+}
+
+#[inline]
+fn lattice_value(seed: u64, a: i64, b: i64) -> f32 {
+    (hash2(seed, (a as u64) << 32 ^ (b as u64 & 0xFFFF_FFFF)) >> 40) as f32 / (1u64 << 24) as f32
+}
+
+#[cfg(test)]
 fn value_noise(seed: u64, x: f64, y: f64) -> f32 {
     let (xf, yf) = (x.floor(), y.floor());
     let (ix, iy) = (xf as i64, yf as i64);
@@ -226,6 +295,21 @@ impl Ground {
         let tex = spec.soil.texture as f32;
         let bed = f.bed_spacing_m;
         // Soil, tyre tracks.
+        let side_m = TILE as f64 * RES_M;
+        let coarse = Lattice::new(
+            seed,
+            x0 / 0.06,
+            y0 / 0.06,
+            (x0 + side_m) / 0.06,
+            (y0 + side_m) / 0.06,
+        );
+        let fine = Lattice::new(
+            seed ^ 1,
+            x0 / 0.012,
+            y0 / 0.012,
+            (x0 + side_m) / 0.012,
+            (y0 + side_m) / 0.012,
+        );
         for j in 0..TILE {
             let y = y0 + (j as f64 + 0.5) * RES_M;
             let track_dark = if spec.soil.tyre_tracks {
@@ -237,8 +321,8 @@ impl Ground {
             };
             for i in 0..TILE {
                 let x = x0 + (i as f64 + 0.5) * RES_M;
-                let n = 0.6 * value_noise(seed, x / 0.06, y / 0.06)
-                    + 0.4 * value_noise(seed ^ 1, x / 0.012, y / 0.012)
+                let n = 0.6 * coarse.noise(x / 0.06, y / 0.06)
+                    + 0.4 * fine.noise(x / 0.012, y / 0.012)
                     - 0.5;
                 let mut k = (1.0 + 2.0 * tex * n) * track_dark;
                 if track_dark < 1.0 && ((x / 0.09).fract() < 0.3) {
@@ -412,5 +496,27 @@ impl Ground {
                 }
             }
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn lattice_noise_equals_direct_noise() {
+        let l = Lattice::new(9, -3.3, 2.1, 1.7, 6.0);
+        for k in 0..500 {
+            let (x, y) = (
+                -3.3 + 5.0 * (k as f64 * 0.618).fract(),
+                2.1 + 3.9 * (k as f64 * 0.377).fract(),
+            );
+            assert_eq!(l.noise(x, y).to_bits(), value_noise(9, x, y).to_bits());
+        }
+        // Outside the precomputed rectangle it still answers (hashing directly).
+        assert_eq!(
+            l.noise(40.5, -7.25).to_bits(),
+            value_noise(9, 40.5, -7.25).to_bits()
+        );
     }
 }
