@@ -294,8 +294,8 @@ impl Renderer {
                 let fy = ty_a + s * (d0.y + dd.y * u);
                 ((fx - tx_a).powi(2) + (fy - ty_a).powi(2) <= max2).then_some((fx, fy))
             };
-            // The depth of a ray changes along an image row only with the camera's roll; when it is constant the
-            // chord is exact over the whole row, otherwise spans of 32 pixels keep the error far below a texel.
+            // The depth of a ray changes along an image row only with the camera's roll: over spans of 32 pixels
+            // the chord's error is far below a texel.
             let span = if (dd.z * w as f64).abs() < 1e-6 * d0.z.abs().max(1e-9) {
                 w
             } else {
@@ -331,27 +331,35 @@ impl Renderer {
                     } else {
                         None
                     };
+                    // Spans whose ground footprint misses the shadow's box take the fast path too.
+                    let touches_shadow = row_in_shadow
+                        && match (a, b, shadow_bbox) {
+                            (Some(a), Some(b), Some(bb)) => {
+                                let (ax, ay) = (origin[0] + a.0 * RES_M, origin[1] + a.1 * RES_M);
+                                let (bx, by) = (origin[0] + b.0 * RES_M, origin[1] + b.1 * RES_M);
+                                !(ax.max(bx) < bb[0]
+                                    || ax.min(bx) > bb[2]
+                                    || ay.max(by) < bb[1]
+                                    || ay.min(by) > bb[3])
+                            }
+                            _ => true,
+                        };
                     if let Some(tile) = tile
-                        && !row_in_shadow
+                        && !touches_shadow
                     {
                         let t = tile.level(level);
-                        let out = &mut row[u * 3..(u + n) * 3];
-                        let (mut fxp, mut fyp) = (x0, y0);
-                        let (sh, lmask) = (16 + level as u32, (side - 1) as i64);
-                        let blocks = side >> 3;
-                        for px in out.chunks_exact_mut(3) {
-                            let (i, j) = (
-                                ((fxp >> sh) & lmask) as usize,
-                                ((fyp >> sh) & lmask) as usize,
-                            );
-                            let o =
-                                ((((j >> 3) * blocks + (i >> 3)) << 6) | ((j & 7) << 3) | (i & 7))
-                                    * 4;
-                            let q: [u8; 4] = t[o..o + 4].try_into().expect("4 bytes");
-                            px.copy_from_slice(&q[..3]);
-                            fxp += sx;
-                            fyp += sy;
-                        }
+                        // Coordinates relative to the tile's corner fit in 24 bits (256 texels × 16.16).
+                        let (lx, ly) = (x0 - ((k0.0 << 8) << 16), y0 - ((k0.1 << 8) << 16));
+                        let span = SpanParams {
+                            x0: lx as i32,
+                            y0: ly as i32,
+                            sx: sx as i32,
+                            sy: sy as i32,
+                            shift: 16 + level as u32,
+                            mask: (side - 1) as u32,
+                            bshift: (side >> 3).trailing_zeros(),
+                        };
+                        fill_span(t, &mut row[u * 3..], n, &span);
                         u += n;
                         continue;
                     }
@@ -427,6 +435,100 @@ impl Renderer {
     }
 }
 
+/// A span of pixels inside one tile level: 16.16 fixed-point texel coordinates relative to the tile, steps,
+/// and the level's addressing.
+struct SpanParams {
+    x0: i32,
+    y0: i32,
+    sx: i32,
+    sy: i32,
+    shift: u32,
+    mask: u32,
+    bshift: u32,
+}
+
+#[inline(always)]
+fn texel_index(p: &SpanParams, k: i32) -> usize {
+    let i = (((p.x0 + p.sx * k) >> p.shift) as u32 & p.mask) as usize;
+    let j = (((p.y0 + p.sy * k) >> p.shift) as u32 & p.mask) as usize;
+    (((j >> 3) << p.bshift) + (i >> 3)) << 6 | ((j & 7) << 3) | (i & 7)
+}
+
+/// Write `n` RGB pixels of a span to `out` (which may extend beyond the span: the row's rest).
+fn fill_span(t: &[u8], out: &mut [u8], n: usize, p: &SpanParams) {
+    let mut k = 0usize;
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: AVX2 is present (checked above); see `fill_span_avx2` for the bounds argument.
+            k = unsafe { fill_span_avx2(t, out, n, p) };
+        }
+    }
+    while k < n {
+        let o = texel_index(p, k as i32) * 4;
+        out[k * 3..k * 3 + 3].copy_from_slice(&t[o..o + 3]);
+        k += 1;
+    }
+}
+
+/// Eight pixels at a time: indices in 32-bit lanes, one gather of eight RGBX texels, a byte shuffle to RGB.
+/// Returns how many pixels it wrote (a multiple of 8; the caller does the rest).
+///
+/// # Safety
+/// The CPU must support AVX2. Bounds: every index is masked into the level (`i, j ≤ mask`), so the gather
+/// reads inside `t` (asserted: `t` holds (mask + 1)² texels); each iteration stores 16 + 16 bytes at
+/// `out[3k..3k + 28]`, and the loop only runs while that lies inside `out`.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn fill_span_avx2(t: &[u8], out: &mut [u8], n: usize, p: &SpanParams) -> usize {
+    use std::arch::x86_64::*;
+    let side = p.mask as usize + 1;
+    assert!(t.len() >= side * side * 4);
+    let lanes = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
+    let (vsx, vsy) = (_mm256_set1_epi32(p.sx), _mm256_set1_epi32(p.sy));
+    let shift = _mm_cvtsi32_si128(p.shift as i32);
+    let bshift = _mm_cvtsi32_si128(p.bshift as i32);
+    let mask = _mm256_set1_epi32(p.mask as i32);
+    let seven = _mm256_set1_epi32(7);
+    let shuf = _mm256_setr_epi8(
+        0, 1, 2, 4, 5, 6, 8, 9, 10, 12, 13, 14, -1, -1, -1, -1, 0, 1, 2, 4, 5, 6, 8, 9, 10, 12, 13,
+        14, -1, -1, -1, -1,
+    );
+    let mut k = 0usize;
+    while k + 8 <= n && 3 * k + 28 <= out.len() {
+        let kk = _mm256_add_epi32(_mm256_set1_epi32(k as i32), lanes);
+        let x = _mm256_add_epi32(_mm256_set1_epi32(p.x0), _mm256_mullo_epi32(kk, vsx));
+        let y = _mm256_add_epi32(_mm256_set1_epi32(p.y0), _mm256_mullo_epi32(kk, vsy));
+        let i = _mm256_and_si256(_mm256_sra_epi32(x, shift), mask);
+        let j = _mm256_and_si256(_mm256_sra_epi32(y, shift), mask);
+        let block = _mm256_add_epi32(
+            _mm256_sll_epi32(_mm256_srli_epi32(j, 3), bshift),
+            _mm256_srli_epi32(i, 3),
+        );
+        let idx = _mm256_or_si256(
+            _mm256_slli_epi32(block, 6),
+            _mm256_or_si256(
+                _mm256_slli_epi32(_mm256_and_si256(j, seven), 3),
+                _mm256_and_si256(i, seven),
+            ),
+        );
+        // SAFETY: idx < side² (masked), and t holds side² texels of 4 bytes.
+        let texels = unsafe { _mm256_i32gather_epi32(t.as_ptr() as *const i32, idx, 4) };
+        let rgb = _mm256_shuffle_epi8(texels, shuf);
+        // SAFETY: 3k + 28 <= out.len() (loop condition).
+        unsafe {
+            let dst = out.as_mut_ptr().add(3 * k);
+            _mm_storeu_si128(dst as *mut __m128i, _mm256_castsi256_si128(rgb));
+            _mm_storeu_si128(
+                dst.add(12) as *mut __m128i,
+                _mm256_extracti128_si256(rgb, 1),
+            );
+        }
+        k += 8;
+    }
+    k
+}
+
 /// A ray with this direction z-component hits the ground (beyond the drawn range) rather than the sky.
 #[inline]
 fn exact_dz_is_ground(dz: f64, cz: f64) -> bool {
@@ -460,4 +562,36 @@ fn inside(q: &Quad, x: f64, y: f64) -> bool {
         let b = q[(i + 1) % 4];
         (b[0] - a[0]) * (y - a[1]) - (b[1] - a[1]) * (x - a[0]) >= 0.0
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn vector_span_equals_scalar_span() {
+        let side = 64usize;
+        let t: Vec<u8> = (0..side * side * 4).map(|k| (k * 7 % 251) as u8).collect();
+        let mut r = crate::rng::Rng::new(1, 2);
+        for _ in 0..200 {
+            let p = SpanParams {
+                x0: r.range(0.0, 255.0 * 65536.0) as i32,
+                y0: r.range(0.0, 255.0 * 65536.0) as i32,
+                sx: r.range(-3.0 * 65536.0, 3.0 * 65536.0) as i32,
+                sy: r.range(-3.0 * 65536.0, 3.0 * 65536.0) as i32,
+                shift: 18,
+                mask: (side - 1) as u32,
+                bshift: (side >> 3).trailing_zeros(),
+            };
+            let n = 1 + (r.next_u64() % 40) as usize;
+            let mut fast = vec![0u8; 3 * n + 30];
+            fill_span(&t, &mut fast, n, &p);
+            let mut slow = vec![0u8; 3 * n + 30];
+            for k in 0..n {
+                let o = texel_index(&p, k as i32) * 4;
+                slow[k * 3..k * 3 + 3].copy_from_slice(&t[o..o + 3]);
+            }
+            assert_eq!(&fast[..3 * n], &slow[..3 * n]);
+        }
+    }
 }
