@@ -50,7 +50,18 @@ fn bench(c: &mut Criterion) {
     });
     let mut s = sim("carrot");
     let mut img = s.image_buffer();
-    c.bench_function("one_sim_second_camera30_physics200", |b| {
+    // Warm the ground texture of the circle once, as a field run does after its first pass.
+    for _ in 0..30 * 60 {
+        s.step(
+            WheelCommand {
+                left_rad_s: 1.0,
+                right_rad_s: 1.2,
+            },
+            1.0 / 30.0,
+        );
+        s.render(&mut img);
+    }
+    c.bench_function("one_sim_second_camera30_physics200_seen_ground", |b| {
         b.iter(|| {
             for _ in 0..30 {
                 s.step(

@@ -203,7 +203,7 @@ impl Renderer {
             }
             let s = -c.z / d.z;
             let g = [c.x + s * d.x, c.y + s * d.y];
-            ((g[0] - c.x).hypot(g[1] - c.y) <= MAX_RANGE_M).then_some(g)
+            ((g[0] - c.x).powi(2) + (g[1] - c.y).powi(2) <= MAX_RANGE_M * MAX_RANGE_M).then_some(g)
         };
         // Phase 1: generate every tile the view can touch (the footprint's bounding box, sampled on a grid).
         let (mut x0, mut y0, mut x1, mut y1) = (
@@ -245,6 +245,25 @@ impl Renderer {
             }
             [a[0], a[1], b[0], b[1]]
         });
+        // The robot's shadow as a convex quadrilateral in the image (a projective map keeps it convex when all
+        // corners are in front of the camera): each row then darkens one interval of columns.
+        let project = |p: &[f64; 2]| -> Option<[f64; 2]> {
+            let q = cam.inverse_transform_point(&Point3::new(p[0], p[1], 0.0));
+            (q.z > 1e-6).then(|| {
+                let (x, y) = (q.x / q.z, q.y / q.z);
+                [k.fx * x + k.skew * y + k.cx, k.fy * y + k.cy]
+            })
+        };
+        let shadow_px: Option<[[f64; 2]; 4]> = shadow.and_then(|q| {
+            let c: Vec<[f64; 2]> = q.iter().filter_map(project).collect();
+            (c.len() == 4).then(|| [c[0], c[1], c[2], c[3]])
+        });
+        // Only a quadrilateral that could not be projected needs the per-pixel test on the ground.
+        let shadow_bbox = if shadow_px.is_some() {
+            None
+        } else {
+            shadow_bbox
+        };
         for v in 0..h {
             let row = &mut out[v * w * 3..(v + 1) * w * 3];
             let level = match (
@@ -296,28 +315,37 @@ impl Renderer {
             };
             // The depth of a ray changes along an image row only with the camera's roll: over spans of 32 pixels
             // the chord's error is far below a texel.
-            let span = if (dd.z * w as f64).abs() < 1e-6 * d0.z.abs().max(1e-9) {
-                w
-            } else {
-                32
-            };
+            let span = 128;
             const FRAC: f64 = 65536.0;
             let mut u = 0;
             while u < w {
-                let n = span.min(w - u);
-                let a = exact(u as f64);
-                let b = exact((u + n) as f64);
-                // Within a span the perspective mapping is replaced by its chord (exact at the ends; the depth
-                // barely changes along an image row, so the error is far below a texel), stepped in 16.16 fixed
-                // point: no division per pixel.
-                let fixed = match (a, b) {
-                    (Some(a), Some(b)) => Some((
-                        (a.0 * FRAC) as i64,
-                        (a.1 * FRAC) as i64,
-                        ((b.0 - a.0) * FRAC / n as f64) as i64,
-                        ((b.1 - a.1) * FRAC / n as f64) as i64,
-                    )),
-                    _ => None,
+                // A span stays inside one tile: halve it until its ends are in the same tile.
+                let mut n = span.min(w - u);
+                let (a, b, fixed) = loop {
+                    let a = exact(u as f64);
+                    let b = exact((u + n) as f64);
+                    // Within a span the perspective mapping is replaced by its chord (exact at the ends; the
+                    // depth barely changes along an image row, so the error is far below a texel), stepped in
+                    // 16.16 fixed point: no division per pixel.
+                    let fixed = match (a, b) {
+                        (Some(a), Some(b)) => Some((
+                            (a.0 * FRAC) as i64,
+                            (a.1 * FRAC) as i64,
+                            ((b.0 - a.0) * FRAC / n as f64) as i64,
+                            ((b.1 - a.1) * FRAC / n as f64) as i64,
+                        )),
+                        _ => None,
+                    };
+                    if let Some((x0, y0, sx, sy)) = fixed
+                        && n > 1
+                    {
+                        let (xe, ye) = (x0 + sx * (n as i64 - 1), y0 + sy * (n as i64 - 1));
+                        if (x0 >> 24, y0 >> 24) != (xe >> 24, ye >> 24) {
+                            n = (n / 2).max(1);
+                            continue;
+                        }
+                    }
+                    break (a, b, fixed);
                 };
                 // Fast path: the whole span in one generated tile, no shadow: integer stepping only.
                 if let Some((x0, y0, sx, sy)) = fixed {
@@ -344,6 +372,14 @@ impl Renderer {
                             }
                             _ => true,
                         };
+                    if k0 == k1 && tile.is_none() && !touches_shadow {
+                        // Off the generated ground: one colour.
+                        for px in row[u * 3..(u + n) * 3].chunks_exact_mut(3) {
+                            px.copy_from_slice(&outside);
+                        }
+                        u += n;
+                        continue;
+                    }
                     if let Some(tile) = tile
                         && !touches_shadow
                     {
@@ -418,12 +454,30 @@ impl Renderer {
                 }
                 u += n;
             }
-            // Sensor noise, per byte, in one pass the compiler vectorises.
-            if self.spec.noise > 0.0 {
-                let noise_row = &noise[nidx..nidx + row.len()];
-                for (o, n) in row.iter_mut().zip(noise_row) {
-                    *o = (*o as i16 + *n as i16).clamp(0, 255) as u8;
+            if let Some(poly) = &shadow_px {
+                let y = v as f64;
+                let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+                for e in 0..4 {
+                    let (p, q) = (poly[e], poly[(e + 1) % 4]);
+                    if (p[1] <= y && q[1] > y) || (q[1] <= y && p[1] > y) {
+                        let x = p[0] + (y - p[1]) * (q[0] - p[0]) / (q[1] - p[1]);
+                        lo = lo.min(x);
+                        hi = hi.max(x);
+                    }
                 }
+                if lo <= hi {
+                    let (a, b) = (
+                        lo.ceil().max(0.0) as usize,
+                        (hi.floor() + 1.0).clamp(0.0, w as f64) as usize,
+                    );
+                    for px in row[a.min(w) * 3..b.max(a.min(w)) * 3].iter_mut() {
+                        *px = (*px as u32 * 140 / 256) as u8;
+                    }
+                }
+            }
+            // Sensor noise, per byte, in one vectorised pass.
+            if self.spec.noise > 0.0 {
+                add_noise(row, &noise[nidx..nidx + row.len()]);
             }
         }
     }
@@ -433,6 +487,45 @@ impl Renderer {
         let b = base_pose.inverse_transform_point(&Point3::new(p[0], p[1], p[2]));
         self.camera.project([b.x, b.y, b.z])
     }
+}
+
+/// `row[k] = clamp(row[k] + noise[k], 0, 255)`.
+fn add_noise(row: &mut [u8], noise: &[i8]) {
+    let mut k = 0;
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: AVX2 is present.
+            k = unsafe { add_noise_avx2(row, noise) };
+        }
+    }
+    for (o, n) in row[k..].iter_mut().zip(&noise[k..]) {
+        *o = o.saturating_add_signed(*n);
+    }
+}
+
+/// 32 bytes at a time: unsigned + signed with saturation via the signed domain (x ^ 0x80).
+///
+/// # Safety
+/// The CPU must support AVX2. Loads and stores stay inside `row` and `noise` (k + 32 <= both lengths).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn add_noise_avx2(row: &mut [u8], noise: &[i8]) -> usize {
+    use std::arch::x86_64::*;
+    let bias = _mm256_set1_epi8(-128);
+    let n = row.len().min(noise.len());
+    let mut k = 0;
+    while k + 32 <= n {
+        // SAFETY: k + 32 <= n <= both lengths.
+        unsafe {
+            let p = _mm256_loadu_si256(row.as_ptr().add(k) as *const __m256i);
+            let q = _mm256_loadu_si256(noise.as_ptr().add(k) as *const __m256i);
+            let v = _mm256_xor_si256(_mm256_adds_epi8(_mm256_xor_si256(p, bias), q), bias);
+            _mm256_storeu_si256(row.as_mut_ptr().add(k) as *mut __m256i, v);
+        }
+        k += 32;
+    }
+    k
 }
 
 /// A span of pixels inside one tile level: 16.16 fixed-point texel coordinates relative to the tile, steps,
@@ -567,6 +660,23 @@ fn inside(q: &Quad, x: f64, y: f64) -> bool {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn vector_noise_equals_scalar_noise() {
+        let mut r = crate::rng::Rng::new(3, 4);
+        let row: Vec<u8> = (0..1000).map(|_| (r.next_u64() % 256) as u8).collect();
+        let noise: Vec<i8> = (0..1000)
+            .map(|_| (r.next_u64() % 256) as u8 as i8)
+            .collect();
+        let mut a = row.clone();
+        add_noise(&mut a, &noise);
+        let b: Vec<u8> = row
+            .iter()
+            .zip(&noise)
+            .map(|(o, n)| (*o as i16 + *n as i16).clamp(0, 255) as u8)
+            .collect();
+        assert_eq!(a, b);
+    }
 
     #[test]
     fn vector_span_equals_scalar_span() {
