@@ -331,20 +331,8 @@ pub fn run_sim_node(
             frames += 1;
         }
         let truth = sim.truth();
-        let s = sim.summary();
         truth_pub
-            .send(&GroundTruth {
-                stamp_ns: t_ns,
-                x_m: truth.pose.x,
-                y_m: truth.pose.y,
-                yaw_rad: truth.pose.yaw,
-                lateral_error_m: truth.lateral_m,
-                heading_error_rad: truth.heading_rad,
-                row_index: truth.row as i32,
-                crop_damage: s.crop_damage as u32,
-                rows_completed: s.rows_completed,
-                reserved: 0,
-            })
+            .send(&crate::run::ground_truth_msg(t_ns, &truth, &sim.summary()))
             .map_err(e)?;
         match leader.as_mut() {
             Some(l) => {
@@ -410,32 +398,17 @@ pub fn run_sim_node(
     if let Some(l) = &leader {
         let _ = l.shutdown(Stamp::from_ns((sim.time_s() * 1e9) as u64));
     }
-    let s = sim.summary();
     let wall_s = wall.elapsed().as_secs_f64();
-    Ok(Report {
-        robot: config.robot.clone(),
-        field: config.field_name.clone(),
-        seed: config.seed,
-        success: state == 5 && s.rows_completed == s.rows_total,
-        rows_total: s.rows_total,
-        rows_completed: s.rows_completed,
-        lateral_rms_m: s.lateral_rms_m,
-        lateral_max_m: s.lateral_max_m,
-        lateral_mean_m: s.lateral_mean_m,
-        heading_rms_rad: s.heading_rms_rad,
-        crop_damage: s.crop_damage,
-        crop_damage_caster: s.crop_damage_caster,
-        crop_plants: s.crop_plants,
+    let mut report = crate::run::finish_report(
+        config,
+        &sim,
+        state == 5,
         turns,
         end_reason,
-        sim_time_s: sim.time_s(),
-        wall_time_s: wall_s,
-        rtf: sim.time_s() / wall_s.max(1e-9),
-        frames,
-        detections: 0,
-        vision_ms_mean: 0.0,
+        wall_s,
         transitions,
-        row_entries: s.row_entries,
         samples,
-    })
+    );
+    report.frames = frames;
+    Ok(report)
 }

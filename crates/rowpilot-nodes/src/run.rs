@@ -409,18 +409,7 @@ pub fn run(
             rec.write_json("/wheel_commands", &out.wheels)?;
             rec.write_json("/nav/state", &out.state)?;
             let s = sim.summary();
-            let gt = GroundTruth {
-                stamp_ns: t_ns,
-                x_m: truth.pose.x,
-                y_m: truth.pose.y,
-                yaw_rad: truth.pose.yaw,
-                lateral_error_m: truth.lateral_m,
-                heading_error_rad: truth.heading_rad,
-                row_index: truth.row as i32,
-                crop_damage: s.crop_damage as u32,
-                rows_completed: s.rows_completed,
-                reserved: 0,
-            };
+            let gt = ground_truth_msg(t_ns, &truth, &s);
             rec.write_json("/sim/ground_truth", &gt)?;
             rec.write_pose("/sim/pose", t_ns, Frame::Map, &truth.pose.to_pose3())?;
         }
@@ -452,10 +441,58 @@ pub fn run(
         rec.finish()?;
     }
     progress(1.0, sim.time_s());
-    let s = sim.summary();
     let wall_s = wall.elapsed().as_secs_f64();
     let finished = state == NavState::Done;
-    Ok(Report {
+    let mut report = finish_report(
+        config,
+        &sim,
+        finished,
+        turns,
+        end_reason,
+        wall_s,
+        transitions,
+        samples,
+    );
+    report.frames = frames;
+    report.detections = detections;
+    report.vision_ms_mean = 1e3 * vision_s / frames.max(1) as f64;
+    Ok(report)
+}
+
+/// The ground-truth message of the simulator's state now.
+pub fn ground_truth_msg(
+    t_ns: u64,
+    truth: &rowpilot_sim::score::Truth,
+    s: &rowpilot_sim::score::Summary,
+) -> GroundTruth {
+    GroundTruth {
+        stamp_ns: t_ns,
+        x_m: truth.pose.x,
+        y_m: truth.pose.y,
+        yaw_rad: truth.pose.yaw,
+        lateral_error_m: truth.lateral_m,
+        heading_error_rad: truth.heading_rad,
+        row_index: truth.row as i32,
+        crop_damage: s.crop_damage as u32,
+        rows_completed: s.rows_completed,
+        reserved: 0,
+    }
+}
+
+/// The report of a finished run from the simulator's scores (`finished`: the state machine reached Done).
+#[allow(clippy::too_many_arguments)]
+pub fn finish_report(
+    config: &RunConfig,
+    sim: &Sim,
+    finished: bool,
+    turns: u32,
+    end_reason: String,
+    wall_s: f64,
+    transitions: Vec<TransitionRecord>,
+    samples: Vec<Sample>,
+) -> Report {
+    let s = sim.summary();
+    Report {
         robot: config.robot.clone(),
         field: config.field_name.clone(),
         seed: config.seed,
@@ -474,11 +511,11 @@ pub fn run(
         sim_time_s: sim.time_s(),
         wall_time_s: wall_s,
         rtf: sim.time_s() / wall_s.max(1e-9),
-        frames,
-        detections,
-        vision_ms_mean: 1e3 * vision_s / frames.max(1) as f64,
+        frames: 0,
+        detections: 0,
+        vision_ms_mean: 0.0,
         transitions,
         row_entries: s.row_entries,
         samples,
-    })
+    }
 }
