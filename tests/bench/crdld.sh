@@ -12,5 +12,7 @@ venv="${TMPDIR:-/tmp}/rowpilot-bench-venv"
 cargo build --release -p rowpilot
 pred="$(mktemp -d)"
 ./target/release/rowpilot detect "$data/image" --out "$pred" "$@"
-"$venv/bin/python" ../shared/bench/crdld_eval.py --labels "$data/label" --pred "$pred" --split none
+"$venv/bin/python" ../shared/bench/crdld_eval.py --labels "$data/label" --pred "$pred" --split none --per-image "$pred/per_image.csv"
+# The tuning half (even indices), the validation half (odd), upright vs rotated crops.
+"$venv/bin/python" tests/bench/crdld_halves.py "$pred/per_image.csv"
 rm -rf "$pred"

@@ -1,0 +1,34 @@
+#!/usr/bin/env python3
+"""Success@(5°, 20 px) on the two fixed halves of the CRDLD training split, from crdld_eval.py --per-image.
+
+The even-indexed images are the tuning half, the odd-indexed ones the validation half (the issue asks to keep a
+validation part; tune only on the even half from now on). Also splits the images by |gt angle| (upright crops
+vs the ±45° rotated augmentations), which is where the detector is weakest.
+
+    python3 tests/bench/crdld_halves.py per_image.csv
+"""
+import csv
+import sys
+
+
+def ok(r):
+    if r["detected"] != "True" or r["d_theta"] in ("", "nan") or r["d_bottom"] in ("", "nan"):
+        return False
+    return float(r["d_theta"]) <= 5.0 and float(r["d_bottom"]) <= 20.0
+
+
+def rate(rows):
+    return 100.0 * sum(ok(r) for r in rows) / max(1, len(rows)), len(rows)
+
+
+rows = list(csv.DictReader(open(sys.argv[1])))
+groups = {
+    "all": rows,
+    "tuning half (even index)": [r for r in rows if int(r["image"]) % 2 == 0],
+    "validation half (odd index)": [r for r in rows if int(r["image"]) % 2 == 1],
+    "upright (|gt angle| <= 15°)": [r for r in rows if r["gt_theta"] not in ("", "nan") and abs(float(r["gt_theta"])) <= 15],
+    "rotated (|gt angle| > 15°)": [r for r in rows if r["gt_theta"] not in ("", "nan") and abs(float(r["gt_theta"])) > 15],
+}
+for name, g in groups.items():
+    p, n = rate(g)
+    print(f"{name:32s} {p:5.1f} %  ({n} images)")
