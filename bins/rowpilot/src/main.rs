@@ -53,6 +53,24 @@ enum Command {
         #[command(flatten)]
         bus: launch::BusArgs,
     },
+    /// Re-run vision, filter and controller on a recording (made with --record-all-images) and check that
+    /// every output equals the recorded one. Robot, field and seed default to the summary.json beside it.
+    Replay {
+        /// The recording.
+        file: PathBuf,
+        /// Robot (default: from summary.json).
+        #[arg(long)]
+        robot: Option<String>,
+        /// Field preset or TOML file (default: the field name in summary.json, if it is a preset).
+        #[arg(long)]
+        field: Option<String>,
+        /// Seed (default: from summary.json).
+        #[arg(long)]
+        seed: Option<u64>,
+        /// Row count unknown to the state machine (as the run was made with --rows-unknown).
+        #[arg(long)]
+        rows_unknown: bool,
+    },
     /// One pipeline node on the bus: odometry, vision, filter or controller.
     Node {
         /// Which node.
@@ -123,6 +141,13 @@ fn run(cli: Cli) -> Result<(), Box<dyn std::error::Error>> {
         Some(Command::Launch { sim: _, run, bus }) => {
             sim_exit(launch::launch(&run, &bus, cli.config.as_deref(), &cfg)?)
         }
+        Some(Command::Replay {
+            file,
+            robot,
+            field,
+            seed,
+            rows_unknown,
+        }) => replay(&file, robot, field, seed, rows_unknown, &cfg),
         Some(Command::Node { kind, run, bus }) => launch::node(&kind, &run, &bus, &cfg),
         Some(Command::SimNode { run, bus }) => sim_exit(launch::sim_node(&run, &bus, &cfg)?),
         Some(Command::CheckConfig { files }) => {
@@ -169,6 +194,53 @@ fn run(cli: Cli) -> Result<(), Box<dyn std::error::Error>> {
             );
             Ok(())
         }
+    }
+}
+
+fn replay(
+    file: &std::path::Path,
+    robot: Option<String>,
+    field: Option<String>,
+    seed: Option<u64>,
+    rows_unknown: bool,
+    cfg: &SystemConfig,
+) -> Result<(), Box<dyn std::error::Error>> {
+    let summary: Option<serde_json::Value> = file
+        .parent()
+        .map(|d| d.join("summary.json"))
+        .and_then(|p| std::fs::read_to_string(p).ok())
+        .and_then(|t| serde_json::from_str(&t).ok());
+    let from = |k: &str| summary.as_ref().and_then(|s| s.get(k).cloned());
+    let mut args = simrun::SimArgs {
+        rows_unknown,
+        ..Default::default()
+    };
+    args.robot = robot
+        .or_else(|| from("robot").and_then(|v| v.as_str().map(String::from)))
+        .unwrap_or(args.robot);
+    args.field = field
+        .or_else(|| from("field").and_then(|v| v.as_str().map(String::from)))
+        .ok_or("no --field and no summary.json beside the recording")?;
+    args.seed = seed
+        .or_else(|| from("seed").and_then(|v| v.as_u64()))
+        .unwrap_or(args.seed);
+    let config = simrun::run_config(&args, cfg)?;
+    let r = rowpilot_nodes::replay::replay(file, &config)?;
+    println!(
+        "{}: {} ticks, {} frames, {} messages compared, {} different",
+        file.display(),
+        r.ticks,
+        r.frames,
+        r.compared,
+        r.differences
+    );
+    for d in &r.first_differences {
+        println!("  {d}");
+    }
+    if r.differences == 0 {
+        Ok(())
+    } else {
+        Err("record != replay".into())
     }
 }
 

@@ -37,6 +37,9 @@ pub struct SimArgs {
     /// No progress bar.
     #[arg(long, short)]
     pub quiet: bool,
+    /// Record every camera frame (large: ~0.9 MB per frame), so that `rowpilot replay` can re-run the nodes.
+    #[arg(long)]
+    pub record_all_images: bool,
 }
 
 impl Default for SimArgs {
@@ -51,6 +54,7 @@ impl Default for SimArgs {
             rows_unknown: false,
             max_sim_s: 1800.0,
             quiet: false,
+            record_all_images: false,
         }
     }
 }
@@ -138,6 +142,7 @@ pub fn run(args: &SimArgs, cfg: &SystemConfig) -> Result<bool, Box<dyn std::erro
     std::fs::create_dir_all(&out)
         .map_err(|e| format!("{}: cannot create the output directory: {e}", out.display()))?;
     config.record = (!args.no_record).then(|| out.join("run.mcap"));
+    config.record_all_images = args.record_all_images;
     install_signals();
     if !args.quiet {
         eprintln!(

@@ -172,3 +172,57 @@ fn launch_in_separate_processes_equals_the_in_process_run() {
     };
     assert_eq!(seq(&sa), seq(&sb));
 }
+
+#[test]
+fn replay_of_a_recording_matches_and_a_partial_recording_is_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    // A short run (it does not finish the field, so it exits non-zero) recording every frame.
+    let o = Command::new(ROWPILOT)
+        .args([
+            "sim",
+            "--max-sim-s",
+            "1.5",
+            "-q",
+            "--record-all-images",
+            "--out",
+            out.to_str().unwrap(),
+        ])
+        .output()
+        .unwrap();
+    assert!(
+        out.join("run.mcap").exists(),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let r = Command::new(ROWPILOT)
+        .args(["replay", out.join("run.mcap").to_str().unwrap()])
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&r.stdout);
+    assert!(
+        r.status.success(),
+        "{stdout}{}",
+        String::from_utf8_lossy(&r.stderr)
+    );
+    assert!(stdout.contains(" 0 different"), "{stdout}");
+    // Without every frame: a clear refusal.
+    let out2 = dir.path().join("run2");
+    Command::new(ROWPILOT)
+        .args([
+            "sim",
+            "--max-sim-s",
+            "1",
+            "-q",
+            "--out",
+            out2.to_str().unwrap(),
+        ])
+        .output()
+        .unwrap();
+    let r = Command::new(ROWPILOT)
+        .args(["replay", out2.join("run.mcap").to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert!(!r.status.success());
+    assert!(String::from_utf8_lossy(&r.stderr).contains("--record-all-images"));
+}

@@ -484,4 +484,6 @@ fn foxglove_encoding(e: ImageEncoding) -> &'static str {
 
 pub mod read;
 pub mod record;
-pub use read::{ChannelInfo, LogInfo, RecordedMessage, read_info, read_messages};
+pub use read::{
+    ChannelInfo, DecodedImage, LogInfo, RecordedMessage, decode_raw_image, read_info, read_messages,
+};

@@ -175,3 +175,93 @@ pub fn read_info(path: impl AsRef<Path>) -> Result<LogInfo, LogError> {
         truncated,
     })
 }
+
+/// The image of a `foxglove.RawImage` message as the recorder wrote it.
+#[derive(Clone, Debug, PartialEq)]
+pub struct DecodedImage<'a> {
+    /// Width (px).
+    pub width: u32,
+    /// Height (px).
+    pub height: u32,
+    /// Row stride (bytes).
+    pub step: u32,
+    /// Foxglove encoding name (`rgb8`, ...).
+    pub encoding: String,
+    /// Pixels.
+    pub data: &'a [u8],
+}
+
+/// Decode the fields of a `foxglove.RawImage` protobuf (timestamp 1, width 2, height 3 (fixed32), encoding 4,
+/// step 5 (fixed32), data 6, frame_id 7) without copying the pixels. Malformed input is an error, not a panic.
+pub fn decode_raw_image(buf: &[u8]) -> Result<DecodedImage<'_>, String> {
+    fn varint(b: &[u8], i: &mut usize) -> Result<u64, String> {
+        let mut v = 0u64;
+        for shift in (0..64).step_by(7) {
+            let byte = *b.get(*i).ok_or("truncated varint")?;
+            *i += 1;
+            v |= ((byte & 0x7f) as u64) << shift;
+            if byte & 0x80 == 0 {
+                return Ok(v);
+            }
+        }
+        Err("varint too long".into())
+    }
+    let mut img = DecodedImage {
+        width: 0,
+        height: 0,
+        step: 0,
+        encoding: String::new(),
+        data: &[],
+    };
+    let mut i = 0;
+    while i < buf.len() {
+        let key = varint(buf, &mut i)?;
+        let (field, wire) = (key >> 3, key & 7);
+        match wire {
+            0 => {
+                let v = varint(buf, &mut i)?;
+                match field {
+                    2 => img.width = v as u32,
+                    3 => img.height = v as u32,
+                    5 => img.step = v as u32,
+                    _ => {}
+                }
+            }
+            2 => {
+                let len = varint(buf, &mut i)? as usize;
+                let end = i
+                    .checked_add(len)
+                    .filter(|e| *e <= buf.len())
+                    .ok_or("field runs past the end")?;
+                match field {
+                    4 => img.encoding = String::from_utf8_lossy(&buf[i..end]).into_owned(),
+                    6 => img.data = &buf[i..end],
+                    _ => {}
+                }
+                i = end;
+            }
+            1 => i += 8,
+            5 => {
+                let b: [u8; 4] = buf
+                    .get(i..i + 4)
+                    .ok_or("truncated fixed32")?
+                    .try_into()
+                    .map_err(|_| "fixed32")?;
+                let v = u32::from_le_bytes(b);
+                match field {
+                    2 => img.width = v,
+                    3 => img.height = v,
+                    5 => img.step = v,
+                    _ => {}
+                }
+                i += 4;
+            }
+            w => return Err(format!("unsupported wire type {w}")),
+        }
+    }
+    if img.width == 0 || img.height == 0 || img.data.len() < img.step as usize * img.height as usize
+    {
+        return Err("image fields missing or data too short".into());
+    }
+    Ok(img)
+}

@@ -17,7 +17,7 @@
 //! [`topics`] names every topic with its QoS, mirroring the thesis's ROS topics (4.1.2, 5.7.1).
 
 use iceoryx2::prelude::ZeroCopySend;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 pub mod codes;
 pub mod topics;
@@ -73,7 +73,7 @@ macro_rules! wire_struct {
     ) => {
         $(#[$meta])*
         #[repr(C)]
-        #[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend, Serialize)]
+        #[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend, Serialize, Deserialize)]
         #[type_name($type_name)]
         pub struct $name {
             $( $(#[$fmeta])* pub $field: $ty, )*

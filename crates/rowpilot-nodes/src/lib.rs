@@ -3,10 +3,12 @@
 //! * [`nodes`]: vision, row filter, odometry and controller nodes as plain structs on wire messages (the
 //!   thesis's ROS graph, 5.7.1), the same code in one process or in several.
 //! * [`run`]: the whole system driving a simulated field in lock-step, scored against ground truth.
+//! * [`replay`]: record == replay on a recording's frames and odometry.
 //! * [`bus_nodes`]: the same nodes as separate processes over iceoryx2, led by the simulator node.
 
 pub mod bus_nodes;
 pub mod nodes;
+pub mod replay;
 pub mod run;
 
 pub use run::{Report, RunConfig, RunError, run};

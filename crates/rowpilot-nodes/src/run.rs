@@ -53,6 +53,8 @@ pub struct RunConfig {
     pub record: Option<PathBuf>,
     /// Camera frames per second written to the recording (all other messages at full rate).
     pub record_image_hz: f64,
+    /// Record every camera frame (for `rowpilot replay`).
+    pub record_all_images: bool,
 }
 
 impl Default for RunConfig {
@@ -74,6 +76,7 @@ impl Default for RunConfig {
             max_sim_s: 1800.0,
             record: None,
             record_image_hz: 2.0,
+            record_all_images: false,
         }
     }
 }
@@ -363,7 +366,7 @@ pub fn run(
             if let Some(rec) = recorder.as_mut() {
                 rec.write_json("/row/pose", &rp)?;
                 rec.write_json("/row/kalman/pose", &est)?;
-                if t + 1e-9 >= next_record {
+                if config.record_all_images || t + 1e-9 >= next_record {
                     next_record += record_period;
                     rec.write_image("/camera/image_raw", &header, &img)?;
                     let d = vision.detection();
