@@ -14,15 +14,12 @@ use crate::nodes::{ControllerNode, FilterNode, OdometryNode, VisionNode};
 use crate::run::{Report, RunConfig, RunError, Sample, Setup, TransitionRecord};
 use rowpilot_bus::lockstep::{Follower, Leader};
 use rowpilot_bus::{Bus, BusConfig, BusError, Ipc};
-use rowpilot_core::{Frame, Stamp};
+use rowpilot_core::Stamp;
 use rowpilot_msgs::topics::{
     CAMERA_IMAGE, CONTROLLER_INPUTS, GROUND_TRUTH, IMU, NAV_STATE, ODOMETRY, ROW_ESTIMATE,
     ROW_POSE, WHEEL_COMMANDS, WHEEL_SPEEDS,
 };
-use rowpilot_msgs::{
-    GroundTruth, ImageEncoding, ImageHeader, Imu, NavState, RowEstimate, RowPose, WheelOdometry,
-    WheelSpeeds,
-};
+use rowpilot_msgs::{GroundTruth, Imu, NavState, RowEstimate, RowPose, WheelOdometry, WheelSpeeds};
 use rowpilot_sim::{Sim, WheelCommand};
 use std::time::Duration;
 
@@ -314,16 +311,7 @@ pub fn run_sim_node(
         .map_err(e)?;
         if t + 1e-9 >= next_frame {
             next_frame += frame_period;
-            let header = ImageHeader {
-                stamp_ns: t_ns,
-                seq: frames,
-                width: w as u32,
-                height: h as u32,
-                step: (w * 3) as u32,
-                encoding: ImageEncoding::Rgb8.code(),
-                frame: Frame::CameraOptical.code(),
-                reserved: 0,
-            };
+            let header = crate::nodes::rgb_frame_header(t_ns, frames, w as u32, h as u32);
             // Rendered straight into the shared-memory sample: no copy.
             let mut loan = images.loan(header).map_err(e)?;
             sim.render(loan.pixels_mut());
@@ -332,7 +320,7 @@ pub fn run_sim_node(
         }
         let truth = sim.truth();
         truth_pub
-            .send(&crate::run::ground_truth_msg(t_ns, &truth, &sim.summary()))
+            .send(&crate::run::ground_truth_msg(t_ns, &truth, sim.counts()))
             .map_err(e)?;
         match leader.as_mut() {
             Some(l) => {

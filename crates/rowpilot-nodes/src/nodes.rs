@@ -22,6 +22,20 @@ use rowpilot_msgs::{
 use rowpilot_vision::geometry::PinholeCamera;
 use rowpilot_vision::{Detection, RgbView, VpConfig, VpDetector};
 
+/// The header of an RGB8 camera frame of `width × height` taken at `stamp_ns` (sequence number `seq`).
+pub fn rgb_frame_header(stamp_ns: u64, seq: u64, width: u32, height: u32) -> ImageHeader {
+    ImageHeader {
+        stamp_ns,
+        seq,
+        width,
+        height,
+        step: width * 3,
+        encoding: rowpilot_msgs::ImageEncoding::Rgb8.code(),
+        frame: Frame::CameraOptical.code(),
+        reserved: 0,
+    }
+}
+
 /// Vision node parameters.
 #[derive(Clone, Debug, PartialEq, serde::Deserialize)]
 #[serde(deny_unknown_fields, default)]

@@ -8,8 +8,7 @@
 
 use crate::nodes::{ControllerNode, FilterNode, VisionNode};
 use crate::run::{RunConfig, RunError, Setup};
-use rowpilot_core::Frame;
-use rowpilot_msgs::{ImageEncoding, ImageHeader, WheelOdometry};
+use rowpilot_msgs::{ImageHeader, WheelOdometry};
 use std::path::Path;
 
 /// What a replay compared.
@@ -103,14 +102,8 @@ pub fn replay(mcap: &Path, config: &RunConfig) -> Result<ReplayReport, RunError>
                 RunError::Config(format!("{}: image at {t} ns: {e}", mcap.display()))
             })?;
             let header = ImageHeader {
-                stamp_ns: t,
-                seq: report.frames,
-                width: img.width,
-                height: img.height,
                 step: img.step,
-                encoding: ImageEncoding::Rgb8.code(),
-                frame: Frame::CameraOptical.code(),
-                reserved: 0,
+                ..crate::nodes::rgb_frame_header(t, report.frames, img.width, img.height)
             };
             let rp = vision.process(&header, img.data);
             report.frames += 1;

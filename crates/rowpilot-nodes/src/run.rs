@@ -12,7 +12,7 @@ use rowpilot_control::{NavConfig, NavState, Reason, WheelLimits};
 use rowpilot_core::{Frame, Pose2};
 use rowpilot_estimation::{OdometryConfig, RowFilterConfig};
 use rowpilot_log::Recorder;
-use rowpilot_msgs::{GroundTruth, ImageEncoding, ImageHeader, WheelSpeeds};
+use rowpilot_msgs::{GroundTruth, WheelSpeeds};
 use rowpilot_sim::{FieldSpec, Sim, SimOptions, WheelCommand};
 use std::path::PathBuf;
 
@@ -346,16 +346,7 @@ pub fn run(
         if t + 1e-9 >= next_frame {
             next_frame += frame_period;
             sim.render(&mut img);
-            let header = ImageHeader {
-                stamp_ns: t_ns,
-                seq: frames,
-                width: w as u32,
-                height: h as u32,
-                step: (w * 3) as u32,
-                encoding: ImageEncoding::Rgb8.code(),
-                frame: Frame::CameraOptical.code(),
-                reserved: 0,
-            };
+            let header = crate::nodes::rgb_frame_header(t_ns, frames, w as u32, h as u32);
             let t0 = std::time::Instant::now();
             let rp = vision.process(&header, &img);
             vision_s += t0.elapsed().as_secs_f64();
@@ -411,8 +402,7 @@ pub fn run(
             rec.write_json("/controller_inputs", &out.command)?;
             rec.write_json("/wheel_commands", &out.wheels)?;
             rec.write_json("/nav/state", &out.state)?;
-            let s = sim.summary();
-            let gt = ground_truth_msg(t_ns, &truth, &s);
+            let gt = ground_truth_msg(t_ns, &truth, sim.counts());
             rec.write_json("/sim/ground_truth", &gt)?;
             rec.write_pose("/sim/pose", t_ns, Frame::Map, &truth.pose.to_pose3())?;
         }
@@ -462,11 +452,11 @@ pub fn run(
     Ok(report)
 }
 
-/// The ground-truth message of the simulator's state now.
+/// The ground-truth message of the simulator's state now (with `Sim::counts`).
 pub fn ground_truth_msg(
     t_ns: u64,
     truth: &rowpilot_sim::score::Truth,
-    s: &rowpilot_sim::score::Summary,
+    (crop_damage, rows_completed): (u64, u32),
 ) -> GroundTruth {
     GroundTruth {
         stamp_ns: t_ns,
@@ -476,8 +466,8 @@ pub fn ground_truth_msg(
         lateral_error_m: truth.lateral_m,
         heading_error_rad: truth.heading_rad,
         row_index: truth.row as i32,
-        crop_damage: s.crop_damage as u32,
-        rows_completed: s.rows_completed,
+        crop_damage: crop_damage.min(u32::MAX as u64) as u32,
+        rows_completed,
         reserved: 0,
     }
 }

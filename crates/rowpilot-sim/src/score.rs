@@ -222,9 +222,8 @@ impl Scorer {
         self.damaged.get(i).copied().unwrap_or(false)
     }
 
-    /// The scores so far.
-    pub fn summary(&self, field: &Field) -> Summary {
-        let n = self.samples.max(1) as f64;
+    /// Crop plants damaged and rows completed so far (cheap, for per-step messages).
+    pub fn counts(&self, field: &Field) -> (u64, u32) {
         let rows_completed = field
             .followed_rows()
             .filter(|r| {
@@ -232,6 +231,13 @@ impl Scorer {
                 c.0 <= r.x0 + 1.0 && c.1 >= r.x1 - 1.0
             })
             .count() as u32;
+        (self.crop_damage, rows_completed)
+    }
+
+    /// The scores so far.
+    pub fn summary(&self, field: &Field) -> Summary {
+        let n = self.samples.max(1) as f64;
+        let rows_completed = self.counts(field).1;
         Summary {
             samples: self.samples,
             lateral_rms_m: (self.sum_lat2 / n).sqrt(),

@@ -412,6 +412,11 @@ impl Sim {
         self.robot.contacts()
     }
 
+    /// Crop plants damaged and rows completed so far, without building the whole summary.
+    pub fn counts(&self) -> (u64, u32) {
+        self.scorer.counts(self.ground.field())
+    }
+
     /// The scores so far.
     pub fn summary(&self) -> Summary {
         self.scorer.summary(self.ground.field())
