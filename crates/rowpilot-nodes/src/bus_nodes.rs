@@ -20,7 +20,7 @@ use rowpilot_msgs::topics::{
     ROW_POSE, WHEEL_COMMANDS, WHEEL_SPEEDS,
 };
 use rowpilot_msgs::{GroundTruth, Imu, NavState, RowEstimate, RowPose, WheelOdometry, WheelSpeeds};
-use rowpilot_sim::{Sim, WheelCommand};
+use rowpilot_sim::WheelCommand;
 use std::time::Duration;
 
 /// The pipeline nodes.
@@ -240,13 +240,7 @@ pub fn run_sim_node(
     let wall = std::time::Instant::now();
     let e = RunError::from_bus;
     let setup = Setup::new(config)?;
-    let mut sim = Sim::with_options(
-        setup.model.clone(),
-        &config.field,
-        config.seed,
-        config.sim.clone(),
-        None,
-    )?;
+    let mut sim = setup.simulator(config)?;
     let b = bus(bus_config, "sim").map_err(e)?;
     let (w, h) = sim.image_size();
     let mut images = b.image_publisher(&CAMERA_IMAGE, w * h * 3).map_err(e)?;

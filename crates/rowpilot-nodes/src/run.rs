@@ -257,6 +257,17 @@ impl Setup {
             odometry,
         })
     }
+
+    /// The simulator of `config` with this robot, at the field's start pose.
+    pub fn simulator(&self, config: &RunConfig) -> Result<Sim, RunError> {
+        Ok(Sim::with_options(
+            self.model.clone(),
+            &config.field,
+            config.seed,
+            config.sim.clone(),
+            None,
+        )?)
+    }
 }
 
 fn state_name(code: u32) -> &'static str {
@@ -281,13 +292,7 @@ pub fn run(
 ) -> Result<Report, RunError> {
     let wall = std::time::Instant::now();
     let setup = Setup::new(config)?;
-    let mut sim = Sim::with_options(
-        setup.model.clone(),
-        &config.field,
-        config.seed,
-        config.sim.clone(),
-        None,
-    )?;
+    let mut sim = setup.simulator(config)?;
     let (camera, geometry, nav, odom_cfg) =
         (setup.camera, setup.geometry, setup.nav, setup.odometry);
     let use_gyro = odom_cfg.gyro_weight > 0.0;
