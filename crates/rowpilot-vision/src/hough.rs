@@ -298,22 +298,49 @@ mod tests {
     proptest! {
         #[test]
         fn standard_hough_finds_random_lines(a in 0.0f64..180.0, d in 0.0f64..180.0) {
+            check_random_line(a, d)?;
+        }
+    }
+
+    /// CI run of 2026-12-14: this line was found within 1.3 px of both end points, but the
+    /// old test compared ρ (off by 1.5 through the half-bin angle) and failed.
+    #[test]
+    fn regression_line_found_half_a_bin_off_in_angle() {
+        check_random_line(121.28579035937565, 176.4690076181924).unwrap();
+    }
+
+    fn check_random_line(a: f64, d: f64) -> Result<(), TestCaseError> {
+        {
             // A line across the 200 × 200 image from the top edge to the bottom edge.
             let (x1, y1, x2, y2) = (a + 10.0, 0.0, d + 10.0, 199.0);
             let m = draw(200, 200, &[(x1, y1, x2, y2)]);
             let mut hg = Hough::default();
             let mut out = Vec::new();
-            let cfg = HoughConfig { theta_bins: 360, threshold: 60, ..Default::default() };
+            let cfg = HoughConfig {
+                theta_bins: 360,
+                threshold: 60,
+                ..Default::default()
+            };
             hg.standard(GrayView::new(&m, 200, 200, 200).unwrap(), &cfg, &mut out);
             prop_assert!(!out.is_empty());
-            let (rho, th) = normal_form(x1, y1, x2, y2);
+            let (_, th) = normal_form(x1, y1, x2, y2);
             let best = out[0];
-            // Compare as lines (ρ, θ) ~ (−ρ, θ ± π).
-            let dth = (best.theta - th).abs();
-            let same = dth < 1f64.to_radians() && (best.rho - rho).abs() < 1.5;
-            let flipped = (std::f64::consts::PI - dth).abs() < 1f64.to_radians() && (best.rho + rho).abs() < 1.5;
-            prop_assert!(same || flipped, "{best:?} vs rho {rho} theta {th}");
+            // The detected line must lie on the drawn one: within 1° of its direction
+            // (lines are undirected: θ ~ θ ± π) and within 1.5 px of both end points.
+            // Comparing ρ directly would be wrong: a half-bin angle error moves ρ by the
+            // lever arm to the origin, not by the line's displacement in the image.
+            let dth = (best.theta - th).rem_euclid(std::f64::consts::PI);
+            let dth = dth.min(std::f64::consts::PI - dth);
+            prop_assert!(dth < 1f64.to_radians(), "{best:?} vs theta {th}");
+            let off =
+                |x: f64, y: f64| (x * best.theta.cos() + y * best.theta.sin() - best.rho).abs();
+            let (e1, e2) = (off(x1, y1), off(x2, y2));
+            prop_assert!(
+                e1 < 1.5 && e2 < 1.5,
+                "{best:?}: end points {e1:.2} px and {e2:.2} px off"
+            );
         }
+        Ok(())
     }
 
     #[test]
