@@ -158,7 +158,7 @@ pub struct Telemetry {
 }
 
 /// Counters of what the driver saw (all monotonic).
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct Stats {
     /// Lines framed.
     pub lines: u64,
@@ -186,6 +186,49 @@ pub struct Stats {
     pub bytes_in: u64,
     /// `!` commands written with a non-zero motor target.
     pub motion_commands: u64,
+    /// Delay from a command period's start to its wheel commands on the wire, in 0.5 ms bins
+    /// (the last bin collects everything ≥ 31.5 ms).
+    pub command_delay_hist: [u32; 64],
+}
+
+impl Stats {
+    /// The `q` quantile (0–1) of the command-to-wire delay, in ms (upper bin edge).
+    pub fn command_delay_quantile_ms(&self, q: f64) -> f64 {
+        let total: u64 = self.command_delay_hist.iter().map(|&c| c as u64).sum();
+        if total == 0 {
+            return 0.0;
+        }
+        let want = (q * total as f64).ceil() as u64;
+        let mut acc = 0u64;
+        for (i, &c) in self.command_delay_hist.iter().enumerate() {
+            acc += c as u64;
+            if acc >= want {
+                return (i + 1) as f64 * 0.5;
+            }
+        }
+        32.0
+    }
+}
+
+impl Default for Stats {
+    fn default() -> Self {
+        Stats {
+            lines: 0,
+            malformed: 0,
+            unknown: 0,
+            echoes: 0,
+            naks: 0,
+            retries: 0,
+            timeouts: 0,
+            connects: 0,
+            disconnects: 0,
+            rejected_counters: 0,
+            bytes_out: 0,
+            bytes_in: 0,
+            motion_commands: 0,
+            command_delay_hist: [0; 64],
+        }
+    }
 }
 
 /// The result of an ad-hoc request ([`Driver::request`]).
@@ -255,10 +298,32 @@ enum Purpose {
     Reset,
 }
 
+/// One request on the wire: a command, or the two wheel commands written in one write (so a
+/// controller whose watchdog tripped sees both channels' new targets together: with the
+/// manual's "any `!` resumes the old speed", a lone `!G 1 0` would resume channel 2's old
+/// speed until `!G 2 0` arrives).
 #[derive(Clone, Copy, Debug)]
 struct Request {
     cmd: Command,
+    pair: Option<Command>,
     purpose: Purpose,
+}
+
+impl Request {
+    fn one(cmd: Command, purpose: Purpose) -> Request {
+        Request {
+            cmd,
+            pair: None,
+            purpose,
+        }
+    }
+    fn replies(&self) -> u8 {
+        match (self.cmd.expects(), self.pair) {
+            (Expect::Nothing, _) => 0,
+            (_, Some(_)) => 2,
+            _ => 1,
+        }
+    }
 }
 
 #[derive(Clone, Copy, Debug)]
@@ -266,6 +331,8 @@ struct Outstanding {
     req: Request,
     sent_at: Duration,
     tries: u8,
+    replies_left: u8,
+    nak: bool,
 }
 
 const QUEUE: usize = 16;
@@ -327,30 +394,42 @@ impl Queue {
 }
 
 /// The init sequence (R2). Index = step number reported in [`Fault::InitFailed`].
-fn init_step(i: u8, cfg: &DriverConfig) -> Option<Command> {
+fn init_step(i: u8, cfg: &DriverConfig) -> Option<Request> {
     let (l, r) = (cfg.left.channel, cfg.right.channel);
-    Some(match i {
-        0 => Command::go(l, 0),
-        1 => Command::go(r, 0),
-        2 => Command::HistoryClear,
-        3 => Command::set_config(names::ECHOF, None, 1),
-        4 => Command::set_config(names::RWD, None, cfg.rwd_ms.max(1) as i32),
-        5 => Command::get_config(names::RWD, None),
-        6 => Command::get_config(names::ECHOF, None),
-        7 => Command::query(names::FID, None),
-        8 => Command::get_config(names::MXRPM, Some(l)),
-        9 => Command::get_config(names::MXRPM, Some(r)),
-        10 => Command::HistoryClear,
-        11 => Command::query(names::C, None),
-        12 => Command::query(names::S, None),
-        13 => Command::query(names::A, None),
-        14 => Command::query(names::V, None),
-        15 => Command::query(names::FF, None),
-        16 => Command::query(names::FS, None),
-        17 => Command::HistoryRepeat(cfg.telemetry_ms.max(1)),
-        _ => return None,
-    })
+    let purpose = Purpose::Init(i);
+    Some(Request::one(
+        match i {
+            0 => {
+                return Some(Request {
+                    cmd: Command::go(l, 0),
+                    pair: Some(Command::go(r, 0)),
+                    purpose,
+                });
+            }
+            1 => Command::HistoryClear,
+            2 => Command::set_config(names::ECHOF, None, 1),
+            3 => Command::set_config(names::RWD, None, cfg.rwd_ms.max(1) as i32),
+            4 => Command::get_config(names::RWD, None),
+            5 => Command::get_config(names::ECHOF, None),
+            6 => Command::query(names::FID, None),
+            7 => Command::get_config(names::MXRPM, Some(l)),
+            8 => Command::get_config(names::MXRPM, Some(r)),
+            STREAM_CLEAR => Command::HistoryClear,
+            10 => Command::query(names::C, None),
+            11 => Command::query(names::S, None),
+            12 => Command::query(names::A, None),
+            13 => Command::query(names::V, None),
+            14 => Command::query(names::FF, None),
+            15 => Command::query(names::FS, None),
+            16 => Command::HistoryRepeat(cfg.telemetry_ms.max(1)),
+            _ => return None,
+        },
+        purpose,
+    ))
 }
+
+/// The init step that (re)builds the telemetry history.
+const STREAM_CLEAR: u8 = 9;
 
 /// The driver (see the module docs).
 pub struct Driver<C: Connector> {
@@ -365,6 +444,9 @@ pub struct Driver<C: Connector> {
     init_next: u8,
     init_retry_at: Option<Duration>,
     motion_after: Duration,
+    /// Replies owed to `!EX` written out of band, and until when to wait for them.
+    oob_replies: u8,
+    oob_deadline: Duration,
     queue: Queue,
     outstanding: Option<Outstanding>,
     next_command_at: Duration,
@@ -378,6 +460,7 @@ pub struct Driver<C: Connector> {
     stats: Stats,
     motion_failures_since: Option<Duration>,
     commanded: [f64; 2],
+    period_started: Option<Duration>,
     next_ticket: u32,
     results: [(u32, Option<RequestResult>); 16],
     now: Duration,
@@ -399,6 +482,8 @@ impl<C: Connector> Driver<C> {
             init_next: 0,
             init_retry_at: None,
             motion_after: Duration::ZERO,
+            oob_replies: 0,
+            oob_deadline: Duration::ZERO,
             queue: Queue::new(),
             outstanding: None,
             next_command_at: Duration::ZERO,
@@ -411,6 +496,7 @@ impl<C: Connector> Driver<C> {
             stats: Stats::default(),
             motion_failures_since: None,
             commanded: [0.0; 2],
+            period_started: None,
             next_ticket: 1,
             results: [(0, None); 16],
             now: Duration::ZERO,
@@ -445,10 +531,10 @@ impl<C: Connector> Driver<C> {
             return false;
         }
         self.queue.retain(|r| r.purpose != Purpose::Motion);
-        self.queue.push_front(Request {
-            cmd: Command::release_emergency_stop(),
-            purpose: Purpose::Reset,
-        });
+        self.queue.push_front(Request::one(
+            Command::release_emergency_stop(),
+            Purpose::Reset,
+        ));
         true
     }
 
@@ -463,14 +549,11 @@ impl<C: Connector> Driver<C> {
         if self.port.is_none() {
             return Err(RequestError::LinkDown);
         }
-        if cmd.class() == Some(crate::command::Class::Query) && self.init_next > 10 {
+        if cmd.class() == Some(crate::command::Class::Query) && self.init_next > STREAM_CLEAR {
             return Err(RequestError::WouldDisturbStream);
         }
         let t = self.next_ticket;
-        if !self.queue.push(Request {
-            cmd,
-            purpose: Purpose::User(t),
-        }) {
+        if !self.queue.push(Request::one(cmd, Purpose::User(t))) {
             return Err(RequestError::QueueFull);
         }
         self.next_ticket = self.next_ticket.wrapping_add(1).max(1);
@@ -506,6 +589,19 @@ impl<C: Connector> Driver<C> {
             && self.now.saturating_sub(self.last_telemetry) <= self.cfg.tel_stale
     }
 
+    /// How long the caller may sleep before the next spin: while disconnected, until the next
+    /// reconnect attempt (at most 10 ms, so inputs are still seen); otherwise zero (the open
+    /// port's read timeout paces the loop). Keeps a disconnected driver from busy-looping.
+    pub fn idle_wait(&self, now: Duration) -> Duration {
+        if self.port.is_some() {
+            Duration::ZERO
+        } else {
+            self.next_connect
+                .saturating_sub(now)
+                .min(Duration::from_millis(10))
+        }
+    }
+
     /// Status now.
     pub fn status(&self) -> Status {
         let upstream_stale = match self.upstream {
@@ -536,6 +632,7 @@ impl<C: Connector> Driver<C> {
             self.finish(r, RequestResult::Dropped);
         }
         self.state = LinkState::Disconnected;
+        self.oob_replies = 0;
         self.decoder.clear();
         self.next_connect = now + self.backoff;
         self.backoff = (self.backoff * 2).min(self.cfg.backoff_max);
@@ -551,11 +648,8 @@ impl<C: Connector> Driver<C> {
     }
 
     fn enqueue_init(&mut self, _now: Duration) {
-        if let Some(cmd) = init_step(self.init_next, &self.cfg) {
-            self.queue.push_front(Request {
-                cmd,
-                purpose: Purpose::Init(self.init_next),
-            });
+        if let Some(req) = init_step(self.init_next, &self.cfg) {
+            self.queue.push_front(req);
         }
     }
 
@@ -575,13 +669,13 @@ impl<C: Connector> Driver<C> {
 
     fn init_step_done(&mut self, step: u8, result: RequestResult, now: Duration) {
         let ok = match (step, result) {
-            (0..=4, RequestResult::Ack) => Ok(()),
-            (5, RequestResult::Values(v)) if v.as_slice() == [self.cfg.rwd_ms.max(1) as i64] => {
+            (0..=3, RequestResult::Ack) => Ok(()),
+            (4, RequestResult::Values(v)) if v.as_slice() == [self.cfg.rwd_ms.max(1) as i64] => {
                 Ok(())
             }
-            (6, RequestResult::Values(v)) if v.as_slice() == [1] => Ok(()),
-            (5 | 6, RequestResult::Values(_)) => Err(Fault::ConfigMismatch(step)),
-            (7, r @ RequestResult::Text(..)) => {
+            (5, RequestResult::Values(v)) if v.as_slice() == [1] => Ok(()),
+            (4 | 5, RequestResult::Values(_)) => Err(Fault::ConfigMismatch(step)),
+            (6, r @ RequestResult::Text(..)) => {
                 if r.text()
                     .is_some_and(|t| t.starts_with(&self.cfg.fid_prefix))
                 {
@@ -590,14 +684,14 @@ impl<C: Connector> Driver<C> {
                     Err(Fault::WrongFirmware)
                 }
             }
-            (8 | 9, RequestResult::Values(v)) => match v.as_slice() {
+            (7 | 8, RequestResult::Values(v)) => match v.as_slice() {
                 [m] if (10..=65000).contains(m) => {
-                    self.mxrpm[(step - 8) as usize] = *m as u32;
+                    self.mxrpm[(step - 7) as usize] = *m as u32;
                     Ok(())
                 }
                 _ => Err(Fault::ConfigMismatch(step)),
             },
-            (11..=16, RequestResult::Values(_)) => Ok(()),
+            (10..=15, RequestResult::Values(_)) => Ok(()),
             _ => Err(Fault::InitFailed(step)),
         };
         match ok {
@@ -628,15 +722,30 @@ impl<C: Connector> Driver<C> {
     }
 
     fn write_line(&mut self, cmd: &Command, now: Duration) -> bool {
+        self.write_request(&Request::one(*cmd, Purpose::EStop), now)
+    }
+
+    /// Write a request's line(s) in one write.
+    fn write_request(&mut self, req: &Request, now: Duration) -> bool {
         let Some(port) = self.port.as_mut() else {
             return false;
         };
-        let line = cmd.encode();
-        match port.write_all(line.as_bytes()).and_then(|_| port.flush()) {
+        let mut buf = [0u8; 2 * crate::command::MAX_COMMAND_LEN];
+        let a = req.cmd.encode();
+        let mut n = a.as_bytes().len();
+        buf[..n].copy_from_slice(a.as_bytes());
+        if let Some(p) = req.pair {
+            let b = p.encode();
+            buf[n..n + b.as_bytes().len()].copy_from_slice(b.as_bytes());
+            n += b.as_bytes().len();
+        }
+        match port.write_all(&buf[..n]).and_then(|_| port.flush()) {
             Ok(()) => {
-                self.stats.bytes_out += line.as_bytes().len() as u64;
-                if cmd.is_motion() {
-                    self.stats.motion_commands += 1;
+                self.stats.bytes_out += n as u64;
+                for c in std::iter::once(&req.cmd).chain(req.pair.as_ref()) {
+                    if c.is_motion() {
+                        self.stats.motion_commands += 1;
+                    }
                 }
                 true
             }
@@ -649,13 +758,25 @@ impl<C: Connector> Driver<C> {
     }
 
     fn send_next(&mut self, now: Duration) {
+        // The out-of-band `!EX`'s reply comes next: wait for it so it is not taken for the
+        // next request's.
+        if self.oob_replies > 0 && now < self.oob_deadline {
+            return;
+        }
+        self.oob_replies = 0;
         while self.outstanding.is_none() {
             let Some(req) = self.queue.pop() else { return };
-            if !self.write_line(&req.cmd, now) {
+            if !self.write_request(&req, now) {
                 self.finish(req, RequestResult::Dropped);
                 return;
             }
-            if req.cmd.expects() == Expect::Nothing {
+            if req.purpose == Purpose::Motion
+                && let Some(t) = self.period_started.take()
+            {
+                let bin = (now.saturating_sub(t).as_secs_f64() * 2000.0) as usize;
+                self.stats.command_delay_hist[bin.min(63)] += 1;
+            }
+            if req.replies() == 0 {
                 if let Purpose::Init(step) = req.purpose {
                     self.init_next = step + 1;
                     self.advance_init(now);
@@ -666,6 +787,8 @@ impl<C: Connector> Driver<C> {
                 req,
                 sent_at: now,
                 tries: 1,
+                replies_left: req.replies(),
+                nak: false,
             });
         }
     }
@@ -679,11 +802,13 @@ impl<C: Connector> Driver<C> {
             && o.req.purpose != Purpose::EStop;
         if retry {
             self.stats.retries += 1;
-            if self.write_line(&o.req.cmd, now) {
+            if self.write_request(&o.req, now) {
                 self.outstanding = Some(Outstanding {
                     req: o.req,
                     sent_at: now,
                     tries: o.tries + 1,
+                    replies_left: o.req.replies(),
+                    nak: false,
                 });
             }
             return;
@@ -725,11 +850,8 @@ impl<C: Connector> Driver<C> {
     fn queue_zero_first(&mut self) {
         let (l, r) = (self.cfg.left.channel, self.cfg.right.channel);
         self.queue.push_front(Request {
-            cmd: Command::go(r, 0),
-            purpose: Purpose::Motion,
-        });
-        self.queue.push_front(Request {
             cmd: Command::go(l, 0),
+            pair: Some(Command::go(r, 0)),
             purpose: Purpose::Motion,
         });
     }
@@ -751,12 +873,24 @@ impl<C: Connector> Driver<C> {
                     self.stats.naks += 1;
                 }
                 if expects == Some(Expect::Ack) {
-                    let r = if reply == Reply::Ack {
-                        RequestResult::Ack
-                    } else {
-                        RequestResult::Nak
-                    };
-                    self.resolve(r, now);
+                    // A pair is resolved when both of its replies are in.
+                    let mut done = None;
+                    if let Some(o) = self.outstanding.as_mut() {
+                        o.nak |= reply == Reply::Nak;
+                        o.replies_left = o.replies_left.saturating_sub(1);
+                        if o.replies_left == 0 {
+                            done = Some(if o.nak {
+                                RequestResult::Nak
+                            } else {
+                                RequestResult::Ack
+                            });
+                        }
+                    }
+                    if let Some(r) = done {
+                        self.resolve(r, now);
+                    }
+                } else if self.oob_replies > 0 {
+                    self.oob_replies -= 1;
                 } else {
                     self.stats.unknown += 1;
                 }
@@ -1013,6 +1147,8 @@ impl<C: Connector> Driver<C> {
             let ex = Command::emergency_stop();
             if self.write_line(&ex, now) {
                 self.estop_sent = true;
+                self.oob_replies += 1;
+                self.oob_deadline = now + self.cfg.reply_timeout;
                 self.queue.retain(|r| r.purpose != Purpose::Motion);
                 self.queue_zero_first();
             }
@@ -1062,9 +1198,10 @@ impl<C: Connector> Driver<C> {
         let commanding = matches!(
             self.state,
             LinkState::Ready | LinkState::TelemetryStale | LinkState::Fault
-        ) && self.init_next > 1;
+        ) && self.init_next > 0;
         if commanding && now >= self.next_command_at {
             self.next_command_at = now + self.cfg.command_period;
+            self.period_started = Some(now);
             let w = self.wheel_targets();
             self.commanded = w;
             let (lc, rc) = (self.cfg.left, self.cfg.right);
@@ -1072,12 +1209,11 @@ impl<C: Connector> Driver<C> {
             let rv = rc.scale.go_value(w[1], self.mxrpm[1].max(10));
             // Latest wins: drop motion commands still queued from the previous period.
             self.queue.retain(|r| r.purpose != Purpose::Motion);
-            for cmd in [Command::go(lc.channel, lv), Command::go(rc.channel, rv)] {
-                self.queue.push(Request {
-                    cmd,
-                    purpose: Purpose::Motion,
-                });
-            }
+            self.queue.push(Request {
+                cmd: Command::go(lc.channel, lv),
+                pair: Some(Command::go(rc.channel, rv)),
+                purpose: Purpose::Motion,
+            });
         }
         self.send_next(now);
         self.status()

@@ -144,6 +144,7 @@ pub struct Mdc2230 {
     /// Number of watchdog trips.
     pub trips: u64,
     last_trip: Option<(f64, f64)>,
+    last_moving_drive_ms: Option<f64>,
     estop: bool,
     ff_extra: u8,
     ch: [Channel; 2],
@@ -185,6 +186,7 @@ impl Mdc2230 {
             tripped: false,
             trips: 0,
             last_trip: None,
+            last_moving_drive_ms: None,
             estop: false,
             ff_extra: 0,
             ch: [ch(0), ch(1)],
@@ -714,6 +716,9 @@ impl Mdc2230 {
                 self.ch[1].cmd = 0;
             }
         }
+        if (0..2).any(|i| matches!(self.drive(i), Drive::Speed(v) if v != 0.0)) {
+            self.last_moving_drive_ms = Some(self.now_ms);
+        }
         if !self.cfg.external_plant && dt > 0.0 {
             for i in 0..2 {
                 let drive = self.drive(i);
@@ -796,6 +801,11 @@ impl Mdc2230 {
     /// Time (ms) of the last watchdog trip and of the `!` before it.
     pub fn last_trip(&self) -> Option<(f64, f64)> {
         self.last_trip
+    }
+
+    /// The last tick (ms) at which either channel had a non-zero speed target applied.
+    pub fn last_moving_drive(&self) -> Option<f64> {
+        self.last_moving_drive_ms
     }
 
     /// Set extra fault-flag bits (as a test would see an overheat, say).

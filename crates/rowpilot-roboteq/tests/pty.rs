@@ -1,0 +1,525 @@
+//! Reliability tests R2, R5, R8–R14, R17 (short) and R19 (short) of roboteq.md §2.3: the driver
+//! against the emulator over a real pseudo-terminal, in real time. Times are taken on the
+//! emulator's clock (what the controller would see).
+//!
+//! Long variants (documented in the README):
+//! `ROWPILOT_R17_S=3600 cargo test --release -p rowpilot-roboteq --features serial --test pty r17 -- --nocapture`
+//! `ROWPILOT_SOAK_S=86400 cargo test --release -p rowpilot-roboteq --features serial --test pty r19 -- --nocapture`
+
+mod common;
+
+use common::{go_value, is_stop_command};
+use rowpilot_roboteq::serial::{EmulatorHost, Faults, SerialConnector};
+use rowpilot_roboteq::{
+    Driver, DriverConfig, EmulatorConfig, FaultFlags, LinkState, Mdc2230, ResumeAfterTrip, Status,
+};
+use std::time::{Duration, Instant};
+
+struct Live {
+    host: EmulatorHost,
+    driver: Option<Driver<SerialConnector>>,
+    t0: Instant,
+    last: Option<Status>,
+    _dir: tempfile::TempDir,
+}
+
+impl Live {
+    fn new(emu: EmulatorConfig) -> Live {
+        let dir = tempfile::tempdir().unwrap();
+        let link = dir.path().join("roboteq");
+        let host = EmulatorHost::start(Mdc2230::new(emu), Some(&link), 7).unwrap();
+        let driver = Driver::new(DriverConfig::default(), SerialConnector::new(&link));
+        Live {
+            host,
+            driver: Some(driver),
+            t0: Instant::now(),
+            last: None,
+            _dir: dir,
+        }
+    }
+    fn now(&self) -> Duration {
+        self.t0.elapsed()
+    }
+    fn d(&mut self) -> &mut Driver<SerialConnector> {
+        self.driver.as_mut().unwrap()
+    }
+    fn spin(&mut self) -> Status {
+        let now = self.now();
+        let d = self.driver.as_mut().unwrap();
+        let s = d.spin(now);
+        let w = d.idle_wait(now);
+        if !w.is_zero() {
+            std::thread::sleep(w);
+        }
+        self.last = Some(s);
+        s
+    }
+    fn run_until(
+        &mut self,
+        max: Duration,
+        mut pred: impl FnMut(&mut Live, &Status) -> bool,
+    ) -> Option<Duration> {
+        let t0 = Instant::now();
+        while t0.elapsed() < max {
+            let s = self.spin();
+            if pred(self, &s) {
+                return Some(t0.elapsed());
+            }
+        }
+        None
+    }
+    fn drive_for(&mut self, dur: Duration, cmd: Option<[f64; 2]>) {
+        let t0 = Instant::now();
+        while t0.elapsed() < dur {
+            if let Some(c) = cmd {
+                let now = self.now();
+                self.d().set_command(c[0], c[1], now);
+            }
+            self.spin();
+        }
+    }
+    fn ready(&mut self) {
+        self.run_until(Duration::from_secs(3), |_, s| s.state == LinkState::Ready)
+            .expect("driver did not reach READY");
+    }
+    fn emu_ms(&self) -> f64 {
+        self.host.with_model(|m| m.now_ms())
+    }
+    fn log_since(&self, t: f64) -> Vec<(f64, String)> {
+        self.host.with_model(|m| {
+            m.log()
+                .filter(|r| r.t_ms >= t)
+                .map(|r| (r.t_ms, r.line.clone()))
+                .collect()
+        })
+    }
+    fn bangs_since(&self, t: f64) -> Vec<(f64, String)> {
+        self.log_since(t)
+            .into_iter()
+            .filter(|(_, l)| l.starts_with('!'))
+            .collect()
+    }
+}
+
+fn thread_cpu_s() -> f64 {
+    let mut ts = libc::timespec {
+        tv_sec: 0,
+        tv_nsec: 0,
+    };
+    // SAFETY: clock_gettime writes into the timespec we own.
+    unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut ts) };
+    ts.tv_sec as f64 + ts.tv_nsec as f64 * 1e-9
+}
+
+fn rss_kb() -> u64 {
+    let s = std::fs::read_to_string("/proc/self/statm").unwrap_or_default();
+    let pages: u64 = s
+        .split_whitespace()
+        .nth(1)
+        .and_then(|p| p.parse().ok())
+        .unwrap_or(0);
+    pages * 4
+}
+
+/// R2 over a real tty (raw on both ends: no CRLF, no local echo): init completes, in order.
+#[test]
+fn r2_init_over_pty() {
+    let mut live = Live::new(EmulatorConfig {
+        power_on_stream: Some((vec!["?A".into(), "?V".into()], 10)),
+        ..Default::default()
+    });
+    live.ready();
+    let log = live.log_since(0.0);
+    let lines: Vec<&str> = log.iter().map(|(_, l)| l.as_str()).collect();
+    assert_eq!(&lines[..2], ["!G 1 0", "!G 2 0"], "{lines:?}");
+    assert!(lines.iter().all(|l| !l.contains('\n')));
+    let pos = |x: &str| lines.iter().position(|l| *l == x).unwrap();
+    assert!(pos("# C") < pos("^ECHOF 1") && pos("^ECHOF 1") < pos("^RWD 250"));
+    assert!(pos("^RWD 250") < pos("~RWD") && pos("~RWD") < pos("?FID"));
+    assert!(!lines.contains(&"^RWD 0"));
+    let st = *live.d().stats();
+    assert_eq!(st.malformed, 0, "{st:?}");
+}
+
+/// R8/R9 in real time: zero on both channels within CMD_STALE + 1 period, then only stops.
+#[test]
+fn r8_r9_staleness_over_pty() {
+    let mut live = Live::new(EmulatorConfig::default());
+    live.ready();
+    live.drive_for(Duration::from_millis(800), Some([3.0, 3.0]));
+    let t_stop = live.emu_ms();
+    live.drive_for(Duration::from_millis(1200), None);
+    let bangs = live.bangs_since(t_stop);
+    let zero = bangs
+        .iter()
+        .find(|(_, l)| go_value(l) == Some((2, 0)))
+        .map(|(t, _)| *t)
+        .expect("no zero");
+    println!(
+        "R8: zero on the wire {:.1} ms after the last upstream command",
+        zero - t_stop
+    );
+    assert!(zero - t_stop <= 350.0, "zero after {} ms", zero - t_stop);
+    assert!(
+        bangs
+            .iter()
+            .filter(|(t, _)| *t >= zero)
+            .all(|(_, l)| is_stop_command(l))
+    );
+    live.host.with_model(|m| assert_eq!(m.rpm(0), 0.0));
+}
+
+/// R10: the driver dies with the wheels at speed: the controller's watchdog trips within
+/// RWD (250 ms) + one tick and the wheels ramp to zero.
+#[test]
+fn r10_driver_death_trips_the_watchdog() {
+    let mut live = Live::new(EmulatorConfig::default());
+    live.ready();
+    live.drive_for(Duration::from_millis(800), Some([3.0, 3.0]));
+    assert!(live.host.with_model(|m| m.rpm(0)) > 100.0);
+    live.driver = None; // as SIGKILL: no more bytes, the port closes
+    std::thread::sleep(Duration::from_millis(900));
+    let (trip, bang) = live.host.with_model(|m| m.last_trip()).expect("no trip");
+    println!(
+        "R10: watchdog tripped {:.1} ms after the last command",
+        trip - bang
+    );
+    assert!(trip - bang <= 250.0 + 10.0, "{}", trip - bang);
+    live.host
+        .with_model(|m| assert_eq!((m.rpm(0), m.rpm(1)), (0.0, 0.0)));
+}
+
+/// R11: after a trip, a restarted driver (with an old non-zero upstream command) never lets
+/// the controller resume the pre-trip speed, even with `resume_after_trip = OnAnyBang`.
+#[test]
+fn r11_resume_after_trip_is_safe() {
+    let mut live = Live::new(EmulatorConfig {
+        resume_after_trip: ResumeAfterTrip::OnAnyBang,
+        ..Default::default()
+    });
+    live.ready();
+    live.drive_for(Duration::from_millis(600), Some([3.0, -3.0]));
+    let stamp = live.now();
+    std::thread::sleep(Duration::from_millis(500)); // the driver hangs: RWD trips
+    let (trip, _) = live.host.with_model(|m| m.last_trip()).expect("no trip");
+    // The hung driver comes back (same process), then a restarted one (new connection).
+    live.drive_for(Duration::from_millis(300), None);
+    let mut fresh = Driver::new(
+        DriverConfig::default(),
+        SerialConnector::new(live.host.path()),
+    );
+    live.driver = None;
+    fresh.set_command(3.0, -3.0, stamp); // stale: from before the restart
+    live.driver = Some(fresh);
+    let t_restart = live.emu_ms();
+    live.ready();
+    live.drive_for(Duration::from_millis(300), None);
+    let moving = live
+        .host
+        .with_model(|m| m.last_moving_drive())
+        .unwrap_or(0.0);
+    assert!(
+        moving < trip,
+        "a non-zero target was applied after the trip (at {moving} ms, trip {trip} ms)"
+    );
+    let bangs = live.bangs_since(t_restart);
+    assert!(is_stop_command(&bangs[0].1), "{bangs:?}");
+    // A fresh command moves again.
+    live.drive_for(Duration::from_millis(300), Some([3.0, -3.0]));
+    assert!(live.host.with_model(|m| m.last_moving_drive()).unwrap() > trip);
+}
+
+/// R12: USB unplug: detected within 100 ms, stop demanded, no busy loop while gone (< 5 % CPU),
+/// reconnected within 2 s of the port reappearing (on a new pty behind the same link), and the
+/// R2 init sequence completes before any motion.
+#[test]
+fn r12_unplug_and_reappear() {
+    let mut live = Live::new(EmulatorConfig::default());
+    live.ready();
+    live.drive_for(Duration::from_millis(500), Some([2.0, 2.0]));
+    live.host.hang_up(Duration::from_millis(1000));
+    let t_unplug = Instant::now();
+    let detect = live
+        .run_until(Duration::from_secs(1), |l, s| {
+            let now = l.now();
+            l.d().set_command(2.0, 2.0, now);
+            s.state == LinkState::Disconnected
+        })
+        .expect("unplug not detected");
+    assert!(live.last.unwrap().stop_demanded);
+    let cpu0 = thread_cpu_s();
+    let wall0 = Instant::now();
+    while t_unplug.elapsed() < Duration::from_millis(900) {
+        let now = live.now();
+        live.d().set_command(2.0, 2.0, now);
+        live.spin();
+    }
+    let cpu = (thread_cpu_s() - cpu0) / wall0.elapsed().as_secs_f64();
+    let t_back = live.emu_ms();
+    let reconnect = live
+        .run_until(Duration::from_secs(4), |l, s| {
+            let now = l.now();
+            l.d().set_command(2.0, 2.0, now);
+            s.state == LinkState::Ready
+        })
+        .expect("no reconnect");
+    println!(
+        "R12: unplug detected in {:.1} ms, {:.2} % CPU while unplugged, READY {:.0} ms after the unplug",
+        detect.as_secs_f64() * 1e3,
+        cpu * 100.0,
+        t_unplug.elapsed().as_secs_f64() * 1e3
+    );
+    assert!(detect <= Duration::from_millis(100), "{detect:?}");
+    assert!(cpu < 0.05, "{cpu}");
+    assert!(
+        t_unplug.elapsed() < Duration::from_millis(1000 + 2000),
+        "{reconnect:?}"
+    );
+    assert!(live.d().stats().connects >= 2, "reconnected to the new pty");
+    let lines: Vec<String> = live.log_since(t_back).into_iter().map(|(_, l)| l).collect();
+    let fid = lines
+        .iter()
+        .position(|l| l == "?FID")
+        .expect("no init after reconnect");
+    let first_bang = lines.iter().position(|l| l.starts_with('!')).unwrap();
+    assert!(is_stop_command(&lines[first_bang]));
+    assert!(
+        lines[..fid]
+            .iter()
+            .filter(|l| l.starts_with('!'))
+            .all(|l| is_stop_command(l)),
+        "{lines:?}"
+    );
+    assert!(live.d().stats().disconnects >= 1);
+}
+
+/// R13: the cable is pulled (fd open, silence): TELEMETRY_STALE within TEL_STALE + 50 ms and a
+/// stop demand; automatic recovery when the output resumes.
+#[test]
+fn r13_cable_pulled() {
+    let mut live = Live::new(EmulatorConfig::default());
+    live.ready();
+    live.drive_for(Duration::from_millis(300), Some([1.0, 1.0]));
+    live.host.set_faults(Faults {
+        stall: true,
+        ..Default::default()
+    });
+    let stale = live
+        .run_until(Duration::from_secs(1), |l, s| {
+            let now = l.now();
+            l.d().set_command(1.0, 1.0, now);
+            s.state != LinkState::Ready && s.stop_demanded
+        })
+        .expect("silence not detected");
+    live.drive_for(Duration::from_millis(800), Some([1.0, 1.0]));
+    live.host.set_faults(Faults::default());
+    let recover = live
+        .run_until(Duration::from_secs(5), |l, s| {
+            let now = l.now();
+            l.d().set_command(1.0, 1.0, now);
+            s.state == LinkState::Ready
+        })
+        .expect("no recovery");
+    println!(
+        "R13: silence flagged after {:.1} ms, recovered {:.0} ms after output resumed",
+        stale.as_secs_f64() * 1e3,
+        recover.as_secs_f64() * 1e3
+    );
+    assert!(stale <= Duration::from_millis(200), "{stale:?}");
+}
+
+/// R14 in real time: `!EX` reaches the controller within 10 ms of the request.
+#[test]
+fn r14_estop_latency_over_pty() {
+    let mut live = Live::new(EmulatorConfig::default());
+    live.ready();
+    live.drive_for(Duration::from_millis(400), Some([3.0, 3.0]));
+    let t_req = live.emu_ms();
+    live.d().set_estop(true);
+    live.drive_for(Duration::from_millis(200), Some([3.0, 3.0]));
+    let ex = live
+        .bangs_since(t_req)
+        .into_iter()
+        .find(|(_, l)| l == "!EX")
+        .expect("no !EX");
+    println!(
+        "R14: !EX at the controller {:.2} ms after the request",
+        ex.0 - t_req
+    );
+    assert!(ex.0 - t_req <= 10.0, "{}", ex.0 - t_req);
+    assert!(
+        live.d()
+            .telemetry()
+            .fault_flags
+            .has(FaultFlags::EMERGENCY_STOP)
+    );
+    assert!(!live.log_since(0.0).iter().any(|(_, l)| l == "!MG"));
+}
+
+/// R5 on the wire: bit flips, dropped and inserted bytes: malformed lines are dropped, and the
+/// odometry count still equals the controller's once the line is clean again.
+#[test]
+fn r5_garbled_wire() {
+    let mut live = Live::new(EmulatorConfig::default());
+    live.ready();
+    // Baselines at standstill (a moving counter differs from the last reading by the latency).
+    live.drive_for(Duration::from_millis(200), None);
+    let c0 = live.host.with_model(|m| [m.counter(0), m.counter(1)]);
+    let base = live.d().telemetry().counts;
+    live.host.set_faults(Faults {
+        bit_flip: 1e-3,
+        drop_byte: 1e-3,
+        insert_byte: 1e-3,
+        ..Default::default()
+    });
+    live.drive_for(Duration::from_secs(3), Some([2.0, -2.0]));
+    live.host.set_faults(Faults::default());
+    live.drive_for(Duration::from_millis(600), Some([2.0, -2.0]));
+    live.drive_for(Duration::from_millis(700), None);
+    let c1 = live.host.with_model(|m| [m.counter(0), m.counter(1)]);
+    let t = *live.d().telemetry();
+    let st = *live.d().stats();
+    assert!(st.malformed > 0, "{st:?}");
+    assert_eq!(t.counts[0] - base[0], c1[0].wrapping_sub(c0[0]) as i64);
+    assert_eq!(t.counts[1] - base[1], c1[1].wrapping_sub(c0[1]) as i64);
+}
+
+fn secs_from_env(var: &str, default: f64) -> Duration {
+    Duration::from_secs_f64(
+        std::env::var(var)
+            .ok()
+            .and_then(|v| v.parse().ok())
+            .unwrap_or(default),
+    )
+}
+
+/// R17 (short variant; `ROWPILOT_R17_S` for the full hour): 115200-baud pacing, full telemetry
+/// and 20 Hz commands: the output backlog stays under 1 s of data, command-to-wire p99 < 5 ms,
+/// and nothing is dropped.
+#[test]
+fn r17_throughput() {
+    let dur = secs_from_env("ROWPILOT_R17_S", 8.0);
+    let mut live = Live::new(EmulatorConfig::default());
+    live.host.set_faults(Faults {
+        throttle: true,
+        ..Default::default()
+    });
+    live.ready();
+    let t0 = Instant::now();
+    while t0.elapsed() < dur {
+        let now = live.now();
+        let w = (now.as_secs_f64() * 0.5).sin() * 3.0;
+        live.d().set_command(w, -w, now);
+        live.spin();
+    }
+    let st = *live.d().stats();
+    let (_, out, backlog) = live.host.counters();
+    let p99 = st.command_delay_quantile_ms(0.99);
+    println!(
+        "R17: {:.0} s, {} bytes from the controller ({:.0} B/s), max backlog {} B, command-to-wire p99 {:.1} ms, {} malformed, {} timeouts",
+        dur.as_secs_f64(),
+        out,
+        out as f64 / dur.as_secs_f64(),
+        backlog,
+        p99,
+        st.malformed,
+        st.timeouts
+    );
+    assert!(backlog < 11_520, "{backlog}");
+    assert!(p99 < 5.0, "{p99}");
+    assert_eq!((st.malformed, st.timeouts, st.naks), (0, 0, 0), "{st:?}");
+    assert_eq!(live.last.unwrap().state, LinkState::Ready);
+}
+
+/// R19 (short variant; `ROWPILOT_SOAK_S` for 24 h): a fault schedule mixing garbling, NAKs and
+/// lost replies, unplugs and silence. No panic, RSS growth < 10 %, every injected fault
+/// detected, every recovery completed.
+#[test]
+fn r19_soak() {
+    let dur = secs_from_env("ROWPILOT_SOAK_S", 16.0);
+    let mut live = Live::new(EmulatorConfig::default());
+    live.ready();
+    let t0 = Instant::now();
+    let mut rss0 = 0;
+    let (mut unplugs, mut stalls, mut garbles) = (0u64, 0u64, 0u64);
+    let mut stale_seen = 0u64;
+    let mut recoveries = 0u64;
+    let mut k = 0u64;
+    while t0.elapsed() < dur {
+        // One 4 s cycle: 1 s of each fault, each followed by recovery.
+        let phase = k % 4;
+        k += 1;
+        let before = *live.d().stats();
+        match phase {
+            0 => {
+                live.host.set_faults(Faults {
+                    bit_flip: 2e-3,
+                    drop_byte: 1e-3,
+                    insert_byte: 1e-3,
+                    ..Default::default()
+                });
+                garbles += 1;
+            }
+            1 => live.host.with_model(|m| {
+                m.set_nak_rate(0.05);
+                m.set_drop_reply_rate(0.05);
+            }),
+            2 => {
+                live.host.hang_up(Duration::from_millis(500));
+                unplugs += 1;
+            }
+            _ => {
+                live.host.set_faults(Faults {
+                    stall: true,
+                    ..Default::default()
+                });
+                stalls += 1;
+            }
+        }
+        let t_fault = Instant::now();
+        let mut saw_stale = false;
+        while t_fault.elapsed() < Duration::from_millis(1000) {
+            let now = live.now();
+            live.d().set_command(1.0, 1.0, now);
+            let s = live.spin();
+            saw_stale |= s.state != LinkState::Ready;
+        }
+        live.host.set_faults(Faults::default());
+        live.host.with_model(|m| {
+            m.set_nak_rate(0.0);
+            m.set_drop_reply_rate(0.0);
+        });
+        let after = *live.d().stats();
+        match phase {
+            0 => assert!(after.malformed > before.malformed, "garbling not detected"),
+            1 => assert!(after.retries > before.retries, "NAKs not retried"),
+            2 => assert!(
+                after.disconnects > before.disconnects,
+                "unplug not detected"
+            ),
+            _ => {
+                assert!(saw_stale, "silence not detected");
+                stale_seen += 1;
+            }
+        }
+        live.run_until(Duration::from_secs(5), |l, s| {
+            let now = l.now();
+            l.d().set_command(1.0, 1.0, now);
+            s.state == LinkState::Ready
+        })
+        .expect("no recovery");
+        recoveries += 1;
+        if k == 4 {
+            rss0 = rss_kb();
+        }
+    }
+    let rss1 = rss_kb();
+    println!(
+        "R19: {:.0} s, {garbles} garble, {unplugs} unplug, {stalls} stall phases; {recoveries} recoveries; RSS {rss0} → {rss1} kB",
+        t0.elapsed().as_secs_f64()
+    );
+    assert_eq!(stale_seen, stalls);
+    if rss0 > 0 {
+        assert!((rss1 as f64) < rss0 as f64 * 1.10, "RSS {rss0} → {rss1} kB");
+    }
+}
