@@ -86,6 +86,8 @@ pub enum Reason {
     FieldComplete,
     /// Emergency stop.
     EStop,
+    /// Perception (or another input the node needs) went stale: holding at zero speed.
+    Stale,
     /// State 4 drove its maximum distance without a row.
     NewRowTimeout,
 }
@@ -103,6 +105,7 @@ impl Reason {
             Reason::NewRowFound => 6,
             Reason::FieldComplete => 7,
             Reason::EStop => 8,
+            Reason::Stale => 9,
             Reason::NewRowTimeout => 10,
         }
     }
@@ -320,6 +323,25 @@ impl Navigator {
             reason,
             t_s,
         });
+    }
+
+    /// Hold: zero speed with `reason`, without advancing the state machine (its timers and
+    /// distances continue from where they were when the input comes back). Used by the node
+    /// when perception goes stale (reliability test R21).
+    pub fn hold(&self, reason: Reason) -> NavOutput {
+        NavOutput {
+            u_mps: 0.0,
+            omega_rad_s: 0.0,
+            state: self.state,
+            reason,
+            transition: None,
+            widen_fov: false,
+            reset_row_filter: false,
+            row_index: self.row_index,
+            turn_direction: self.next_turn,
+            distance_in_state_m: self.distance_in_state_m,
+            line_error: None,
+        }
     }
 
     /// Advance by one step.

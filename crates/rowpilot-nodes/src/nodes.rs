@@ -285,7 +285,15 @@ pub struct ControllerNode {
     updated: bool,
     last_wheels: (f64, f64),
     last_ns: Option<u64>,
+    last_perception_ns: Option<u64>,
+    perception_timeout_ns: u64,
+    /// Row estimates dropped as invalid (non-finite values).
+    pub invalid_estimates: u64,
 }
+
+/// Perception older than this (by its stamp, against the odometry clock) stops the robot
+/// (reliability test R21: 2 frames ≤ 300 ms).
+pub const PERCEPTION_TIMEOUT_S: f64 = 0.3;
 
 impl ControllerNode {
     /// A controller for a robot with the given wheel radius and track.
@@ -299,7 +307,17 @@ impl ControllerNode {
             updated: false,
             last_wheels: (0.0, 0.0),
             last_ns: None,
+            last_perception_ns: None,
+            perception_timeout_ns: (PERCEPTION_TIMEOUT_S * 1e9) as u64,
+            invalid_estimates: 0,
         }
+    }
+
+    /// True when a row estimate (valid or "no row") stamped within the perception timeout of
+    /// `now_ns` has arrived.
+    pub fn perception_fresh(&self, now_ns: u64) -> bool {
+        self.last_perception_ns
+            .is_some_and(|t| now_ns.saturating_sub(t) <= self.perception_timeout_ns)
     }
 
     /// The state machine.
@@ -307,8 +325,17 @@ impl ControllerNode {
         &self.nav
     }
 
-    /// A filtered row arrived.
+    /// A filtered row arrived. Non-finite values are dropped (and do not count as perception).
     pub fn on_row_estimate(&mut self, e: &RowEstimate) {
+        let finite = e.state.iter().all(|v| v.is_finite()) && e.yaw_rad.is_finite();
+        if !finite {
+            self.invalid_estimates += 1;
+            return;
+        }
+        self.last_perception_ns = Some(
+            self.last_perception_ns
+                .map_or(e.stamp_ns, |t| t.max(e.stamp_ns)),
+        );
         if e.valid == 1 {
             self.row = Some(Line2::new(e.state[0], e.state[1], e.yaw_rad));
         }
@@ -321,13 +348,20 @@ impl ControllerNode {
     pub fn step(&mut self, odom: &WheelOdometry, estop: bool) -> ControllerOutput {
         let t_s = odom.stamp_ns as f64 * 1e-9;
         let pose = Pose2::new(odom.x_m, odom.y_m, odom.yaw_rad);
-        let nav = self.nav.step(&NavInput {
-            t_s,
-            pose,
-            row: self.row,
-            row_updated: self.updated,
-            estop,
-        });
+        // Perception gone (publisher dead, stale stamps, garbage): hold at zero until it is back;
+        // the wheels ramp down at the acceleration limit (a controlled stop).
+        let nav = if !estop && !self.nav.state().is_final() && !self.perception_fresh(odom.stamp_ns)
+        {
+            self.nav.hold(rowpilot_control::nav::Reason::Stale)
+        } else {
+            self.nav.step(&NavInput {
+                t_s,
+                pose,
+                row: self.row,
+                row_updated: self.updated,
+                estop,
+            })
+        };
         self.updated = false;
         if nav.reset_row_filter {
             self.row = None;
