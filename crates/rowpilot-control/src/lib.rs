@@ -13,6 +13,7 @@
 
 pub mod end_of_row;
 pub mod line_error;
+pub mod mux;
 pub mod nav;
 pub mod paper;
 pub mod robot;
