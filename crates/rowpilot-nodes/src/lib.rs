@@ -5,10 +5,12 @@
 //! * [`run`]: the whole system driving a simulated field in lock-step, scored against ground truth.
 //! * [`replay`]: record == replay on a recording's frames and odometry.
 //! * [`bus_nodes`]: the same nodes as separate processes over iceoryx2, led by the simulator node.
+//! * [`roboteq_node`]: the motor node of the real robot (Roboteq MDC2230), with command arbitration.
 
 pub mod bus_nodes;
 pub mod nodes;
 pub mod replay;
+pub mod roboteq_node;
 pub mod run;
 
 pub use run::{Report, RunConfig, RunError, run};

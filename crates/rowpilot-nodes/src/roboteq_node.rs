@@ -1,0 +1,267 @@
+//! The motor node of the real robot (thesis 4.3–4.4): wheel commands in, the Roboteq MDC2230 in
+//! the middle, wheel speeds, odometry and motor status out.
+//!
+//! Inputs are arbitrated by a [`CommandMux`] (R20): the navigation's wheel commands (priority
+//! 10, 0.5 s timeout) and teleoperation (priority 100, 0.3 s timeout: a joystick preempts and
+//! hands back). The winner passes through the wheel limits to the driver, which applies its own
+//! staleness rule (300 ms → zero) and watches the link. Odometry integrates the controller's
+//! absolute encoder counters (thesis 4.1–4.3 with the counts of roboteq.md §1.14), so a
+//! corrupted or lost telemetry line never accumulates into the pose.
+//!
+//! [`RoboteqNode`] is the deterministic part (the caller owns the clock and the port);
+//! [`run_roboteq_node`] is its loop on rowpilot-bus.
+
+use rowpilot_control::mux::{CommandMux, MuxInput, MuxOutput};
+use rowpilot_control::wheels::{WheelLimits, twist_from_wheels, wheels_from_twist};
+use rowpilot_core::{Frame, Pose2};
+use rowpilot_estimation::{DiffDrive, Odometry, OdometryConfig};
+use rowpilot_msgs::{MotorStatus, VelocityCommand, WheelOdometry, WheelSpeeds};
+use rowpilot_roboteq::{Connector, Driver, DriverConfig, LinkState, Status};
+use std::time::Duration;
+
+/// Mux input of the navigation's wheel commands.
+pub const NAV_INPUT: usize = 0;
+/// Mux input of teleoperation.
+pub const TELEOP_INPUT: usize = 1;
+
+/// What one spin produced.
+#[derive(Clone, Copy, Debug)]
+pub struct RoboteqOutputs {
+    /// Driver status.
+    pub status: Status,
+    /// Measured wheel speeds, when new telemetry arrived.
+    pub wheel_speeds: Option<WheelSpeeds>,
+    /// Odometry from the counters, when a new counter reading arrived.
+    pub odometry: Option<WheelOdometry>,
+    /// Motor status (every spin).
+    pub motor_status: MotorStatus,
+}
+
+/// The motor node.
+pub struct RoboteqNode<C: Connector> {
+    driver: Driver<C>,
+    mux: CommandMux,
+    limits: WheelLimits,
+    drive: DiffDrive,
+    odom: Odometry,
+    last_wheels: (f64, f64),
+    last_spin: Option<Duration>,
+    last_readings: u64,
+    last_counts_at: Option<Duration>,
+    last_telemetry: Duration,
+}
+
+impl<C: Connector> RoboteqNode<C> {
+    /// A node for a robot with `drive` geometry; counts per wheel revolution come from the
+    /// driver's motor scale.
+    pub fn new(driver: DriverConfig, connector: C, drive: DiffDrive, limits: WheelLimits) -> Self {
+        let counts_per_rev = std::f64::consts::TAU / driver.left.scale.rad_per_count().abs();
+        let odom = Odometry::new(
+            OdometryConfig {
+                drive,
+                counts_per_rev,
+                ..OdometryConfig::default()
+            },
+            Pose2::IDENTITY,
+        );
+        let mux = CommandMux::new(
+            &[
+                MuxInput {
+                    priority: 10,
+                    timeout_s: 0.5,
+                },
+                MuxInput {
+                    priority: 100,
+                    timeout_s: 0.3,
+                },
+            ],
+            &[],
+        )
+        .expect("two inputs with valid timeouts");
+        RoboteqNode {
+            driver: Driver::new(driver, connector),
+            mux,
+            limits,
+            drive,
+            odom,
+            last_wheels: (0.0, 0.0),
+            last_spin: None,
+            last_readings: 0,
+            last_counts_at: None,
+            last_telemetry: Duration::ZERO,
+        }
+    }
+
+    /// The driver (status, telemetry, e-stop, operator reset).
+    pub fn driver(&mut self) -> &mut Driver<C> {
+        &mut self.driver
+    }
+
+    /// Odometry so far.
+    pub fn pose(&self) -> Pose2 {
+        self.odom.pose()
+    }
+
+    /// The navigation's wheel command arrived at `now`.
+    pub fn on_wheel_command(&mut self, w: &WheelSpeeds, now: Duration) {
+        let (u, om) = twist_from_wheels(
+            self.drive.wheel_radius_m,
+            self.drive.track_m,
+            w.left_radps,
+            w.right_radps,
+        );
+        self.mux.input(NAV_INPUT, u, om, now.as_secs_f64());
+    }
+
+    /// A teleoperation command arrived at `now`.
+    pub fn on_teleop(&mut self, v: &VelocityCommand, now: Duration) {
+        self.mux
+            .input(TELEOP_INPUT, v.u_mps, v.omega_radps, now.as_secs_f64());
+    }
+
+    /// One step at `now` (monotonic; stamps of the outputs are `now` in ns).
+    pub fn spin(&mut self, now: Duration) -> RoboteqOutputs {
+        let dt = self
+            .last_spin
+            .map(|t| now.saturating_sub(t).as_secs_f64())
+            .unwrap_or(0.0);
+        self.last_spin = Some(now);
+        let t_s = now.as_secs_f64();
+        match self.mux.output(t_s) {
+            MuxOutput::Idle => {}
+            out => {
+                let (u, om) = out.twist().unwrap_or((0.0, 0.0));
+                let req = wheels_from_twist(self.drive.wheel_radius_m, self.drive.track_m, u, om);
+                let w = self.limits.apply(req, self.last_wheels, dt);
+                self.last_wheels = w;
+                // Stamped now: the mux has already dropped inputs older than their timeouts.
+                self.driver.set_command(w.0, w.1, now);
+            }
+        }
+        let status = self.driver.spin(now);
+        if status.commanded_rad_s == [0.0, 0.0] && status.state != LinkState::Ready {
+            self.last_wheels = (0.0, 0.0);
+        }
+        let t = *self.driver.telemetry();
+        let stamp_ns = now.as_nanos() as u64;
+        let fresh = t.stamp > self.last_telemetry;
+        self.last_telemetry = t.stamp;
+        let wheel_speeds = fresh.then_some(WheelSpeeds {
+            stamp_ns,
+            left_radps: t.wheel_rad_s[0],
+            right_radps: t.wheel_rad_s[1],
+        });
+        let mut odometry = None;
+        if t.counter_readings > self.last_readings {
+            self.last_readings = t.counter_readings;
+            let dt = self
+                .last_counts_at
+                .map(|p| t.stamp.saturating_sub(p).as_secs_f64())
+                .unwrap_or(0.0);
+            self.last_counts_at = Some(t.stamp);
+            let twist = if dt > 0.0 {
+                self.odom
+                    .step_counts(t.counts[0], t.counts[1], None, dt)
+                    .unwrap_or_default()
+            } else {
+                let _ = self.odom.step_counts(t.counts[0], t.counts[1], None, 1.0);
+                Default::default()
+            };
+            let p = self.odom.pose();
+            odometry = Some(WheelOdometry {
+                stamp_ns,
+                x_m: p.x,
+                y_m: p.y,
+                yaw_rad: p.yaw,
+                u_mps: twist.u_mps,
+                omega_radps: twist.omega_rad_s,
+                distance_m: self.odom.distance_m(),
+                frame: Frame::Odom.code(),
+                child_frame: Frame::BaseLink.code(),
+            });
+        }
+        let motor_status = MotorStatus {
+            stamp_ns,
+            encoder_counts: t.counts,
+            current_a: [t.current_a[0] as f32, t.current_a[1] as f32],
+            battery_v: t.battery_v as f32,
+            fault_flags: t.fault_flags.0 as u32,
+            status_flags: t.status_flags.0 as u32,
+            link_ok: self.driver.telemetry_fresh() as u32,
+        };
+        RoboteqOutputs {
+            status,
+            wheel_speeds,
+            odometry,
+            motor_status,
+        }
+    }
+}
+
+/// CLOCK_MONOTONIC as a `Duration`: the clock every real-robot node stamps with, so stamps from
+/// different processes compare.
+pub fn monotonic_now() -> Duration {
+    use std::sync::OnceLock;
+    static T0: OnceLock<std::time::Instant> = OnceLock::new();
+    // Instant is CLOCK_MONOTONIC on Linux; offsets between processes are not needed by the
+    // motor node (its outputs are stamped by itself), only monotonicity.
+    T0.get_or_init(std::time::Instant::now).elapsed()
+}
+
+/// Run the motor node on the bus until Ctrl-C (the bus's shutdown): subscribes to the wheel
+/// commands and teleop, publishes wheel speeds, odometry and motor status. On the way out it
+/// commands zero and waits for the acknowledgement (or 0.5 s).
+pub fn run_roboteq_node<C: Connector>(
+    node: &mut RoboteqNode<C>,
+    bus_config: &rowpilot_bus::BusConfig,
+    stop: &dyn Fn() -> bool,
+) -> Result<(), rowpilot_bus::BusError> {
+    use rowpilot_msgs::topics::{MOTOR_STATUS, ODOMETRY, TELEOP, WHEEL_COMMANDS, WHEEL_SPEEDS};
+    let bus = rowpilot_bus::Bus::<rowpilot_bus::Ipc>::new(&rowpilot_bus::BusConfig {
+        node_name: "roboteq".into(),
+        namespace: bus_config.namespace.clone(),
+    })?;
+    let cmds = bus.subscriber::<WheelSpeeds>(&WHEEL_COMMANDS)?;
+    let teleop = bus.subscriber::<VelocityCommand>(&TELEOP)?;
+    let speeds = bus.publisher::<WheelSpeeds>(&WHEEL_SPEEDS)?;
+    let odom = bus.publisher::<WheelOdometry>(&ODOMETRY)?;
+    let status = bus.publisher::<MotorStatus>(&MOTOR_STATUS)?;
+    let mut next_status = Duration::ZERO;
+    while !stop() && !bus.shutdown_requested() {
+        let now = monotonic_now();
+        while let Some(w) = cmds.take()? {
+            node.on_wheel_command(&w, now);
+        }
+        while let Some(v) = teleop.take()? {
+            node.on_teleop(&v, now);
+        }
+        let out = node.spin(now);
+        if let Some(w) = out.wheel_speeds {
+            speeds.send(&w)?;
+        }
+        if let Some(o) = out.odometry {
+            odom.send(&o)?;
+        }
+        if now >= next_status {
+            next_status = now + Duration::from_millis(100);
+            status.send(&out.motor_status)?;
+        }
+        let wait = node.driver().idle_wait(now);
+        if !wait.is_zero() {
+            std::thread::sleep(wait);
+        }
+    }
+    // Leave the wheels at zero: command it and give the controller time to acknowledge.
+    let t0 = monotonic_now();
+    while monotonic_now().saturating_sub(t0) < Duration::from_millis(500) {
+        let now = monotonic_now();
+        node.driver().set_command(0.0, 0.0, now);
+        let s = node.spin(now);
+        if s.status.commanded_rad_s == [0.0, 0.0]
+            && now.saturating_sub(t0) > Duration::from_millis(120)
+        {
+            break;
+        }
+    }
+    Ok(())
+}
