@@ -92,7 +92,7 @@ fn controller_to_wheels_through_the_emulated_roboteq() {
             }
         });
         let now_ns = t0.elapsed().as_nanos() as u64;
-        if tick % 2 == 0 {
+        if tick.is_multiple_of(2) {
             sim.render(&mut img);
             let header = rgb_frame_header(now_ns, tick / 2, w as u32, h as u32);
             let rp = vision.process(&header, &img);
