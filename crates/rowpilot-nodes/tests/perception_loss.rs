@@ -1,8 +1,8 @@
 //! R21 (roboteq.md §2.3): perception lost → stop. The controller node is fed scripted inputs:
 //! it follows a row, then the row estimates stop (publisher dead), turn to garbage (NaN) or
 //! carry stale stamps; each time the velocity command is zero within PERCEPTION_STALE (300 ms)
-//! + one control period, the reason is reported as `stale`, the wheels ramp down, and following
-//! resumes when fresh perception returns.
+//! plus one control period, the reason is reported as `stale`, the wheels ramp down, and
+//! following resumes when fresh perception returns.
 
 use rowpilot_control::nav::{NavConfig, NavState};
 use rowpilot_control::wheels::WheelLimits;
