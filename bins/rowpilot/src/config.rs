@@ -20,6 +20,145 @@ pub struct SystemConfig {
     pub odometry: rowpilot_estimation::OdometryConfig,
     /// The state machine and its controllers (thesis 3.2, 5.6, 5.7).
     pub nav: rowpilot_control::NavConfig,
+    /// The Roboteq MDC2230 driver (thesis 4.3–4.4, roboteq.md).
+    pub roboteq: RoboteqSection,
+}
+
+/// `[roboteq]`: the motor controller link. Defaults are roboteq.md §2.3's proposals.
+#[derive(Clone, Debug, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct RoboteqSection {
+    /// Controller serial watchdog (ms, 1–65000; 0 is refused: it would disable the watchdog).
+    pub rwd_ms: u16,
+    /// Wheel command period (ms).
+    pub command_period_ms: u64,
+    /// Upstream command age after which the wheels are commanded to zero (ms).
+    pub cmd_stale_ms: u64,
+    /// Telemetry silence after which the link is stale and a stop is demanded (ms).
+    pub tel_stale_ms: u64,
+    /// Telemetry stream: one history query every this many ms.
+    pub telemetry_ms: u16,
+    /// Reply timeout of one request (ms).
+    pub reply_timeout_ms: u64,
+    /// Controller channel of the left wheel.
+    pub left_channel: u8,
+    /// Controller channel of the right wheel.
+    pub right_channel: u8,
+    /// Encoder pulses per motor revolution (`^EPPR`).
+    pub eppr: u32,
+    /// Wheel rad/s per motor RPM (thesis eq. 4.1: 0.0143).
+    pub rad_s_per_rpm: f64,
+    /// The left motor turns backwards for a positive command.
+    pub invert_left: bool,
+    /// The right motor turns backwards for a positive command.
+    pub invert_right: bool,
+    /// `?FID` must start with this.
+    pub fid_prefix: String,
+}
+
+impl Default for RoboteqSection {
+    fn default() -> Self {
+        let d = rowpilot_roboteq::DriverConfig::default();
+        RoboteqSection {
+            rwd_ms: d.rwd_ms,
+            command_period_ms: d.command_period.as_millis() as u64,
+            cmd_stale_ms: d.cmd_stale.as_millis() as u64,
+            tel_stale_ms: d.tel_stale.as_millis() as u64,
+            telemetry_ms: d.telemetry_ms,
+            reply_timeout_ms: d.reply_timeout.as_millis() as u64,
+            left_channel: d.left.channel,
+            right_channel: d.right.channel,
+            eppr: d.left.scale.eppr,
+            rad_s_per_rpm: d.left.scale.rad_s_per_rpm,
+            invert_left: false,
+            invert_right: false,
+            fid_prefix: d.fid_prefix,
+        }
+    }
+}
+
+impl RoboteqSection {
+    fn check(&self) -> Result<(), (String, String)> {
+        let err = |k: &str, m: &str| Err((format!("roboteq.{k}"), m.to_string()));
+        if !(1..=65000).contains(&self.rwd_ms) {
+            return err(
+                "rwd_ms",
+                "must be 1–65000 ms (0 would disable the controller's watchdog)",
+            );
+        }
+        if !(10..=1000).contains(&self.command_period_ms) {
+            return err("command_period_ms", "must be 10–1000 ms");
+        }
+        if self.cmd_stale_ms <= self.command_period_ms {
+            return err("cmd_stale_ms", "must be longer than command_period_ms");
+        }
+        if self.rwd_ms as u64 <= self.command_period_ms {
+            return err(
+                "rwd_ms",
+                "must be longer than command_period_ms, or the watchdog trips while driving",
+            );
+        }
+        if !(1..=1000).contains(&self.telemetry_ms) {
+            return err("telemetry_ms", "must be 1–1000 ms");
+        }
+        // Six queries in the history: each value refreshes every 6 × telemetry_ms.
+        if self.tel_stale_ms < 3 * 6 * self.telemetry_ms as u64 {
+            return err(
+                "tel_stale_ms",
+                "must be at least 3 telemetry refreshes (18 × telemetry_ms)",
+            );
+        }
+        if !(1..=1000).contains(&self.reply_timeout_ms) {
+            return err("reply_timeout_ms", "must be 1–1000 ms");
+        }
+        for (k, c) in [
+            ("left_channel", self.left_channel),
+            ("right_channel", self.right_channel),
+        ] {
+            if !(1..=2).contains(&c) {
+                return err(k, "must be 1 or 2");
+            }
+        }
+        if self.left_channel == self.right_channel {
+            return err("right_channel", "must differ from left_channel");
+        }
+        if !(1..=65535).contains(&self.eppr) {
+            return err("eppr", "must be 1–65535");
+        }
+        if !(self.rad_s_per_rpm.is_finite() && self.rad_s_per_rpm > 0.0) {
+            return err("rad_s_per_rpm", "must be a positive number");
+        }
+        Ok(())
+    }
+
+    /// The driver configuration this section describes (validated before).
+    pub fn driver_config(&self) -> rowpilot_roboteq::DriverConfig {
+        use rowpilot_roboteq::{ChannelConfig, MotorScale};
+        use std::time::Duration;
+        let scale = |invert: bool| MotorScale {
+            rad_s_per_rpm: self.rad_s_per_rpm,
+            eppr: self.eppr,
+            direction: if invert { -1 } else { 1 },
+        };
+        rowpilot_roboteq::DriverConfig {
+            command_period: Duration::from_millis(self.command_period_ms),
+            cmd_stale: Duration::from_millis(self.cmd_stale_ms),
+            rwd_ms: self.rwd_ms,
+            telemetry_ms: self.telemetry_ms,
+            tel_stale: Duration::from_millis(self.tel_stale_ms),
+            reply_timeout: Duration::from_millis(self.reply_timeout_ms),
+            fid_prefix: self.fid_prefix.clone(),
+            left: ChannelConfig {
+                channel: self.left_channel,
+                scale: scale(self.invert_left),
+            },
+            right: ChannelConfig {
+                channel: self.right_channel,
+                scale: scale(self.invert_right),
+            },
+            ..rowpilot_roboteq::DriverConfig::default()
+        }
+    }
 }
 
 /// `[bus]`.
@@ -96,6 +235,7 @@ impl Validate for SystemConfig {
             .validate()
             .map_err(|e| ("odometry".to_string(), e))?;
         self.nav.validate().map_err(|e| ("nav".to_string(), e))?;
+        self.roboteq.check()?;
         Ok(())
     }
 }
@@ -152,5 +292,21 @@ mod tests {
         let e = rowpilot_config::from_str_validated::<SystemConfig>("[filter]\nq = 1\n", "x.toml")
             .unwrap_err();
         assert!(e.to_string().contains("filter.q"), "{e}");
+        let e = rowpilot_config::from_str_validated::<SystemConfig>(
+            "[roboteq]\nrwd_ms = 0\n",
+            "x.toml",
+        )
+        .unwrap_err();
+        assert_eq!(e.key(), Some("roboteq.rwd_ms"), "{e}");
+        let e = rowpilot_config::from_str_validated::<SystemConfig>(
+            "[roboteq]\nleft_channel = 2\n",
+            "x.toml",
+        )
+        .unwrap_err();
+        assert_eq!(e.key(), Some("roboteq.right_channel"), "{e}");
+        assert_eq!(
+            SystemConfig::default().roboteq.driver_config(),
+            rowpilot_roboteq::DriverConfig::default()
+        );
     }
 }

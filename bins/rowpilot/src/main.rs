@@ -7,6 +7,7 @@ mod detect;
 mod hist;
 mod launch;
 mod plot;
+mod roboteq;
 mod simrun;
 
 use clap::{Args, Parser, Subcommand};
@@ -87,6 +88,14 @@ enum Command {
         #[command(flatten)]
         bus: launch::BusArgs,
     },
+    /// The Roboteq MDC2230 motor controller: check the link, or drive the wheels briefly.
+    #[command(subcommand)]
+    Roboteq(roboteq::RoboteqCommand),
+    /// A software MDC2230 on a pseudo-terminal (prints the pty path; runs until Ctrl-C).
+    RoboteqEmulator(roboteq::EmulatorArgs),
+    /// The motor node: wheel commands and teleop from the bus to the Roboteq; wheel speeds, odometry and
+    /// motor status back.
+    RoboteqNode(roboteq::NodeArgs),
     /// Check configuration files: parse, validate, and report the first error with file, line and key.
     CheckConfig {
         /// Files to check.
@@ -158,6 +167,9 @@ fn run(cli: Cli) -> Result<(), Box<dyn std::error::Error>> {
             Ok(())
         }
         Some(Command::Log(LogCommand::Info { file, json })) => log_info(&file, json),
+        Some(Command::Roboteq(c)) => roboteq::run(&c, &cfg).map_err(Into::into),
+        Some(Command::RoboteqEmulator(a)) => roboteq::emulator(&a).map_err(Into::into),
+        Some(Command::RoboteqNode(a)) => roboteq::node(&a, &cfg).map_err(Into::into),
         Some(Command::Detect(a)) => detect::run(&a),
         Some(Command::Hist(a)) => hist::run(&a),
         Some(Command::BenchVision(a)) => bench::run(&a),

@@ -454,6 +454,7 @@ pub struct Driver<C: Connector> {
     estop_input: bool,
     estop_sent: bool,
     mxrpm: [u32; 2],
+    firmware: ([u8; 64], u8),
     telemetry: Telemetry,
     last_telemetry: Duration,
     tracks: [CounterTrack; 2],
@@ -491,6 +492,7 @@ impl<C: Connector> Driver<C> {
             estop_input: false,
             estop_sent: false,
             mxrpm: [0; 2],
+            firmware: ([0; 64], 0),
             telemetry: Telemetry::default(),
             last_telemetry: Duration::ZERO,
             stats: Stats::default(),
@@ -576,6 +578,12 @@ impl<C: Connector> Driver<C> {
     /// Counters.
     pub fn stats(&self) -> &Stats {
         &self.stats
+    }
+
+    /// The firmware id read at init (`?FID`), if any.
+    pub fn firmware(&self) -> Option<&str> {
+        let (b, n) = &self.firmware;
+        (*n > 0).then(|| std::str::from_utf8(&b[..*n as usize]).unwrap_or("?"))
     }
 
     /// MXRPM read from the controller [left, right] (0 before init).
@@ -675,7 +683,8 @@ impl<C: Connector> Driver<C> {
             }
             (5, RequestResult::Values(v)) if v.as_slice() == [1] => Ok(()),
             (4 | 5, RequestResult::Values(_)) => Err(Fault::ConfigMismatch(step)),
-            (6, r @ RequestResult::Text(..)) => {
+            (6, r @ RequestResult::Text(b, n)) => {
+                self.firmware = (b, n);
                 if r.text()
                     .is_some_and(|t| t.starts_with(&self.cfg.fid_prefix))
                 {

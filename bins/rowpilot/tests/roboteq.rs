@@ -1,0 +1,136 @@
+//! `rowpilot roboteq-emulator`, `rowpilot roboteq check|drive` as processes, and R10 for real:
+//! SIGKILL the driver process with the wheels at speed.
+
+use rowpilot_roboteq::serial::EmulatorHost;
+use rowpilot_roboteq::{EmulatorConfig, Mdc2230};
+use std::io::{BufRead, BufReader};
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+const ROWPILOT: &str = env!("CARGO_BIN_EXE_rowpilot");
+
+struct Kill(std::process::Child);
+impl Drop for Kill {
+    fn drop(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
+
+#[test]
+fn emulator_check_and_drive_as_processes() {
+    let dir = tempfile::tempdir().unwrap();
+    let link = dir.path().join("rq");
+    let mut emu = Kill(
+        Command::new(ROWPILOT)
+            .args(["roboteq-emulator", "--link", link.to_str().unwrap()])
+            .stdout(Stdio::piped())
+            .stderr(Stdio::null())
+            .spawn()
+            .unwrap(),
+    );
+    let mut first = String::new();
+    // Keep the pipe open for the whole test: the emulator prints more lines.
+    let mut out = BufReader::new(emu.0.stdout.take().unwrap());
+    out.read_line(&mut first).unwrap();
+    assert_eq!(first.trim(), format!("pty: {}", link.display()));
+    let port = link.to_str().unwrap();
+
+    let o = Command::new(ROWPILOT)
+        .args(["roboteq", "check", "--port", port])
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        o.status.success(),
+        "{text}{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    assert!(text.contains("firmware:    Roboteq"), "{text}");
+    assert!(text.contains("watchdog:    250 ms"), "{text}");
+    assert!(text.contains("fault flags: none"), "{text}");
+
+    let o = Command::new(ROWPILOT)
+        .args([
+            "roboteq", "drive", "--port", port, "--left", "2", "--right", "-1", "--for", "0.8",
+        ])
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        o.status.success(),
+        "{text}{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    assert!(text.contains("stopped: wheels at rest"), "{text}");
+
+    // Bad input: clear errors, non-zero exit, no panic.
+    for (args, want) in [
+        (
+            vec![
+                "roboteq", "drive", "--port", port, "--left", "1", "--right", "1", "--for", "-1",
+            ],
+            "--for",
+        ),
+        (
+            vec!["roboteq", "check", "--port", "/nonexistent/tty"],
+            "/nonexistent/tty",
+        ),
+    ] {
+        let o = Command::new(ROWPILOT).args(&args).output().unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(1), "{err}");
+        assert!(err.contains(want) && !err.contains("panicked"), "{err}");
+    }
+    drop(out);
+}
+
+/// R10: SIGKILL the driver process with the wheels at speed: the controller's watchdog trips
+/// within RWD (250 ms) + a tick and the wheels ramp to zero, with no restart.
+#[test]
+fn r10_sigkill_the_driver_process() {
+    let dir = tempfile::tempdir().unwrap();
+    let link = dir.path().join("rq");
+    let host =
+        EmulatorHost::start(Mdc2230::new(EmulatorConfig::default()), Some(&link), 5).unwrap();
+    let mut drive = Kill(
+        Command::new(ROWPILOT)
+            .args([
+                "roboteq",
+                "drive",
+                "--port",
+                link.to_str().unwrap(),
+                "--left",
+                "3",
+                "--right",
+                "3",
+                "--for",
+                "30",
+            ])
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .spawn()
+            .unwrap(),
+    );
+    let t0 = Instant::now();
+    while host.with_model(|m| m.rpm(0)) < 150.0 {
+        assert!(
+            t0.elapsed() < Duration::from_secs(10),
+            "the wheels never turned"
+        );
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    // SAFETY: kill(2) on our own child's pid.
+    unsafe { libc::kill(drive.0.id() as i32, libc::SIGKILL) };
+    let _ = drive.0.wait();
+    std::thread::sleep(Duration::from_millis(800));
+    let (trip, bang) = host
+        .with_model(|m| m.last_trip())
+        .expect("the watchdog never tripped");
+    println!(
+        "R10 (SIGKILL): watchdog tripped {:.1} ms after the last command",
+        trip - bang
+    );
+    assert!(trip - bang <= 250.0 + 10.0, "{}", trip - bang);
+    host.with_model(|m| assert_eq!((m.rpm(0), m.rpm(1)), (0.0, 0.0)));
+}
