@@ -21,6 +21,8 @@ pub mod driver;
 pub mod emulator;
 pub mod encoder;
 pub mod flags;
+#[doc(hidden)]
+pub mod fuzz_checks;
 pub mod reply;
 #[cfg(feature = "serial")]
 pub mod serial;
