@@ -216,6 +216,7 @@ fn r7_nak_and_lost_replies() {
             s.fault == Some(Fault::CommandRejected) && s.stop_demanded
         })
         .expect("no fault");
+    println!("R7 (virtual): persistent NAK → fault after {t} ms");
     assert!(t <= 100.0 + 2.0 * 30.0 * 3.0, "fault after {t} ms");
 }
 

@@ -523,3 +523,126 @@ fn r19_soak() {
         assert!((rss1 as f64) < rss0 as f64 * 1.10, "RSS {rss0} → {rss1} kB");
     }
 }
+
+/// R3 and R6 over the pty: 10 000 requests mixed with 20 Hz motion commands, echo forced back on
+/// and a controller reset mid-run, foreign lines and stray acks injected: 0 misattributed.
+#[test]
+fn r3_r6_echo_and_demultiplexing_over_pty() {
+    use rowpilot_roboteq::RequestResult;
+    use rowpilot_roboteq::command::{Command, names};
+    let mut live = Live::new(EmulatorConfig {
+        mxrpm: [3000, 2900],
+        eppr: [500, 1000],
+        ..Default::default()
+    });
+    live.ready();
+    let asks: [(Command, i64); 4] = [
+        (Command::get_config(names::MXRPM, Some(1)), 3000),
+        (Command::get_config(names::MXRPM, Some(2)), 2900),
+        (Command::get_config(names::EPPR, Some(1)), 500),
+        (Command::get_config(names::EPPR, Some(2)), 1000),
+    ];
+    let (mut answered, mut wrong, mut lost, mut k) = (0, 0, 0, 0usize);
+    let mut pending: Vec<(u32, i64)> = Vec::new();
+    let t0 = Instant::now();
+    while answered + lost < 10_000 {
+        assert!(
+            t0.elapsed() < Duration::from_secs(120),
+            "too slow: {answered} answered"
+        );
+        let now = live.now();
+        live.d().set_command(1.0, 1.0, now);
+        if k == 3000 {
+            live.host.with_model(|m| m.force_echo(true));
+        }
+        if k == 6000 {
+            live.host.with_model(|m| m.reset());
+        }
+        if k % 97 == 0 {
+            live.host.inject(b"&x:foreign script says hi\r+\rHLD\r");
+        }
+        while pending.len() < 4 {
+            let (cmd, want) = asks[k % asks.len()];
+            match live.d().request(cmd) {
+                Ok(t) => {
+                    pending.push((t, want));
+                    k += 1;
+                }
+                Err(_) => break,
+            }
+        }
+        live.spin();
+        pending.retain(
+            |&(t, want)| match live.driver.as_mut().unwrap().take_result(t) {
+                Some(RequestResult::Values(v)) => {
+                    answered += 1;
+                    wrong += (v.as_slice() != [want]) as u32;
+                    false
+                }
+                Some(_) => {
+                    lost += 1;
+                    false
+                }
+                None => true,
+            },
+        );
+    }
+    let st = *live.d().stats();
+    println!(
+        "R3/R6: {answered} answered, {wrong} misattributed, {lost} lost (reset, re-init) in {:.1} s; {} echoes, {} unknown lines",
+        t0.elapsed().as_secs_f64(),
+        st.echoes,
+        st.unknown
+    );
+    assert_eq!(wrong, 0);
+    assert!(lost < 100, "{lost}");
+    assert!(st.echoes > 1000 && st.unknown > 50, "{st:?}");
+}
+
+/// R7 over the pty: 5 % NAKs and 5 % lost replies are retried without a fault; a persistent NAK
+/// faults with a stop demand within 2 command periods (plus the retries' timeouts).
+#[test]
+fn r7_nak_and_lost_replies_over_pty() {
+    let mut live = Live::new(EmulatorConfig::default());
+    live.ready();
+    live.host.with_model(|m| {
+        m.set_nak_rate(0.05);
+        m.set_drop_reply_rate(0.05);
+    });
+    live.drive_for(Duration::from_secs(5), Some([2.0, 2.0]));
+    let st = *live.d().stats();
+    assert!(st.retries > 5 && st.naks > 2, "{st:?}");
+    assert_eq!(live.last.unwrap().state, LinkState::Ready);
+    live.host.with_model(|m| {
+        m.set_nak_rate(1.0);
+        m.set_drop_reply_rate(0.0);
+    });
+    let t = live
+        .run_until(Duration::from_secs(2), |l, s| {
+            let now = l.now();
+            l.d().set_command(2.0, 2.0, now);
+            s.fault == Some(rowpilot_roboteq::Fault::CommandRejected) && s.stop_demanded
+        })
+        .expect("no fault");
+    println!(
+        "R7: persistent NAK → fault after {:.0} ms",
+        t.as_secs_f64() * 1e3
+    );
+    assert!(t <= Duration::from_millis(100 + 2 * 3 * 30 + 20), "{t:?}");
+}
+
+/// R22 over the pty: upstream already publishing non-zero before the driver starts: the first
+/// `!` is zero and nothing moves until a command stamped after READY.
+#[test]
+fn r22_startup_safety_over_pty() {
+    let mut live = Live::new(EmulatorConfig::default());
+    live.d().set_command(3.0, 3.0, Duration::ZERO);
+    live.ready();
+    live.drive_for(Duration::from_millis(300), None);
+    assert_eq!(live.d().stats().motion_commands, 0);
+    assert!(live.host.with_model(|m| m.last_moving_drive()).is_none());
+    let bangs = live.bangs_since(0.0);
+    assert!(is_stop_command(&bangs[0].1), "{bangs:?}");
+    live.drive_for(Duration::from_millis(300), Some([3.0, 3.0]));
+    assert!(live.host.with_model(|m| m.rpm(0)) > 100.0);
+}
