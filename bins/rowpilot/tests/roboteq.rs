@@ -134,3 +134,95 @@ fn r10_sigkill_the_driver_process() {
     assert!(trip - bang <= 250.0 + 10.0, "{}", trip - bang);
     host.with_model(|m| assert_eq!((m.rpm(0), m.rpm(1)), (0.0, 0.0)));
 }
+
+/// `rowpilot roboteq-node` as a process on the bus: wheel commands in → the emulated controller
+/// turns the wheels; wheel speeds, odometry and motor status come back; when the commands stop
+/// the wheels are commanded to zero within 350 ms; Ctrl-C leaves them at zero.
+#[test]
+fn roboteq_node_on_the_bus() {
+    use rowpilot_bus::{Bus, BusConfig, Ipc};
+    use rowpilot_msgs::topics::{MOTOR_STATUS, ODOMETRY, WHEEL_COMMANDS, WHEEL_SPEEDS};
+    use rowpilot_msgs::{MotorStatus, WheelOdometry, WheelSpeeds};
+    let dir = tempfile::tempdir().unwrap();
+    let link = dir.path().join("rq");
+    let host =
+        EmulatorHost::start(Mdc2230::new(EmulatorConfig::default()), Some(&link), 9).unwrap();
+    let ns = format!(
+        "rqnode_{}_{}",
+        std::process::id(),
+        Instant::now().elapsed().as_nanos() % 1000
+    );
+    let bus = Bus::<Ipc>::new(&BusConfig {
+        node_name: "test".into(),
+        namespace: ns.clone(),
+    })
+    .unwrap();
+    let cmd = bus.publisher::<WheelSpeeds>(&WHEEL_COMMANDS).unwrap();
+    let speeds = bus.subscriber::<WheelSpeeds>(&WHEEL_SPEEDS).unwrap();
+    let odom = bus.subscriber::<WheelOdometry>(&ODOMETRY).unwrap();
+    let status = bus.subscriber::<MotorStatus>(&MOTOR_STATUS).unwrap();
+    let mut node = Kill(
+        Command::new(ROWPILOT)
+            .args([
+                "roboteq-node",
+                "--port",
+                link.to_str().unwrap(),
+                "--ns",
+                &ns,
+            ])
+            .stdout(Stdio::null())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap(),
+    );
+    let t0 = Instant::now();
+    let (mut n_speeds, mut n_odom, mut last_status, mut last_odom) = (0, 0, None, None);
+    while t0.elapsed() < Duration::from_secs(4) {
+        let _ = cmd.send(&WheelSpeeds {
+            stamp_ns: 0,
+            left_radps: 2.0,
+            right_radps: 2.0,
+        });
+        while let Ok(Some(_)) = speeds.take() {
+            n_speeds += 1;
+        }
+        while let Ok(Some(o)) = odom.take() {
+            n_odom += 1;
+            last_odom = Some(o);
+        }
+        while let Ok(Some(s)) = status.take() {
+            last_status = Some(s);
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    assert!(
+        host.with_model(|m| m.rpm(0)) > 100.0,
+        "the wheels did not turn"
+    );
+    let o = last_odom.expect("no odometry");
+    assert!(
+        n_speeds > 20 && n_odom > 20,
+        "{n_speeds} speeds, {n_odom} odometry"
+    );
+    // ~2 rad/s × 0.2698 m, ramped by the wheel limits, for a few seconds.
+    assert!(o.x_m > 0.5 && o.y_m.abs() < 0.05, "{o:?}");
+    let s = last_status.expect("no motor status");
+    assert_eq!(s.link_ok, 1);
+    assert!((s.battery_v - 24.6).abs() < 0.05);
+    // Commands stop: zero on the wire within the staleness budget.
+    let t_stop = host.with_model(|m| m.now_ms());
+    std::thread::sleep(Duration::from_millis(1200));
+    let zero = host.with_model(|m| {
+        m.log()
+            .find(|l| l.t_ms >= t_stop && l.line == "!G 2 0")
+            .map(|l| l.t_ms)
+    });
+    let dt = zero.expect("no zero command") - t_stop;
+    // Node's 300 ms + the mux's own 0.5 s navigation timeout do not add: the driver's rule fires first.
+    assert!(dt <= 350.0, "zero after {dt} ms");
+    // Ctrl-C: clean exit.
+    unsafe { libc::kill(node.0.id() as i32, libc::SIGINT) };
+    let st = node.0.wait().unwrap();
+    assert!(st.success(), "{st:?}");
+    assert_eq!(host.with_model(|m| (m.command(0), m.command(1))), (0, 0));
+}

@@ -46,6 +46,9 @@ pub enum MuxOutput {
         u_mps: f64,
         /// Yaw rate (rad/s).
         omega_rad_s: f64,
+        /// When the winning input's command arrived (s): downstream staleness rules age it from
+        /// here, not from the mux's output.
+        stamp_s: f64,
     },
     /// A lock blocks the live inputs: zero.
     Locked {
@@ -174,11 +177,12 @@ impl CommandMux {
                 return MuxOutput::Locked { lock: li };
             }
         }
-        let (u, w, _) = s.last.unwrap_or((0.0, 0.0, 0.0));
+        let (u, w, stamp) = s.last.unwrap_or((0.0, 0.0, t_s));
         MuxOutput::Command {
             source: i,
             u_mps: u,
             omega_rad_s: w,
+            stamp_s: stamp,
         }
     }
 }

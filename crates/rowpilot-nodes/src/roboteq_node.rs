@@ -127,19 +127,21 @@ impl<C: Connector> RoboteqNode<C> {
             .unwrap_or(0.0);
         self.last_spin = Some(now);
         let t_s = now.as_secs_f64();
-        match self.mux.output(t_s) {
-            MuxOutput::Idle => {}
-            out => {
-                let (u, om) = out.twist().unwrap_or((0.0, 0.0));
-                let req = wheels_from_twist(self.drive.wheel_radius_m, self.drive.track_m, u, om);
-                let w = self.limits.apply(req, self.last_wheels, dt);
-                self.last_wheels = w;
-                // Stamped now: the mux has already dropped inputs older than their timeouts.
-                self.driver.set_command(w.0, w.1, now);
-            }
+        let out = self.mux.output(t_s);
+        if let Some((u, om)) = out.twist() {
+            let req = wheels_from_twist(self.drive.wheel_radius_m, self.drive.track_m, u, om);
+            let w = self.limits.apply(req, self.last_wheels, dt);
+            self.last_wheels = w;
+            // Aged from the winning input's arrival, so the driver's 300 ms rule counts from there.
+            let stamp = match out {
+                MuxOutput::Command { stamp_s, .. } => Duration::from_secs_f64(stamp_s.max(0.0)),
+                _ => now,
+            };
+            self.driver.set_command(w.0, w.1, stamp);
         }
         let status = self.driver.spin(now);
-        if status.commanded_rad_s == [0.0, 0.0] && status.state != LinkState::Ready {
+        // The wheels are being stopped (stale input, link down, fault): ramp up from zero later.
+        if status.upstream_stale || status.state != LinkState::Ready {
             self.last_wheels = (0.0, 0.0);
         }
         let t = *self.driver.telemetry();
