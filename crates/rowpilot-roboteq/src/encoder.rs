@@ -61,48 +61,117 @@ impl MotorScale {
     }
 }
 
-/// Absolute counter readings → wheel angle increments, with a plausibility gate: a reading that
-/// implies a speed above `max_rpm` (a corrupted digit, a counter reset) is rejected and the next
-/// increment is taken from the last accepted reading, so a rejected value never reaches
-/// odometry and nothing is lost from the distance.
+/// Absolute counter readings → wheel angle increments, with a plausibility gate.
+///
+/// - A reading implying a speed above `max_rpm` over the time since the last accepted one (taken as
+///   at least 20 ms and at most 100 ms, so jitter cannot reject a true reading and a long gap cannot
+///   excuse a wild one) is rejected; the next increment is taken from the last accepted reading, so
+///   nothing is lost from the distance and a rejected value never reaches odometry.
+/// - A baseline is never taken on trust: the first reading (after connect, after 0.5 s without
+///   readings, or after 3 rejections in a row — a corrupted baseline, or a counter reset) is only a
+///   candidate, and becomes the baseline when the next reading agrees with it. (Found by fuzzing:
+///   a corrupted first reading accepted as the baseline shifted the odometry for good.)
 #[derive(Clone, Copy, Debug)]
 pub struct CounterTrack {
     last: Option<(i32, f64)>,
+    candidate: Option<(i32, f64)>,
+    in_a_row: u32,
     /// Largest plausible motor speed (RPM), e.g. 1.5 × MXRPM.
     pub max_rpm: f64,
     /// Readings rejected as implausible.
     pub rejected: u64,
+    /// Times the baseline was re-established (silence, rejections in a row).
+    pub rebaselines: u64,
 }
 
 impl CounterTrack {
+    /// Longest gap between readings that still continues the baseline (s).
+    pub const MAX_GAP_S: f64 = 0.5;
+    /// Rejections in a row after which the baseline is re-established.
+    pub const REBASELINE_AFTER: u32 = 3;
+
     /// A tracker with a speed bound.
     pub fn new(max_rpm: f64) -> CounterTrack {
         CounterTrack {
             last: None,
+            candidate: None,
+            in_a_row: 0,
             max_rpm,
             rejected: 0,
+            rebaselines: 0,
         }
     }
-    /// Offer a reading taken at `t_s`; returns the accepted count increment (0 for the first).
+
+    /// The largest plausible count change over `dt_s`.
+    pub fn bound(&self, dt_s: f64, scale: &MotorScale) -> f64 {
+        self.max_rpm / 60.0 * scale.counts_per_motor_rev() * dt_s.clamp(0.02, 0.1) + 2.0
+    }
+
+    fn plausible(
+        &self,
+        from: (i32, f64),
+        counter: i32,
+        t_s: f64,
+        scale: &MotorScale,
+    ) -> Option<i32> {
+        let d = counter.wrapping_sub(from.0);
+        ((d as f64).abs() <= self.bound(t_s - from.1, scale)).then_some(d)
+    }
+
+    /// Offer a reading taken at `t_s`; returns the accepted count increment, or `None` when the
+    /// reading is rejected or only a baseline candidate.
     pub fn update(&mut self, counter: i32, t_s: f64, scale: &MotorScale) -> Option<i32> {
-        let Some((prev, t_prev)) = self.last else {
-            self.last = Some((counter, t_s));
-            return Some(0);
-        };
-        let d = counter.wrapping_sub(prev);
-        // At least one nominal telemetry period, so jitter cannot make a true reading implausible.
-        let dt = (t_s - t_prev).max(0.02);
-        let max_counts = self.max_rpm / 60.0 * scale.counts_per_motor_rev() * dt + 2.0;
-        if (d as f64).abs() > max_counts {
-            self.rejected += 1;
-            return None;
+        match self.last {
+            Some(last) if t_s - last.1 <= Self::MAX_GAP_S => {
+                if let Some(d) = self.plausible(last, counter, t_s, scale) {
+                    self.last = Some((counter, t_s));
+                    self.in_a_row = 0;
+                    return Some(d);
+                }
+                self.rejected += 1;
+                self.in_a_row += 1;
+                if self.in_a_row >= Self::REBASELINE_AFTER {
+                    self.last = None;
+                    self.candidate = Some((counter, t_s));
+                    self.in_a_row = 0;
+                    self.rebaselines += 1;
+                }
+                None
+            }
+            Some(_) => {
+                // Silence: the wheels may have turned any amount; start over.
+                self.last = None;
+                self.candidate = Some((counter, t_s));
+                self.rebaselines += 1;
+                None
+            }
+            None => match self.candidate {
+                Some(c) if t_s - c.1 <= Self::MAX_GAP_S => {
+                    match self.plausible(c, counter, t_s, scale) {
+                        Some(d) => {
+                            self.last = Some((counter, t_s));
+                            self.candidate = None;
+                            Some(d)
+                        }
+                        None => {
+                            self.candidate = Some((counter, t_s));
+                            None
+                        }
+                    }
+                }
+                _ => {
+                    self.candidate = Some((counter, t_s));
+                    None
+                }
+            },
         }
-        self.last = Some((counter, t_s));
-        Some(d)
     }
-    /// Forget the last reading (after a reconnect, the controller may have been reset).
+
+    /// Forget the readings (after a reconnect, the controller may have been reset).
     pub fn reset(&mut self) {
         self.last = None;
+        self.candidate = None;
+        self.in_a_row = 0;
     }
 }
 
@@ -144,7 +213,7 @@ mod tests {
     #[test]
     fn counter_track_rejects_jumps_and_loses_nothing() {
         let s = MotorScale::default();
-        let mut t = CounterTrack::new(3000.0);
+        let mut t = CounterTrack::new(4500.0);
         let mut total = 0i64;
         let truth: Vec<i32> = (0..100)
             .map(|k| (i32::MAX - 500).wrapping_add(k * 20))
@@ -157,5 +226,30 @@ mod tests {
         }
         assert_eq!(t.rejected, 1);
         assert_eq!(total, truth[99].wrapping_sub(truth[0]) as i64);
+    }
+
+    /// Fuzzing found it: a corrupted first reading must not become the baseline.
+    #[test]
+    fn a_corrupted_baseline_is_not_trusted() {
+        let s = MotorScale::default();
+        let mut t = CounterTrack::new(4500.0);
+        assert_eq!(t.update(9500, 0.00, &s), None); // garbage, first
+        assert_eq!(t.update(0, 0.03, &s), None); // disagrees: a new candidate
+        assert_eq!(t.update(10, 0.06, &s), Some(10)); // agrees: baseline, increment counted
+        // A counter reset (or a corrupted baseline that slipped through) recovers after 3
+        // rejections in a row, then two agreeing readings.
+        let mut total = 0;
+        for (k, c) in [5_000_000, 5_000_010, 5_000_020, 5_000_030]
+            .iter()
+            .enumerate()
+        {
+            if let Some(d) = t.update(*c, 0.09 + 0.03 * k as f64, &s) {
+                total += d;
+            }
+        }
+        assert_eq!((t.rejected, t.rebaselines, total), (3, 1, 10));
+        // Silence: no increment across a long gap.
+        assert_eq!(t.update(9_000_000, 2.0, &s), None);
+        assert_eq!(t.rebaselines, 2);
     }
 }

@@ -39,7 +39,7 @@ impl Connector for Conn {
 /// The driver reading arbitrary bytes as controller output, interleaved with a real emulator's
 /// replies, on a virtual clock: no panic; every wheel command written is zero or the upstream
 /// command (nothing from the stream reaches the motors); every accepted counter increment is
-/// physically possible (≤ 1.5 × MXRPM over the gate's 20 ms minimum window).
+/// physically possible (≤ 1.5 × MXRPM over the gate's longest 100 ms window).
 pub fn stream_decoder(data: &[u8]) {
     let link = Loopback::new(Mdc2230::new(EmulatorConfig::default()));
     let cfg = DriverConfig::default();
@@ -62,7 +62,8 @@ pub fn stream_decoder(data: &[u8]) {
         d.spin(now);
         let c = d.telemetry().counts;
         for i in 0..2 {
-            assert!((c[i] - last[i]).abs() <= 3002, "{last:?} → {c:?}");
+            // 4500 RPM / 60 × 2000 counts × 0.1 s + 2.
+            assert!((c[i] - last[i]).abs() <= 15_002, "{last:?} → {c:?}");
         }
         last = c;
     }
