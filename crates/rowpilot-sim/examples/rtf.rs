@@ -7,11 +7,14 @@
 use rowpilot_sim::{FieldSpec, Sim, WheelCommand, load_robot};
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
-    let field = FieldSpec {
+    let mut field = FieldSpec {
         row_length_m: 200.0,
         beds: 1,
         ..FieldSpec::preset("carrot")?
     };
+    if std::env::var("RTF_NO_SHADOW").is_ok() {
+        field.lighting.robot_shadow = false;
+    }
     let mut sim = Sim::new(load_robot("dogmatix")?, &field, 1)?;
     sim.set_following(true);
     let mut img = sim.image_buffer();

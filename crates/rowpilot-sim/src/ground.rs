@@ -109,20 +109,62 @@ impl Lattice {
 
     /// The same value as `value_noise(seed, x, y)`.
     #[inline]
+    #[cfg(test)]
     fn noise(&self, x: f64, y: f64) -> f32 {
-        // floor() without the libm call (no SSE4.1 in the x86-64 baseline).
-        let fl = |v: f64| {
-            let t = v as i64 as f64;
-            if t > v { t - 1.0 } else { t }
-        };
-        let (xf, yf) = (fl(x), fl(y));
-        let (ix, iy) = (xf as i64, yf as i64);
-        let (fx, fy) = ((x - xf) as f32, (y - yf) as f32);
-        let (sx, sy) = (fx * fx * (3.0 - 2.0 * fx), fy * fy * (3.0 - 2.0 * fy));
-        let top = self.at(ix, iy) + sx * (self.at(ix + 1, iy) - self.at(ix, iy));
-        let bot = self.at(ix, iy + 1) + sx * (self.at(ix + 1, iy + 1) - self.at(ix, iy + 1));
-        top + sy * (bot - top)
+        let mut row = Vec::new();
+        self.row(y, &mut row);
+        self.noise_in_row(&row, y, x)
     }
+
+    /// The lattice interpolated in y at `y` for every lattice column of the rectangle, so the noise at any x
+    /// of that row is one interpolation in x ([`Lattice::noise_in_row`]).
+    fn row(&self, y: f64, out: &mut Vec<f32>) {
+        let yf = fl(y);
+        let iy = yf as i64;
+        let sy = smooth((y - yf) as f32);
+        out.clear();
+        for i in 0..self.nx as i64 {
+            let (a, b) = (self.at(self.ix0 + i, iy), self.at(self.ix0 + i, iy + 1));
+            out.push(a + sy * (b - a));
+        }
+    }
+
+    /// The noise at (x, y) from the row values of `y` (bit-identical to `value_noise`).
+    #[inline]
+    fn noise_in_row(&self, row: &[f32], y: f64, x: f64) -> f32 {
+        let xf = fl(x);
+        let ix = xf as i64;
+        let sx = smooth((x - xf) as f32);
+        let i = ix - self.ix0;
+        if i >= 0 && (i as usize + 1) < row.len() {
+            let (l, r) = (row[i as usize], row[i as usize + 1]);
+            l + sx * (r - l)
+        } else {
+            // Outside the rectangle (never for the tile it was made for): the direct form.
+            let yf = fl(y);
+            let iy = yf as i64;
+            let sy = smooth((y - yf) as f32);
+            let col = |ix: i64| {
+                let (a, b) = (self.at(ix, iy), self.at(ix, iy + 1));
+                a + sy * (b - a)
+            };
+            let (l, r) = (col(ix), col(ix + 1));
+            l + sx * (r - l)
+        }
+    }
+}
+
+/// floor() without the libm call (no SSE4.1 in the x86-64 baseline).
+#[inline(always)]
+fn fl(v: f64) -> f64 {
+    let t = v as i64 as f64;
+    if t > v { t - 1.0 } else { t }
+}
+
+/// The smoothstep weight of value noise.
+#[inline(always)]
+fn smooth(f: f32) -> f32 {
+    f * f * (3.0 - 2.0 * f)
 }
 
 #[inline]
@@ -140,9 +182,10 @@ fn value_noise(seed: u64, x: f64, y: f64) -> f32 {
             / (1u64 << 24) as f32
     };
     let (sx, sy) = (fx * fx * (3.0 - 2.0 * fx), fy * fy * (3.0 - 2.0 * fy));
-    let top = h(ix, iy) + sx * (h(ix + 1, iy) - h(ix, iy));
-    let bot = h(ix, iy + 1) + sx * (h(ix + 1, iy + 1) - h(ix, iy + 1));
-    top + sy * (bot - top)
+    // Interpolated in y first, then in x (the order the tile generator's row form uses).
+    let left = h(ix, iy) + sy * (h(ix, iy + 1) - h(ix, iy));
+    let right = h(ix + 1, iy) + sy * (h(ix + 1, iy + 1) - h(ix + 1, iy));
+    left + sx * (right - left)
 }
 
 impl Ground {
@@ -310,8 +353,11 @@ impl Ground {
             (x0 + side_m) / 0.012,
             (y0 + side_m) / 0.012,
         );
+        let (mut crow, mut frow) = (Vec::new(), Vec::new());
         for j in 0..TILE {
             let y = y0 + (j as f64 + 0.5) * RES_M;
+            coarse.row(y / 0.06, &mut crow);
+            fine.row(y / 0.012, &mut frow);
             let track_dark = if spec.soil.tyre_tracks {
                 // Wheel tracks at the bed edges: y = (b − ½)·bed.
                 let d = ((y / bed + 0.5) - (y / bed + 0.5).round()).abs() * bed;
@@ -321,8 +367,8 @@ impl Ground {
             };
             for i in 0..TILE {
                 let x = x0 + (i as f64 + 0.5) * RES_M;
-                let n = 0.6 * coarse.noise(x / 0.06, y / 0.06)
-                    + 0.4 * fine.noise(x / 0.012, y / 0.012)
+                let n = 0.6 * coarse.noise_in_row(&crow, y / 0.06, x / 0.06)
+                    + 0.4 * fine.noise_in_row(&frow, y / 0.012, x / 0.012)
                     - 0.5;
                 let mut k = (1.0 + 2.0 * tex * n) * track_dark;
                 if track_dark < 1.0 && ((x / 0.09).fract() < 0.3) {

@@ -315,142 +315,111 @@ impl Renderer {
             };
             // The depth of a ray changes along an image row only with the camera's roll: over spans of 32 pixels
             // the chord's error is far below a texel.
+            // The depth of a ray changes along an image row only with the camera's roll: within a span of 128
+            // pixels the perspective mapping is replaced by its chord (exact at the ends; the error is far below
+            // a texel), stepped in 16.16 fixed point: no division per pixel. The span is then cut where the chord
+            // crosses a tile edge (computed, not searched), and each piece is one gather loop over one tile.
             let span = 128;
             const FRAC: f64 = 65536.0;
             let mut u = 0;
             while u < w {
-                // A span stays inside one tile: halve it until its ends are in the same tile.
-                let mut n = span.min(w - u);
-                let (a, b, fixed) = loop {
-                    let a = exact(u as f64);
-                    let b = exact((u + n) as f64);
-                    // Within a span the perspective mapping is replaced by its chord (exact at the ends; the
-                    // depth barely changes along an image row, so the error is far below a texel), stepped in
-                    // 16.16 fixed point: no division per pixel.
-                    let fixed = match (a, b) {
-                        (Some(a), Some(b)) => Some((
-                            (a.0 * FRAC) as i64,
-                            (a.1 * FRAC) as i64,
-                            ((b.0 - a.0) * FRAC / n as f64) as i64,
-                            ((b.1 - a.1) * FRAC / n as f64) as i64,
-                        )),
-                        _ => None,
-                    };
-                    if let Some((x0, y0, sx, sy)) = fixed
-                        && n > 1
-                    {
-                        let (xe, ye) = (x0 + sx * (n as i64 - 1), y0 + sy * (n as i64 - 1));
-                        if (x0 >> 24, y0 >> 24) != (xe >> 24, ye >> 24) {
-                            n = (n / 2).max(1);
-                            continue;
-                        }
-                    }
-                    break (a, b, fixed);
-                };
-                // Fast path: the whole span in one generated tile, no shadow: integer stepping only.
-                if let Some((x0, y0, sx, sy)) = fixed {
-                    let (xe, ye) = (x0 + sx * (n as i64 - 1), y0 + sy * (n as i64 - 1));
-                    let (k0, k1) = (
-                        ((x0 >> 16) >> 8, (y0 >> 16) >> 8),
-                        ((xe >> 16) >> 8, (ye >> 16) >> 8),
-                    );
-                    let tile = if k0 == k1 {
-                        ground.get(k0.0, k0.1)
-                    } else {
-                        None
-                    };
-                    // Spans whose ground footprint misses the shadow's box take the fast path too.
-                    let touches_shadow = row_in_shadow
-                        && match (a, b, shadow_bbox) {
-                            (Some(a), Some(b), Some(bb)) => {
-                                let (ax, ay) = (origin[0] + a.0 * RES_M, origin[1] + a.1 * RES_M);
-                                let (bx, by) = (origin[0] + b.0 * RES_M, origin[1] + b.1 * RES_M);
-                                !(ax.max(bx) < bb[0]
-                                    || ax.min(bx) > bb[2]
-                                    || ay.max(by) < bb[1]
-                                    || ay.min(by) > bb[3])
-                            }
-                            _ => true,
-                        };
-                    if k0 == k1 && tile.is_none() && !touches_shadow {
-                        // Off the generated ground: one colour.
-                        for px in row[u * 3..(u + n) * 3].chunks_exact_mut(3) {
-                            px.copy_from_slice(&outside);
-                        }
-                        u += n;
-                        continue;
-                    }
-                    if let Some(tile) = tile
-                        && !touches_shadow
-                    {
-                        let t = tile.level(level);
-                        // Coordinates relative to the tile's corner fit in 24 bits (256 texels × 16.16).
-                        let (lx, ly) = (x0 - ((k0.0 << 8) << 16), y0 - ((k0.1 << 8) << 16));
-                        let span = SpanParams {
-                            x0: lx as i32,
-                            y0: ly as i32,
-                            sx: sx as i32,
-                            sy: sy as i32,
-                            shift: 16 + level as u32,
-                            mask: (side - 1) as u32,
-                            bshift: (side >> 3).trailing_zeros(),
-                        };
-                        fill_span(t, &mut row[u * 3..], n, &span);
-                        u += n;
-                        continue;
-                    }
-                }
-                for k in 0..n {
-                    let pu = u + k;
-                    let coords = match fixed {
-                        Some((x0, y0, sx, sy)) => {
-                            let fxp = x0 + sx * k as i64;
-                            let fyp = y0 + sy * k as i64;
-                            Some((fxp >> 16, fyp >> 16))
-                        }
-                        None => exact(pu as f64).map(|(fx, fy)| (ffloor(fx), ffloor(fy))),
-                    };
-                    let px = match coords {
-                        Some((ix, iy)) => {
-                            let key = (ix >> 8, iy >> 8);
-                            if key != cached {
-                                cached = key;
-                                texels = ground.get(key.0, key.1).map(|t| t.level(level));
-                            }
-                            let mut texel = match texels {
-                                Some(t) => {
-                                    let o = crate::ground::block_index(
-                                        side,
-                                        ((ix & mask) >> level) as usize,
-                                        ((iy & mask) >> level) as usize,
-                                    ) * 4;
-                                    let q: [u8; 4] = t[o..o + 4].try_into().expect("4 bytes");
-                                    [q[0], q[1], q[2]]
+                let n = span.min(w - u);
+                let (a, b) = (exact(u as f64), exact((u + n) as f64));
+                let (Some(a), Some(b)) = (a, b) else {
+                    // Sky or beyond the range at an end: pixel by pixel.
+                    for pu in u..u + n {
+                        let px = match exact(pu as f64) {
+                            Some((fx, fy)) => {
+                                let (ix, iy) = (ffloor(fx), ffloor(fy));
+                                let key = (ix >> 8, iy >> 8);
+                                if key != cached {
+                                    cached = key;
+                                    texels = ground.get(key.0, key.1).map(|t| t.level(level));
                                 }
-                                None => outside,
-                            };
-                            if row_in_shadow
-                                && let Some(q) = shadow
-                                && inside(
-                                    q,
-                                    origin[0] + (ix as f64 + 0.5) * RES_M,
-                                    origin[1] + (iy as f64 + 0.5) * RES_M,
-                                )
-                            {
-                                texel = texel.map(|t| (t as u32 * 140 / 256) as u8);
+                                let mut texel = match texels {
+                                    Some(t) => {
+                                        let o = crate::ground::block_index(
+                                            side,
+                                            ((ix & mask) >> level) as usize,
+                                            ((iy & mask) >> level) as usize,
+                                        ) * 4;
+                                        [t[o], t[o + 1], t[o + 2]]
+                                    }
+                                    None => outside,
+                                };
+                                if row_in_shadow
+                                    && let Some(q) = shadow
+                                    && inside(
+                                        q,
+                                        origin[0] + (ix as f64 + 0.5) * RES_M,
+                                        origin[1] + (iy as f64 + 0.5) * RES_M,
+                                    )
+                                {
+                                    texel = texel.map(|t| (t as u32 * 140 / 256) as u8);
+                                }
+                                texel
                             }
-                            texel
+                            None => {
+                                if exact_dz_is_ground(d0.z + dd.z * pu as f64, cz) {
+                                    outside
+                                } else {
+                                    sky
+                                }
+                            }
+                        };
+                        row[pu * 3..pu * 3 + 3].copy_from_slice(&px);
+                    }
+                    u += n;
+                    continue;
+                };
+                let (x0, y0) = ((a.0 * FRAC) as i64, (a.1 * FRAC) as i64);
+                let (sx, sy) = (
+                    ((b.0 - a.0) * FRAC / n as f64) as i64,
+                    ((b.1 - a.1) * FRAC / n as f64) as i64,
+                );
+                let mut k = 0usize;
+                while k < n {
+                    let (xk, yk) = (x0 + sx * k as i64, y0 + sy * k as i64);
+                    let key = (xk >> 24, yk >> 24);
+                    let m = steps_in_tile(xk, sx, key.0)
+                        .min(steps_in_tile(yk, sy, key.1))
+                        .min((n - k) as i64)
+                        .max(1) as usize;
+                    let out = &mut row[(u + k) * 3..];
+                    match ground.get(key.0, key.1) {
+                        Some(tile) => {
+                            // Coordinates relative to the tile's corner fit in 24 bits (256 texels × 16.16).
+                            let p = SpanParams {
+                                x0: (xk - (key.0 << 24)) as i32,
+                                y0: (yk - (key.1 << 24)) as i32,
+                                sx: sx as i32,
+                                sy: sy as i32,
+                                shift: 16 + level as u32,
+                                mask: (side - 1) as u32,
+                                bshift: (side >> 3).trailing_zeros(),
+                            };
+                            fill_span(tile.level(level), out, m, &p);
                         }
                         None => {
-                            if exact_dz_is_ground(d0.z + dd.z * pu as f64, cz) {
-                                outside
-                            } else {
-                                sky
+                            for px in out[..m * 3].chunks_exact_mut(3) {
+                                px.copy_from_slice(&outside);
                             }
                         }
-                    };
-                    let o = pu * 3;
-                    row[o..o + 3].copy_from_slice(&px);
+                    }
+                    if row_in_shadow && let Some(q) = shadow {
+                        // Texel centres along the chord: p(j) = p0 + j·d (m).
+                        let p0 = [
+                            origin[0] + (xk as f64 / FRAC + 0.5) * RES_M,
+                            origin[1] + (yk as f64 / FRAC + 0.5) * RES_M,
+                        ];
+                        let d = [sx as f64 / FRAC * RES_M, sy as f64 / FRAC * RES_M];
+                        if let Some((lo, hi)) = interval_inside(q, p0, d, m) {
+                            for px in out[lo * 3..hi * 3].iter_mut() {
+                                *px = (*px as u32 * 140 / 256) as u8;
+                            }
+                        }
+                    }
+                    k += m;
                 }
                 u += n;
             }
@@ -649,6 +618,41 @@ static NOISE: std::sync::LazyLock<Vec<i8>> = std::sync::LazyLock::new(|| {
         .collect()
 });
 
+/// How many steps from `x` (16.16 fixed point, tile edges every 2²⁴) with step `s` stay in tile `key`.
+#[inline(always)]
+fn steps_in_tile(x: i64, s: i64, key: i64) -> i64 {
+    if s > 0 {
+        let edge = (key + 1) << 24;
+        (edge - x + s - 1) / s
+    } else if s < 0 {
+        (x - (key << 24)) / (-s) + 1
+    } else {
+        i64::MAX
+    }
+}
+
+/// The pixels `j` in `0..m` whose ground point `p0 + j·d` is inside the convex quad `q` (the same
+/// half-planes as [`inside`]), as a range; `None` if empty.
+fn interval_inside(q: &Quad, p0: [f64; 2], d: [f64; 2], m: usize) -> Option<(usize, usize)> {
+    let (mut lo, mut hi) = (0.0f64, (m - 1) as f64);
+    for i in 0..4 {
+        let (a, b) = (q[i], q[(i + 1) % 4]);
+        let e = [b[0] - a[0], b[1] - a[1]];
+        // f(j) = e × (p0 + j·d − a) = f0 + j·f1 ≥ 0.
+        let f0 = e[0] * (p0[1] - a[1]) - e[1] * (p0[0] - a[0]);
+        let f1 = e[0] * d[1] - e[1] * d[0];
+        if f1 > 0.0 {
+            lo = lo.max(-f0 / f1);
+        } else if f1 < 0.0 {
+            hi = hi.min(-f0 / f1);
+        } else if f0 < 0.0 {
+            return None;
+        }
+    }
+    let (lo, hi) = (lo.ceil(), hi.floor());
+    (lo <= hi).then(|| (lo as usize, (hi as usize + 1).min(m)))
+}
+
 fn inside(q: &Quad, x: f64, y: f64) -> bool {
     (0..4).all(|i| {
         let a = q[i];
@@ -660,6 +664,38 @@ fn inside(q: &Quad, x: f64, y: f64) -> bool {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn shadow_interval_equals_the_per_point_test() {
+        let q: Quad = [[0.0, 0.0], [1.0, 0.2], [0.9, 1.1], [-0.1, 0.8]];
+        let mut r = crate::rng::Rng::new(5, 6);
+        for _ in 0..2000 {
+            let mut f = || (r.next_u64() % 10_000) as f64 / 10_000.0 * 3.0 - 1.0;
+            let (p0, d, m) = ([f(), f()], [f() * 0.05, f() * 0.05], 1 + (f() + 1.0) as usize * 40);
+            let want: Vec<usize> = (0..m)
+                .filter(|&j| inside(&q, p0[0] + j as f64 * d[0], p0[1] + j as f64 * d[1]))
+                .collect();
+            let got: Vec<usize> = match interval_inside(&q, p0, d, m) {
+                Some((a, b)) => (a..b).collect(),
+                None => vec![],
+            };
+            assert_eq!(got, want, "{p0:?} {d:?} {m}");
+        }
+    }
+
+    #[test]
+    fn steps_in_tile_are_exact() {
+        for &(x, s) in &[(5i64, 3i64), ((1 << 24) - 1, 1), (3 << 24, -7), (-5, -1), (-(1 << 24), 1 << 20), (7, 0)] {
+            let key = x >> 24;
+            let m = steps_in_tile(x, s, key);
+            if s == 0 {
+                assert_eq!(m, i64::MAX);
+                continue;
+            }
+            assert_eq!((x + s * (m - 1)) >> 24, key);
+            assert_ne!((x + s * m) >> 24, key);
+        }
+    }
 
     #[test]
     fn vector_noise_equals_scalar_noise() {
