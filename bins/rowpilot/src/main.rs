@@ -4,6 +4,7 @@ mod bench;
 mod calibrate;
 mod config;
 mod detect;
+mod experiment;
 mod hist;
 mod launch;
 mod plot;
@@ -88,6 +89,9 @@ enum Command {
         #[command(flatten)]
         bus: launch::BusArgs,
     },
+    /// Reproduce the thesis's experiments (6.1–6.5) and the paper's comparison: CSV, PNG plots and a
+    /// markdown report per experiment.
+    Experiment(experiment::ExperimentArgs),
     /// The Roboteq MDC2230 motor controller: check the link, or drive the wheels briefly.
     #[command(subcommand)]
     Roboteq(roboteq::RoboteqCommand),
@@ -167,6 +171,7 @@ fn run(cli: Cli) -> Result<(), Box<dyn std::error::Error>> {
             Ok(())
         }
         Some(Command::Log(LogCommand::Info { file, json })) => log_info(&file, json),
+        Some(Command::Experiment(a)) => experiment::run(&a).map_err(Into::into),
         Some(Command::Roboteq(c)) => roboteq::run(&c, &cfg).map_err(Into::into),
         Some(Command::RoboteqEmulator(a)) => roboteq::emulator(&a).map_err(Into::into),
         Some(Command::RoboteqNode(a)) => roboteq::node(&a, &cfg).map_err(Into::into),

@@ -145,6 +145,13 @@ pub struct NavConfig {
     pub heading_kp: f64,
     /// Below this speed (m/s, from the pose) the robot counts as stopped before a turn.
     pub stopped_mps: f64,
+    /// In states 1 and 4 a row update counts only if the row passes within this distance of the robot
+    /// and within `row_capture_angle_rad` of its heading (beyond the thesis): from the empty headland past the
+    /// last bed the camera still sees the previous bed's rows about one bed spacing to the side, and those
+    /// must not start a phantom row.
+    pub row_capture_offset_m: f64,
+    /// See `row_capture_offset_m`.
+    pub row_capture_angle_rad: f64,
 }
 
 impl Default for NavConfig {
@@ -165,6 +172,8 @@ impl Default for NavConfig {
             rows: None,
             heading_kp: 1.0,
             stopped_mps: 0.005,
+            row_capture_offset_m: 0.3,
+            row_capture_angle_rad: 0.5,
         }
     }
 }
@@ -193,6 +202,9 @@ impl NavConfig {
         }
         if self.start_timeout_s < self.widen_fov_after_s {
             return Err("start_timeout_s must be >= widen_fov_after_s".into());
+        }
+        if !(self.row_capture_offset_m > 0.0 && self.row_capture_angle_rad > 0.0) {
+            return Err("row_capture_offset_m and row_capture_angle_rad must be > 0".into());
         }
         Ok(())
     }
@@ -325,6 +337,18 @@ impl Navigator {
         });
     }
 
+    /// A row update that can start following: the row passes near the robot, roughly along its heading.
+    fn captured(&self, input: &NavInput) -> bool {
+        input.row_updated
+            && input
+                .row
+                .and_then(|l| crate::line_error(&l, &input.pose))
+                .is_some_and(|(d, t)| {
+                    d.abs() <= self.config.row_capture_offset_m
+                        && t.abs() <= self.config.row_capture_angle_rad
+                })
+    }
+
     /// Hold: zero speed with `reason`, without advancing the state machine (its timers and
     /// distances continue from where they were when the input comes back). Used by the node
     /// when perception goes stale (reliability test R21).
@@ -386,7 +410,7 @@ impl Navigator {
         let in_state_s = input.t_s - t_state;
         match self.state {
             NavState::Start => {
-                if input.row_updated {
+                if self.captured(input) {
                     self.detections += 1;
                 }
                 if self.detections >= c.start_detections.max(1) {
@@ -461,7 +485,7 @@ impl Navigator {
                 }
             }
             NavState::DetectNewRow => {
-                if input.row_updated {
+                if self.captured(input) {
                     self.detections += 1;
                 }
                 if self.detections >= c.new_row_detections.max(1) {
@@ -544,6 +568,35 @@ mod tests {
         );
         let o = n.step(&input(0.9, Pose2::IDENTITY, true));
         assert_eq!((o.u_mps, o.state), (0.0, NavState::Aborted));
+    }
+
+    /// A row one bed spacing to the side (the previous bed, seen from the empty headland) never starts
+    /// following; the row under the robot does.
+    #[test]
+    fn only_a_row_under_the_robot_is_captured() {
+        let mut n = Navigator::new(NavConfig::default());
+        for i in 0..100 {
+            let o = n.step(&NavInput {
+                row: Some(Line2::new(0.0, 0.98, 0.0)),
+                ..input(i as f64 * 0.1, Pose2::IDENTITY, true)
+            });
+            assert_eq!(
+                o.state,
+                NavState::Start,
+                "captured a row 0.98 m to the side"
+            );
+        }
+        let mut n = Navigator::new(NavConfig::default());
+        let mut state = NavState::Start;
+        for i in 0..10 {
+            state = n
+                .step(&NavInput {
+                    row: Some(Line2::new(0.0, 0.05, 0.02)),
+                    ..input(i as f64 * 0.1, Pose2::IDENTITY, true)
+                })
+                .state;
+        }
+        assert_eq!(state, NavState::FollowRow);
     }
 
     #[test]

@@ -5,9 +5,11 @@
 //! * [`run`]: the whole system driving a simulated field in lock-step, scored against ground truth.
 //! * [`replay`]: record == replay on a recording's frames and odometry.
 //! * [`bus_nodes`]: the same nodes as separate processes over iceoryx2, led by the simulator node.
+//! * [`experiments`]: the thesis's chapter-6 experiments and the paper's comparison, reproduced.
 //! * [`roboteq_node`]: the motor node of the real robot (Roboteq MDC2230), with command arbitration.
 
 pub mod bus_nodes;
+pub mod experiments;
 pub mod nodes;
 pub mod replay;
 pub mod roboteq_node;

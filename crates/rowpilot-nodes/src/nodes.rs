@@ -36,12 +36,28 @@ pub fn rgb_frame_header(stamp_ns: u64, seq: u64, width: u32, height: u32) -> Ima
     }
 }
 
+/// Which row detector the vision node runs.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum VisionMethod {
+    /// Our vanishing-point detector (`rowpilot_vision::vp`).
+    Ours,
+    /// The thesis's Method 1 (5.5: Hough → classes → middle class).
+    Method1,
+    /// The thesis's Method 2 (5.5.1: Method 1 → band → least squares).
+    Method2,
+}
+
 /// Vision node parameters.
 #[derive(Clone, Debug, PartialEq, serde::Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct VisionConfig {
+    /// The detector.
+    pub method: VisionMethod,
     /// Our vanishing-point detector's parameters.
     pub vp: VpConfig,
+    /// Methods 1 and 2's parameters.
+    pub thesis: rowpilot_vision::thesis::ThesisConfig,
     /// Detections below this quality are reported as invalid.
     pub min_quality: f64,
 }
@@ -49,15 +65,22 @@ pub struct VisionConfig {
 impl Default for VisionConfig {
     fn default() -> Self {
         VisionConfig {
+            method: VisionMethod::Ours,
             vp: VpConfig::default(),
+            thesis: rowpilot_vision::thesis::ThesisConfig::default(),
             min_quality: 0.05,
         }
     }
 }
 
+enum Detector {
+    Ours(Box<VpDetector>),
+    Thesis(Box<rowpilot_vision::thesis::ThesisDetector>),
+}
+
 /// Camera image → row in base_link.
 pub struct VisionNode {
-    detector: VpDetector,
+    detector: Detector,
     camera: PinholeCamera,
     config: VisionConfig,
     detection: Detection,
@@ -66,8 +89,20 @@ pub struct VisionNode {
 impl VisionNode {
     /// A vision node for `camera` (optical frame in base_link).
     pub fn new(config: VisionConfig, camera: PinholeCamera) -> Self {
+        use rowpilot_vision::thesis::{ThesisDetector, ThesisMethod};
+        let detector = match config.method {
+            VisionMethod::Ours => Detector::Ours(Box::new(VpDetector::new(config.vp.clone()))),
+            VisionMethod::Method1 => Detector::Thesis(Box::new(ThesisDetector::new(
+                ThesisMethod::Method1,
+                config.thesis.clone(),
+            ))),
+            VisionMethod::Method2 => Detector::Thesis(Box::new(ThesisDetector::new(
+                ThesisMethod::Method2,
+                config.thesis.clone(),
+            ))),
+        };
         VisionNode {
-            detector: VpDetector::new(config.vp.clone()),
+            detector,
             camera,
             config,
             detection: Detection::default(),
@@ -84,7 +119,12 @@ impl VisionNode {
         let mut out = RowPose {
             stamp_ns: header.stamp_ns,
             frame: Frame::BaseLink.code(),
-            method: DetectionMethod::Ours.code(),
+            method: match self.config.method {
+                VisionMethod::Ours => DetectionMethod::Ours,
+                VisionMethod::Method1 => DetectionMethod::Method1,
+                VisionMethod::Method2 => DetectionMethod::Method2,
+            }
+            .code(),
             image_seq: header.seq,
             ..Default::default()
         };
@@ -97,7 +137,10 @@ impl VisionNode {
             self.detection = Detection::default();
             return out;
         };
-        self.detector.detect_into(view, &mut self.detection);
+        match &mut self.detector {
+            Detector::Ours(d) => d.detect_into(view, &mut self.detection),
+            Detector::Thesis(d) => d.detect_into(view, &mut self.detection),
+        }
         out.rows_seen = self.detection.rows.len() as u32;
         out.quality = self.detection.quality;
         let Some(center) = self.detection.center else {

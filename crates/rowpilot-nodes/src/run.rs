@@ -276,6 +276,15 @@ fn state_name(code: u32) -> &'static str {
         .unwrap_or("unknown")
 }
 
+/// The state number (1–6) of a state label as written in [`TransitionRecord`].
+pub fn state_code(label: &str) -> String {
+    rowpilot_msgs::NavStateCode::ALL
+        .iter()
+        .find(|s| s.label() == label)
+        .map(|s| s.code().to_string())
+        .unwrap_or_else(|| "?".into())
+}
+
 fn reason_name(r: Reason) -> &'static str {
     rowpilot_msgs::ReasonCode::from_code(r.code())
         .map(|s| s.label())

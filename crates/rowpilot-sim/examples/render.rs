@@ -1,4 +1,5 @@
 //! Render one camera image of a field: `cargo run --release -p rowpilot-sim --example render -- carrot out.png [robot] [seed]`.
+//! `POSE=x,y,yaw` starts the robot there (world frame) instead of before the first row.
 
 use rowpilot_sim::{FieldSpec, Sim, WheelCommand, load_robot};
 
@@ -12,9 +13,20 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     if let Ok(n) = std::env::var("NOISE") {
         options.camera.noise = n.parse()?;
     }
-    let mut sim = Sim::with_options(robot, &field, seed, options, None)?;
+    let start = match std::env::var("POSE") {
+        Ok(p) => {
+            let v: Vec<f64> = p
+                .split(',')
+                .map(|x| x.trim().parse())
+                .collect::<Result<_, _>>()?;
+            (v.len() == 3).then(|| rowpilot_core::Pose2::new(v[0], v[1], v[2]))
+        }
+        Err(_) => None,
+    };
+    let drive_steps = if start.is_some() { 10 } else { 200 };
+    let mut sim = Sim::with_options(robot, &field, seed, options, start)?;
     // Drive 2 m into the field.
-    for _ in 0..200 {
+    for _ in 0..drive_steps {
         sim.step(
             WheelCommand {
                 left_rad_s: 1.0,

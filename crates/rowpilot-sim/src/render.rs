@@ -671,7 +671,11 @@ mod tests {
         let mut r = crate::rng::Rng::new(5, 6);
         for _ in 0..2000 {
             let mut f = || (r.next_u64() % 10_000) as f64 / 10_000.0 * 3.0 - 1.0;
-            let (p0, d, m) = ([f(), f()], [f() * 0.05, f() * 0.05], 1 + (f() + 1.0) as usize * 40);
+            let (p0, d, m) = (
+                [f(), f()],
+                [f() * 0.05, f() * 0.05],
+                1 + (f() + 1.0) as usize * 40,
+            );
             let want: Vec<usize> = (0..m)
                 .filter(|&j| inside(&q, p0[0] + j as f64 * d[0], p0[1] + j as f64 * d[1]))
                 .collect();
@@ -685,7 +689,14 @@ mod tests {
 
     #[test]
     fn steps_in_tile_are_exact() {
-        for &(x, s) in &[(5i64, 3i64), ((1 << 24) - 1, 1), (3 << 24, -7), (-5, -1), (-(1 << 24), 1 << 20), (7, 0)] {
+        for &(x, s) in &[
+            (5i64, 3i64),
+            ((1 << 24) - 1, 1),
+            (3 << 24, -7),
+            (-5, -1),
+            (-(1 << 24), 1 << 20),
+            (7, 0),
+        ] {
             let key = x >> 24;
             let m = steps_in_tile(x, s, key);
             if s == 0 {

@@ -1,0 +1,777 @@
+//! The thesis's simulation experiments (chapter 6) and the appendix-B paper's comparison, reproduced with our
+//! simulator and our nodes, on both robots; each returns tables (our numbers next to the thesis's), series for
+//! CSV files and plots, and notes. `rowpilot experiment <name>|all --out DIR` writes them.
+//!
+//! - `6.1` row controller (3.11) with the gains (6.1): from (0, 0, 0) to y = 1.5 and from (0, 2, π/3) to
+//!   y = 0.5, on the kinematic model (3.1) and on the simulated robots (rapier, ramped motors), with the line
+//!   error from ground truth.
+//! - `6.2` Table 6.1 (line pose from the camera alone at three poses) and 6.2.2 (following a single green line
+//!   with the camera, from (0, −2, π/4), the thesis's Fig. 6.4).
+//! - `6.3` following the middle row with Method 1 and Method 2 (5.5) and with our detector, without the
+//!   Kalman filter (the filter passes the measurements through).
+//! - `6.4` the same with the Kalman filter: R of (6.2) for Method 1, (6.3) for Method 2 and ours.
+//! - `6.5` the full field with the 4-state machine, both robots.
+//! - `fig8` the paper's figure eight: every controller, slow and fast motor dynamics (paper Fig. 8).
+
+use crate::nodes::{VisionConfig, VisionMethod};
+use crate::run::{Report, RunConfig, RunError, Sample, run};
+use rowpilot_control::wheels::{WheelLimits, wheels_from_twist};
+use rowpilot_control::{RowController, line_error};
+use rowpilot_core::{Line2, Pose2};
+use rowpilot_estimation::RowFilterConfig;
+use rowpilot_sim::field::{BandSpec, LightingSpec, SoilSpec, WeedSpec};
+use rowpilot_sim::{FieldSpec, Sim, SimOptions, WheelCommand, load_robot};
+
+/// Every experiment, in order.
+pub const ALL: &[&str] = &["6.1", "6.2", "6.3", "6.4", "6.5", "fig8"];
+
+/// A table of the report.
+#[derive(Clone, Debug, Default)]
+pub struct Table {
+    /// Caption.
+    pub title: String,
+    /// Column headers.
+    pub columns: Vec<String>,
+    /// Cells.
+    pub rows: Vec<Vec<String>>,
+}
+
+/// A data series (one CSV file).
+#[derive(Clone, Debug, Default)]
+pub struct Series {
+    /// File stem.
+    pub name: String,
+    /// Column names.
+    pub columns: Vec<String>,
+    /// Rows.
+    pub data: Vec<Vec<f64>>,
+}
+
+/// A plot: one or more series, y against x, on one PNG.
+#[derive(Clone, Debug)]
+pub struct Plot {
+    /// File stem.
+    pub name: String,
+    /// What it shows (for the report).
+    pub caption: String,
+    /// Indices into [`Experiment::series`].
+    pub series: Vec<usize>,
+    /// Column of x.
+    pub x: usize,
+    /// Column of y.
+    pub y: usize,
+    /// Horizontal reference lines (e.g. the target line y = 1.5).
+    pub hlines: Vec<f64>,
+}
+
+/// What an experiment produced.
+#[derive(Clone, Debug, Default)]
+pub struct Experiment {
+    /// Name (`6.1`).
+    pub name: String,
+    /// Title.
+    pub title: String,
+    /// Tables.
+    pub tables: Vec<Table>,
+    /// Series.
+    pub series: Vec<Series>,
+    /// Plots.
+    pub plots: Vec<Plot>,
+    /// Full-system runs (for trajectory plots), with their field.
+    pub runs: Vec<(String, FieldSpec, Report)>,
+    /// Notes (what is compared, what differs from the thesis).
+    pub notes: Vec<String>,
+}
+
+fn f(v: f64, digits: usize) -> String {
+    format!("{v:.digits$}")
+}
+
+/// Run one experiment; `quick` shortens the runs (for CI).
+pub fn run_experiment(name: &str, quick: bool) -> Result<Experiment, RunError> {
+    match name {
+        "6.1" => exp_6_1(quick),
+        "6.2" => exp_6_2(quick),
+        "6.3" => exp_rows(false, quick),
+        "6.4" => exp_rows(true, quick),
+        "6.5" => exp_6_5(quick),
+        "fig8" => Ok(exp_fig8(quick)),
+        other => Err(RunError::Config(format!(
+            "unknown experiment `{other}` (known: {}, all)",
+            ALL.join(", ")
+        ))),
+    }
+}
+
+/// Metrics of a line approach: the approach angle while far, the overshoot past the line, the settling time.
+fn approach_metrics(trace: &[[f64; 6]]) -> (f64, f64, f64) {
+    let d0 = trace.first().map(|r| r[4]).unwrap_or(0.0);
+    // trace: t, x, y, yaw, d, θ. θ while |d| > 0.6 m (tanh(k3·d) > 0.995) after the first 3 s.
+    let far: Vec<f64> = trace
+        .iter()
+        .filter(|r| r[4].abs() > 0.6 && r[0] > 3.0)
+        .map(|r| r[5].abs().to_degrees())
+        .collect();
+    let approach = if far.is_empty() {
+        f64::NAN
+    } else {
+        far.iter().sum::<f64>() / far.len() as f64
+    };
+    // Overshoot: the largest excursion on the far side of the line (d changes sign from d0's).
+    let overshoot = trace
+        .iter()
+        .map(|r| if r[4] * d0 < 0.0 { r[4].abs() } else { 0.0 })
+        .fold(0.0, f64::max);
+    let settle = trace
+        .iter()
+        .rposition(|r| r[4].abs() > 0.02)
+        .map(|i| trace.get(i + 1).map(|r| r[0]).unwrap_or(f64::NAN))
+        .unwrap_or(0.0);
+    (approach, overshoot, settle)
+}
+
+fn kinematic_run(start: Pose2, row: Line2, u: f64, seconds: f64) -> Vec<[f64; 6]> {
+    let c = RowController::default();
+    let dt = 0.01;
+    let mut p = start;
+    let mut out = vec![];
+    for k in 0..(seconds / dt) as usize {
+        let Some((d, t)) = line_error(&row, &p) else {
+            break;
+        };
+        if k % 5 == 0 {
+            out.push([k as f64 * dt, p.x, p.y, p.yaw, d, t]);
+        }
+        let w = c.omega(d, t, u);
+        let dth = w * dt;
+        let (a, b) = if dth.abs() < 1e-9 {
+            (1.0, 0.0)
+        } else {
+            (dth.sin() / dth, (1.0 - dth.cos()) / dth)
+        };
+        let (s, co) = p.yaw.sin_cos();
+        p = Pose2::new(
+            p.x + u * dt * (a * co - b * s),
+            p.y + u * dt * (a * s + b * co),
+            p.yaw + dth,
+        );
+    }
+    out
+}
+
+/// An empty field with one green line along y = 0 (the thesis's 6.2 set-up), no sun.
+pub fn green_line_field() -> FieldSpec {
+    FieldSpec {
+        name: "green-line".into(),
+        beds: 1,
+        rows_per_bed: 1,
+        row_length_m: 40.0,
+        headland_m: 8.0,
+        weeds: WeedSpec {
+            per_m2: 0.0,
+            ..Default::default()
+        },
+        soil: SoilSpec {
+            color: [120, 110, 100],
+            texture: 0.05,
+            stones_per_m2: 0.0,
+            tyre_tracks: false,
+        },
+        lighting: LightingSpec {
+            sun: false,
+            ..Default::default()
+        },
+        bands: BandSpec {
+            enabled: true,
+            width_m: 0.05,
+            stripe_m: 1.0,
+            colors: [[40, 200, 40], [40, 200, 40]],
+        },
+        ..FieldSpec::default()
+    }
+}
+
+fn sim_err(e: impl std::fmt::Display) -> RunError {
+    RunError::Config(e.to_string())
+}
+
+/// Drive a simulated robot with the row controller on `row`, the error from `line_of` (truth or camera).
+fn sim_follow(
+    robot: &str,
+    start: Pose2,
+    seconds: f64,
+    u: f64,
+    mut line_of: impl FnMut(&mut Sim) -> Option<Line2>,
+) -> Result<Vec<[f64; 6]>, RunError> {
+    let model = load_robot(robot).map_err(sim_err)?;
+    let g = model.geometry();
+    let mut opts = SimOptions::default();
+    opts.camera.noise = 0.0;
+    let mut sim =
+        Sim::with_options(model, &green_line_field(), 1, opts, Some(start)).map_err(sim_err)?;
+    let c = RowController::default();
+    let limits = WheelLimits::default();
+    let dt = 1.0 / 30.0;
+    let (mut last, mut out) = ((0.0, 0.0), vec![]);
+    let mut line = None;
+    for k in 0..(seconds / dt) as usize {
+        if let Some(l) = line_of(&mut sim) {
+            line = Some(l);
+        }
+        let p = sim.pose();
+        let truth = line_error(&Line2::new(0.0, 0.0, 0.0), &p).unwrap_or((0.0, 0.0));
+        let (d, t) = line.and_then(|l| line_error(&l, &p)).unwrap_or(truth);
+        let w = c.omega(d, t, u);
+        let req = wheels_from_twist(g.wheel_radius_m, g.track_m, u, w);
+        let cmd = limits.apply(req, last, dt);
+        last = cmd;
+        // The recorded error is against the true line, as the thesis's position plots are.
+        out.push([k as f64 * dt, p.x, p.y, p.yaw, truth.0, truth.1]);
+        sim.step(
+            WheelCommand {
+                left_rad_s: cmd.0,
+                right_rad_s: cmd.1,
+            },
+            dt,
+        );
+    }
+    Ok(out)
+}
+
+fn series_of(name: &str, trace: &[[f64; 6]]) -> Series {
+    Series {
+        name: name.into(),
+        columns: ["t_s", "x_m", "y_m", "yaw_rad", "d_m", "theta_rad"]
+            .map(String::from)
+            .to_vec(),
+        data: trace.iter().map(|r| r.to_vec()).collect(),
+    }
+}
+
+fn exp_6_1(quick: bool) -> Result<Experiment, RunError> {
+    let mut e = Experiment {
+        name: "6.1".into(),
+        title: "Line following controller (thesis 6.1, Figs. 6.1–6.2)".into(),
+        ..Default::default()
+    };
+    let seconds = if quick { 25.0 } else { 40.0 };
+    let mut table = Table {
+        title: "Approach angle, overshoot and settling, u = 0.3 m/s, gains (6.1)".into(),
+        columns: [
+            "start → line",
+            "model",
+            "approach angle (°)",
+            "thesis",
+            "overshoot (cm)",
+            "within 2 cm of the line after (s)",
+        ]
+        .map(String::from)
+        .to_vec(),
+        rows: vec![],
+    };
+    let cases = [
+        (
+            "fig6_1",
+            Pose2::new(0.0, 0.0, 0.0),
+            1.5,
+            "(0, 0, 0) → y = 1.5",
+        ),
+        (
+            "fig6_2",
+            Pose2::new(0.0, 2.0, std::f64::consts::FRAC_PI_3),
+            0.5,
+            "(0, 2, π/3) → y = 0.5",
+        ),
+    ];
+    for (tag, start, y_line, label) in cases {
+        let row = Line2::new(0.0, y_line, 0.0);
+        let mut idx = vec![];
+        let kin = kinematic_run(start, row, 0.3, seconds);
+        let mut runs = vec![("kinematic (3.1)".to_string(), kin)];
+        for robot in ["dogmatix", "asterix"] {
+            // The simulated field's line is y = 0: shift the start so the target line is y = 0.
+            let shifted = Pose2::new(start.x, start.y - y_line, start.yaw);
+            let mut tr = sim_follow(robot, shifted, seconds, 0.3, |_| None)?;
+            for r in tr.iter_mut() {
+                r[2] += y_line;
+            }
+            runs.push((format!("{robot} (rapier)"), tr));
+        }
+        for (model, tr) in &runs {
+            let (a, o, s) = approach_metrics(tr);
+            table.rows.push(vec![
+                label.into(),
+                model.clone(),
+                f(a, 2),
+                "15 (sin⁻¹ k₂), \"very little overshoot\"".into(),
+                f(o * 100.0, 2),
+                if s.is_finite() {
+                    f(s, 1)
+                } else {
+                    "not within the run".into()
+                },
+            ]);
+            idx.push(e.series.len());
+            let name = format!("{tag}_{}", model.split(' ').next().unwrap_or("run"));
+            e.series.push(series_of(&name, tr));
+        }
+        e.plots.push(Plot {
+            name: format!("{tag}_y_of_x"),
+            caption: format!("{label}: y (m) against x (m); kinematic, Dogmatix, Asterix"),
+            series: idx.clone(),
+            x: 1,
+            y: 2,
+            hlines: vec![y_line],
+        });
+        e.plots.push(Plot {
+            name: format!("{tag}_theta_of_t"),
+            caption: format!(
+                "{label}: θ (rad) against t (s); the approach angle is sin⁻¹(k₂) = 0.262"
+            ),
+            series: idx,
+            x: 0,
+            y: 5,
+            hlines: vec![-0.2618, 0.2618],
+        });
+    }
+    e.tables.push(table);
+    e.notes.push(
+        "d is the distance to the line (3.15–3.17), positive to the left; θ = ψ − α. The simulated robots add \
+         the motors' acceleration ramp and the wheel limits to the kinematic model, so the turn-in is slower."
+            .into(),
+    );
+    Ok(e)
+}
+
+fn green_pixels(img: &[u8], w: usize) -> Vec<[f64; 2]> {
+    img.chunks_exact(3)
+        .enumerate()
+        .filter(|(_, p)| 2 * p[1] as i32 - p[0] as i32 - p[2] as i32 > 100)
+        .map(|(i, _)| [(i % w) as f64, (i / w) as f64])
+        .collect()
+}
+
+/// The green line from the camera alone, in the world (through the simulator's exact pose, as the thesis).
+fn camera_line(sim: &mut Sim, img: &mut [u8]) -> Option<Line2> {
+    let (w, _) = sim.image_size();
+    sim.render(img);
+    let cam = *sim.camera();
+    let ground: Vec<[f64; 2]> = green_pixels(img, w)
+        .iter()
+        .filter_map(|p| cam.pixel_to_ground(*p))
+        .collect();
+    if ground.len() < 50 {
+        return None;
+    }
+    let (c, d) = rowpilot_vision::lines::fit_tls(ground.iter().map(|g| (g[0], g[1], 1.0)))?;
+    Some(Line2::new(c[0], c[1], d[1].atan2(d[0])).transformed(&sim.pose()))
+}
+
+fn exp_6_2(quick: bool) -> Result<Experiment, RunError> {
+    let mut e = Experiment {
+        name: "6.2".into(),
+        title: "Identifying and following a single line (thesis 6.2, Table 6.1, Fig. 6.4)".into(),
+        ..Default::default()
+    };
+    let thesis = [("0.8", "0.8"), ("0.2", "7.4"), ("1.4", "5.3")];
+    let mut table = Table {
+        title: "Table 6.1: the line y = 0 from the camera alone (least squares on the ground-mapped pixels)".into(),
+        columns: [
+            "robot pose (x, y, ψ)",
+            "robot",
+            "angle error (°)",
+            "thesis (°)",
+            "distance error (cm)",
+            "thesis (cm)",
+        ]
+        .map(String::from)
+        .to_vec(),
+        rows: vec![],
+    };
+    let poses = [
+        ("(0, 0, 0)", Pose2::new(0.0, 0.0, 0.0)),
+        ("(0, 0.5, 0)", Pose2::new(0.0, 0.5, 0.0)),
+        (
+            "(0, −2.0, π/4)",
+            Pose2::new(0.0, -2.0, std::f64::consts::FRAC_PI_4),
+        ),
+    ];
+    for robot in ["dogmatix", "asterix"] {
+        for (k, (label, pose)) in poses.iter().enumerate() {
+            let model = load_robot(robot).map_err(sim_err)?;
+            let mut opts = SimOptions::default();
+            opts.camera.noise = 0.0;
+            let mut sim = Sim::with_options(model, &green_line_field(), 1, opts, Some(*pose))
+                .map_err(sim_err)?;
+            sim.step(WheelCommand::default(), 0.5);
+            let mut img = sim.image_buffer();
+            let cells = match camera_line(&mut sim, &mut img) {
+                Some(line) => {
+                    let p = sim.pose();
+                    let ang = rowpilot_core::angle::undirected_diff(line.yaw, 0.0).to_degrees();
+                    let y_at = line.point.y + (p.x - line.point.x) * line.yaw.tan();
+                    (f(ang.abs(), 3), f((y_at * 100.0).abs(), 2))
+                }
+                None => ("not seen".into(), "not seen".into()),
+            };
+            table.rows.push(vec![
+                (*label).into(),
+                robot.into(),
+                cells.0,
+                thesis[k].0.into(),
+                cells.1,
+                thesis[k].1.into(),
+            ]);
+        }
+    }
+    e.tables.push(table);
+    // 6.2.2: following the line with the camera from (0, −2, π/4).
+    let seconds = if quick { 35.0 } else { 45.0 };
+    let mut follow = Table {
+        title: "6.2.2: following the line with the camera from (0, −2, π/4), u = 0.3 m/s".into(),
+        columns: [
+            "robot",
+            "approach angle (°)",
+            "overshoot (cm)",
+            "distance RMS in the last 5 s (cm)",
+        ]
+        .map(String::from)
+        .to_vec(),
+        rows: vec![],
+    };
+    let mut idx = vec![];
+    for robot in ["dogmatix", "asterix"] {
+        let mut img = vec![0u8; 640 * 480 * 3];
+        let tr = sim_follow(
+            robot,
+            Pose2::new(0.0, -2.0, std::f64::consts::FRAC_PI_4),
+            seconds,
+            0.3,
+            |sim| {
+                if img.len() != sim.image_buffer().len() {
+                    img = sim.image_buffer();
+                }
+                camera_line(sim, &mut img)
+            },
+        )?;
+        let (a, o, _) = approach_metrics(&tr);
+        let last: Vec<f64> = tr
+            .iter()
+            .filter(|r| r[0] > seconds - 5.0)
+            .map(|r| r[4])
+            .collect();
+        let rms = (last.iter().map(|d| d * d).sum::<f64>() / last.len().max(1) as f64).sqrt();
+        follow.rows.push(vec![
+            robot.into(),
+            f(a, 2),
+            f(o * 100.0, 2),
+            f(rms * 100.0, 2),
+        ]);
+        idx.push(e.series.len());
+        e.series.push(series_of(&format!("fig6_4_{robot}"), &tr));
+    }
+    e.tables.push(follow);
+    e.plots.push(Plot {
+        name: "fig6_4_y_of_x".into(),
+        caption: "Fig. 6.4 with the camera: y (m) against x (m), Dogmatix and Asterix".into(),
+        series: idx,
+        x: 1,
+        y: 2,
+        hlines: vec![0.0],
+    });
+    e.notes.push(
+        "The thesis's third pose (0, 2.0, π/4) faces away from y = 0 (y to the left, REP-103); its own Fig. 6.4 \
+         starts at the mirror image (0, −2, π/4), which is used here. Distance error: the line's y at the robot."
+            .into(),
+    );
+    Ok(e)
+}
+
+/// A passthrough "filter": the estimate is the measurement (no smoothing, no gate).
+pub fn passthrough_filter() -> RowFilterConfig {
+    let mut c = RowFilterConfig {
+        q_diag: [1e6; 4],
+        r_diag: [1e-6; 4],
+        ..RowFilterConfig::default()
+    };
+    c.gate.enabled = false;
+    c
+}
+
+fn one_row_field() -> FieldSpec {
+    FieldSpec {
+        name: "carrot-1bed".into(),
+        beds: 1,
+        ..FieldSpec::preset("carrot").expect("the carrot preset exists")
+    }
+}
+
+fn exp_rows(kalman: bool, quick: bool) -> Result<Experiment, RunError> {
+    let (name, title) = if kalman {
+        (
+            "6.4",
+            "Row estimation with the Kalman filter (thesis 6.4, Figs. 6.8–6.9)",
+        )
+    } else {
+        (
+            "6.3",
+            "Identifying and following row crops, no filter (thesis 6.3, Figs. 6.6–6.7)",
+        )
+    };
+    let mut e = Experiment {
+        name: name.into(),
+        title: title.into(),
+        ..Default::default()
+    };
+    let mut field = one_row_field();
+    if quick {
+        field.row_length_m = 6.0;
+    }
+    let mut table = Table {
+        title: format!(
+            "Following the middle row of one bed ({} m), Dogmatix, u = 0.3 m/s, seed 1",
+            field.row_length_m
+        ),
+        columns: [
+            "detector",
+            "filter",
+            "row followed to its end",
+            "lateral RMS on the row (cm)",
+            "lateral max on the row (cm)",
+            "largest deviation after the row's end, still in state 2 (cm)",
+            "heading RMS, state 2 (°)",
+            "frames with a row",
+        ]
+        .map(String::from)
+        .to_vec(),
+        rows: vec![],
+    };
+    let mut idx = vec![];
+    for (label, method) in [
+        ("Method 1", VisionMethod::Method1),
+        ("Method 2", VisionMethod::Method2),
+        ("ours", VisionMethod::Ours),
+    ] {
+        let filter = match (kalman, method) {
+            (false, _) => passthrough_filter(),
+            (true, VisionMethod::Method1) => RowFilterConfig::thesis_sim_method1(),
+            (true, _) => RowFilterConfig::thesis_method2(),
+        };
+        let cfg = RunConfig {
+            field_name: field.name.clone(),
+            field: field.clone(),
+            vision: VisionConfig {
+                method,
+                ..VisionConfig::default()
+            },
+            filter,
+            max_sim_s: if quick { 60.0 } else { 150.0 },
+            ..RunConfig::default()
+        };
+        let r = run(&cfg, &mut |_, _| {}, &|| false)?;
+        // The followed row's extent, to split "on the row" from the run-out after its last plant.
+        let track = load_robot(&cfg.robot).map_err(sim_err)?.geometry().track_m;
+        let fld = rowpilot_sim::Field::generate(&field, cfg.seed, track);
+        let x_end = fld
+            .rows
+            .iter()
+            .filter(|r| r.followed)
+            .map(|r| r.x1)
+            .fold(f64::NEG_INFINITY, f64::max);
+        let on: Vec<f64> = r
+            .samples
+            .iter()
+            .filter(|s| s.state == 2 && s.x_m <= x_end)
+            .map(|s| s.lateral_m)
+            .collect();
+        let rms_on = (on.iter().map(|v| v * v).sum::<f64>() / on.len().max(1) as f64).sqrt();
+        let max_on = on.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        let after = r
+            .samples
+            .iter()
+            .filter(|s| s.state == 2 && s.x_m > x_end)
+            .fold(0.0f64, |m, s| m.max(s.lateral_m.abs()));
+        table.rows.push(vec![
+            label.into(),
+            if kalman {
+                if method == VisionMethod::Method1 {
+                    "KF, R (6.2)"
+                } else {
+                    "KF, R (6.3)"
+                }
+            } else {
+                "none"
+            }
+            .into(),
+            if r.rows_completed >= 1 { "yes" } else { "no" }.into(),
+            f(rms_on * 100.0, 2),
+            f(max_on * 100.0, 2),
+            f(after * 100.0, 1),
+            f(r.heading_rms_rad.to_degrees(), 2),
+            format!("{}/{}", r.detections, r.frames),
+        ]);
+        idx.push(e.series.len());
+        e.series.push(samples_series(
+            &format!(
+                "{}_{}",
+                name.replace('.', "_"),
+                label.replace(' ', "").to_lowercase()
+            ),
+            &r.samples,
+        ));
+        e.runs.push((label.into(), field.clone(), r));
+    }
+    e.tables.push(table);
+    e.plots.push(Plot {
+        name: format!("{}_lateral_of_t", name.replace('.', "_")),
+        caption: "Lateral error to the followed row (m, ground truth) against t (s): Method 1, Method 2, ours"
+            .into(),
+        series: idx,
+        x: 0,
+        y: 5,
+        hlines: vec![0.0],
+    });
+    e.notes.push(
+        "The thesis judged these by eye (\"very small deviations\", \"much smoother\"); here the lateral and \
+         heading errors are measured against the simulator's ground truth while following (state 2). Methods 1 \
+         and 2 run on the camera image (not the bird's-eye image the thesis used); the row is mapped to \
+         base_link through the ground homography (eq. 5.5). After the row's last plant the robot keeps \
+         following (state 2) until the end-of-row distance d_r (5.7) is driven without a valid update. That \
+         run-out, and the last metres of the row, where the camera (which sees about 2 m ahead) already looks \
+         past the last plant, are where the Kalman filter's gate matters most: without it, detections of soil \
+         and weeds steer the robot off the line."
+            .into(),
+    );
+    Ok(e)
+}
+
+fn samples_series(name: &str, s: &[Sample]) -> Series {
+    Series {
+        name: name.into(),
+        columns: ["t_s", "x_m", "y_m", "yaw_rad", "state", "lateral_m"]
+            .map(String::from)
+            .to_vec(),
+        data: s
+            .iter()
+            .map(|s| vec![s.t_s, s.x_m, s.y_m, s.yaw_rad, s.state as f64, s.lateral_m])
+            .collect(),
+    }
+}
+
+fn exp_6_5(quick: bool) -> Result<Experiment, RunError> {
+    let mut e = Experiment {
+        name: "6.5".into(),
+        title: "Full system (thesis 6.5, Fig. 6.10, states as Fig. 7.10)".into(),
+        ..Default::default()
+    };
+    let mut field = FieldSpec::preset("carrot").expect("preset");
+    if quick {
+        field.beds = 2;
+        field.row_length_m = 5.0;
+    }
+    let mut table = Table {
+        title: format!(
+            "The whole field ({} beds × {} m), seed 1, row count unknown to the state machine (as the thesis)",
+            field.beds, field.row_length_m
+        ),
+        columns: [
+            "robot",
+            "rows",
+            "turns",
+            "lateral RMS (cm)",
+            "heading RMS (°)",
+            "crop damage",
+            "end",
+            "states",
+        ]
+        .map(String::from)
+        .to_vec(),
+        rows: vec![],
+    };
+    for robot in ["dogmatix", "asterix"] {
+        let cfg = RunConfig {
+            robot: robot.into(),
+            field_name: field.name.clone(),
+            field: field.clone(),
+            rows_known: false,
+            ..RunConfig::default()
+        };
+        let r = run(&cfg, &mut |_, _| {}, &|| false)?;
+        let mut seq = vec!["1".to_string()];
+        for t in &r.transitions {
+            let code = crate::run::state_code(&t.to);
+            if seq.last() != Some(&code) {
+                seq.push(code);
+            }
+        }
+        table.rows.push(vec![
+            robot.into(),
+            format!("{}/{}", r.rows_completed, r.rows_total),
+            r.turns.to_string(),
+            f(r.lateral_rms_m * 100.0, 2),
+            f(r.heading_rms_rad.to_degrees(), 2),
+            format!(
+                "{} ({} under the caster)",
+                r.crop_damage, r.crop_damage_caster
+            ),
+            r.end_reason.clone(),
+            seq.join(" "),
+        ]);
+        e.series
+            .push(samples_series(&format!("6_5_{robot}"), &r.samples));
+        e.runs.push((robot.into(), field.clone(), r));
+    }
+    e.tables.push(table);
+    e.notes.push(
+        "The thesis's expected sequence: 1 → 2 → 3 → 4 → 1 → 2 → … and, after the last row, idling in state 1 \
+         until the search timeout. Dogmatix's centred caster rides on the middle row by design (thesis 7); \
+         Asterix's off-centre caster runs in the wheel track."
+            .into(),
+    );
+    Ok(e)
+}
+
+fn exp_fig8(quick: bool) -> Experiment {
+    use rowpilot_control::paper::compare::{Controller, run as track};
+    use rowpilot_control::paper::model::{THETA_FAST, THETA_SLOW};
+    use rowpilot_control::paper::trajectory::FigureEight;
+    let traj = FigureEight::default();
+    let periods = if quick { 2.0 } else { 3.0 };
+    let mut table = Table {
+        title: format!(
+            "Paper (appendix B) Fig. 8: tracking-error RMS on the figure eight, {periods} periods"
+        ),
+        columns: [
+            "controller",
+            "slow: RMS (cm)",
+            "slow: last period (cm)",
+            "fast: RMS (cm)",
+            "fast: last period (cm)",
+        ]
+        .map(String::from)
+        .to_vec(),
+        rows: vec![],
+    };
+    for c in Controller::ALL {
+        let s = track(c, THETA_SLOW, traj, periods, 0.01);
+        let q = track(c, THETA_FAST, traj, periods, 0.01);
+        table.rows.push(vec![
+            c.name().into(),
+            f(100.0 * s.rms_m, 2),
+            f(100.0 * s.rms_last_period_m, 2),
+            f(100.0 * q.rms_m, 2),
+            f(100.0 * q.rms_last_period_m, 2),
+        ]);
+    }
+    Experiment {
+        name: "fig8".into(),
+        title: "Trajectory-tracking controllers of the appended paper".into(),
+        tables: vec![table],
+        notes: vec![
+            "The paper's qualitative result: the adaptive controllers reduce the error of the kinematic \
+             controller when the motor dynamics are slow; with fast dynamics all are close."
+                .into(),
+        ],
+        ..Default::default()
+    }
+}
