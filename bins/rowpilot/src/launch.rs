@@ -173,3 +173,147 @@ pub fn launch(
     std::fs::create_dir_all(&out)?;
     write_report(&report, &config, &out, false)
 }
+
+/// `rowpilot robot`: the real robot's processes — the camera node, the motor node (Roboteq), and the vision,
+/// filter and controller nodes in real time — until Ctrl-C, then everything stops (the motor node leaves the
+/// wheels at zero).
+#[derive(clap::Args, Debug)]
+pub struct RobotArgs {
+    /// Robot: dogmatix, asterix or a URDF (camera pose and wheel geometry).
+    #[arg(long, default_value = "dogmatix")]
+    pub robot: String,
+    /// Camera: a folder of images or an MCAP recording (V4L2 devices are not built yet).
+    #[arg(long)]
+    pub camera: PathBuf,
+    /// Motor controller serial port.
+    #[arg(long)]
+    pub port: PathBuf,
+    /// Camera frame rate (Hz).
+    #[arg(long, default_value_t = 30.0)]
+    pub rate: f64,
+    /// Bus namespace (default: robot-<pid>).
+    #[arg(long)]
+    pub ns: Option<String>,
+}
+
+/// `rowpilot camera-node`.
+#[derive(clap::Args, Debug)]
+pub struct CameraArgs {
+    /// A folder of images or an MCAP recording.
+    #[arg(long)]
+    pub source: PathBuf,
+    /// Frame rate (Hz).
+    #[arg(long, default_value_t = 30.0)]
+    pub rate: f64,
+    /// Bus namespace (default: ROWPILOT_NS, then the configuration).
+    #[arg(long)]
+    pub ns: Option<String>,
+}
+
+/// `rowpilot camera-node`: until Ctrl-C.
+pub fn camera_node(a: &CameraArgs, cfg: &SystemConfig) -> Result<(), Box<dyn std::error::Error>> {
+    install_signals();
+    let source = rowpilot_nodes::camera::FrameSource::open(&a.source)?;
+    let bus = bus_config(
+        &BusArgs {
+            ns: a.ns.clone(),
+            realtime: true,
+        },
+        cfg,
+        "camera",
+    );
+    rowpilot_nodes::camera::run_camera_node(source, a.rate, &bus, &stopped)?;
+    Ok(())
+}
+
+/// `rowpilot robot`.
+pub fn robot(
+    a: &RobotArgs,
+    config_file: Option<&std::path::Path>,
+) -> Result<(), Box<dyn std::error::Error>> {
+    // Fail early, in this process, on a bad camera source or robot.
+    rowpilot_nodes::camera::FrameSource::open(&a.camera)?;
+    rowpilot_sim::load_robot(&a.robot)?;
+    let ns =
+        a.ns.clone()
+            .unwrap_or_else(|| format!("robot-{}", std::process::id()));
+    let exe = std::env::current_exe()?;
+    let base = |c: &mut Command| {
+        if let Some(f) = config_file {
+            c.arg("--config").arg(f);
+        }
+    };
+    let mut children: Vec<(String, Child)> = vec![];
+    let mut spawn = |name: &str, args: Vec<String>| -> Result<(), String> {
+        let mut c = Command::new(&exe);
+        base(&mut c);
+        c.args(&args);
+        let child = c
+            .spawn()
+            .map_err(|e| format!("cannot start the {name} node: {e}"))?;
+        children.push((name.to_string(), child));
+        Ok(())
+    };
+    let s = |v: &[&str]| v.iter().map(|x| x.to_string()).collect::<Vec<_>>();
+    spawn(
+        "roboteq",
+        s(&[
+            "roboteq-node",
+            "--port",
+            &a.port.to_string_lossy(),
+            "--robot",
+            &a.robot,
+            "--ns",
+            &ns,
+        ]),
+    )?;
+    for kind in ["vision", "filter", "controller"] {
+        spawn(
+            kind,
+            s(&["node", kind, "--robot", &a.robot, "--realtime", "--ns", &ns]),
+        )?;
+    }
+    spawn(
+        "camera",
+        s(&[
+            "camera-node",
+            "--source",
+            &a.camera.to_string_lossy(),
+            "--rate",
+            &a.rate.to_string(),
+            "--ns",
+            &ns,
+        ]),
+    )?;
+    eprintln!(
+        "rowpilot robot: camera, motor, vision, filter and controller nodes in namespace `{ns}`; Ctrl-C stops"
+    );
+    install_signals();
+    let mut failed = None;
+    while !stopped() && failed.is_none() {
+        for (name, child) in &mut children {
+            if let Some(st) = child.try_wait()? {
+                failed = Some(format!("the {name} node exited with {st}"));
+            }
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    // Stop the camera and the pipeline first, the motor node last (it commands zero on the way out).
+    for (_, child) in children.iter_mut().rev() {
+        // SAFETY: kill(2) on our own child's pid.
+        unsafe { libc::kill(child.id() as i32, libc::SIGINT) };
+        let deadline = Instant::now() + Duration::from_secs(3);
+        while child.try_wait()?.is_none() {
+            if Instant::now() > deadline {
+                let _ = child.kill();
+                let _ = child.wait();
+                break;
+            }
+            std::thread::sleep(Duration::from_millis(20));
+        }
+    }
+    match failed {
+        Some(f) => Err(f.into()),
+        None => Ok(()),
+    }
+}

@@ -92,6 +92,10 @@ enum Command {
     /// Reproduce the thesis's experiments (6.1–6.5) and the paper's comparison: CSV, PNG plots and a
     /// markdown report per experiment.
     Experiment(experiment::ExperimentArgs),
+    /// The real robot: camera, motor (Roboteq), vision, filter and controller nodes until Ctrl-C.
+    Robot(launch::RobotArgs),
+    /// A camera node: publish a folder of images or an MCAP recording's frames at a rate.
+    CameraNode(launch::CameraArgs),
     /// The Roboteq MDC2230 motor controller: check the link, or drive the wheels briefly.
     #[command(subcommand)]
     Roboteq(roboteq::RoboteqCommand),
@@ -171,6 +175,8 @@ fn run(cli: Cli) -> Result<(), Box<dyn std::error::Error>> {
             Ok(())
         }
         Some(Command::Log(LogCommand::Info { file, json })) => log_info(&file, json),
+        Some(Command::Robot(a)) => launch::robot(&a, cli.config.as_deref()),
+        Some(Command::CameraNode(a)) => launch::camera_node(&a, &cfg),
         Some(Command::Experiment(a)) => experiment::run(&a).map_err(Into::into),
         Some(Command::Roboteq(c)) => roboteq::run(&c, &cfg).map_err(Into::into),
         Some(Command::RoboteqEmulator(a)) => roboteq::emulator(&a).map_err(Into::into),

@@ -226,3 +226,90 @@ fn roboteq_node_on_the_bus() {
     assert!(st.success(), "{st:?}");
     assert_eq!(host.with_model(|m| (m.command(0), m.command(1))), (0, 0));
 }
+
+/// `rowpilot robot` against the emulated controller, with rendered images as the camera: the real robot's
+/// processes (camera, motor, vision, filter, controller) drive the wheels; Ctrl-C stops everything and the
+/// wheels are left commanded to zero. A bad camera source is a clear error.
+#[test]
+fn robot_mode_drives_through_the_emulator() {
+    let dir = tempfile::tempdir().unwrap();
+    // Camera frames: the carrot field seen from the row, rendered by the simulator.
+    let frames = dir.path().join("frames");
+    std::fs::create_dir_all(&frames).unwrap();
+    let field = rowpilot_sim::FieldSpec::preset("carrot").unwrap();
+    for (k, x) in [2.0, 2.3, 2.6].iter().enumerate() {
+        let mut sim = rowpilot_sim::Sim::with_options(
+            rowpilot_sim::load_robot("dogmatix").unwrap(),
+            &field,
+            1,
+            rowpilot_sim::SimOptions::default(),
+            Some(rowpilot_core::Pose2::new(*x, 0.0, 0.0)),
+        )
+        .unwrap();
+        sim.step(rowpilot_sim::WheelCommand::default(), 0.2);
+        let mut img = sim.image_buffer();
+        sim.render(&mut img);
+        let (w, h) = sim.image_size();
+        image::RgbImage::from_raw(w as u32, h as u32, img)
+            .unwrap()
+            .save(frames.join(format!("{k}.png")))
+            .unwrap();
+    }
+    let link = dir.path().join("rq");
+    let host =
+        EmulatorHost::start(Mdc2230::new(EmulatorConfig::default()), Some(&link), 11).unwrap();
+    let ns = format!("robot_{}", std::process::id());
+    let mut robot = Kill(
+        Command::new(ROWPILOT)
+            .args([
+                "robot",
+                "--camera",
+                frames.to_str().unwrap(),
+                "--port",
+                link.to_str().unwrap(),
+                "--ns",
+                &ns,
+            ])
+            .stdout(Stdio::null())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap(),
+    );
+    let t0 = Instant::now();
+    while host.with_model(|m| m.rpm(0)) < 50.0 {
+        assert!(
+            t0.elapsed() < Duration::from_secs(20),
+            "the robot never drove"
+        );
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    let moving = host.with_model(|m| {
+        m.log()
+            .filter(|l| l.line.starts_with("!G") && !l.line.ends_with(" 0"))
+            .count()
+    });
+    assert!(moving > 5);
+    unsafe { libc::kill(robot.0.id() as i32, libc::SIGINT) };
+    let st = robot.0.wait().unwrap();
+    assert!(st.success(), "{st:?}");
+    std::thread::sleep(Duration::from_millis(200));
+    assert_eq!(
+        host.with_model(|m| (m.command(0), m.command(1))),
+        (0, 0),
+        "wheels left at zero"
+    );
+
+    let o = Command::new(ROWPILOT)
+        .args([
+            "robot",
+            "--camera",
+            "/dev/video0",
+            "--port",
+            link.to_str().unwrap(),
+        ])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(err.contains("V4L2 capture is not built yet"), "{err}");
+}

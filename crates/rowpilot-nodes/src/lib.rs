@@ -6,9 +6,11 @@
 //! * [`replay`]: record == replay on a recording's frames and odometry.
 //! * [`bus_nodes`]: the same nodes as separate processes over iceoryx2, led by the simulator node.
 //! * [`experiments`]: the thesis's chapter-6 experiments and the paper's comparison, reproduced.
+//! * [`camera`]: camera sources (image folder, MCAP) published as the real robot's camera node.
 //! * [`roboteq_node`]: the motor node of the real robot (Roboteq MDC2230), with command arbitration.
 
 pub mod bus_nodes;
+pub mod camera;
 pub mod experiments;
 pub mod nodes;
 pub mod replay;

@@ -200,14 +200,11 @@ impl<C: Connector> RoboteqNode<C> {
     }
 }
 
-/// CLOCK_MONOTONIC as a `Duration`: the clock every real-robot node stamps with, so stamps from
-/// different processes compare.
+/// CLOCK_MONOTONIC as a `Duration`: the clock every real-robot node stamps with, so stamps from different
+/// processes (camera images, odometry) compare.
 pub fn monotonic_now() -> Duration {
-    use std::sync::OnceLock;
-    static T0: OnceLock<std::time::Instant> = OnceLock::new();
-    // Instant is CLOCK_MONOTONIC on Linux; offsets between processes are not needed by the
-    // motor node (its outputs are stamped by itself), only monotonicity.
-    T0.get_or_init(std::time::Instant::now).elapsed()
+    use rowpilot_core::time::{Clock, SystemClock};
+    Duration::from_nanos(SystemClock.now().as_ns())
 }
 
 /// Run the motor node on the bus until Ctrl-C (the bus's shutdown): subscribes to the wheel
