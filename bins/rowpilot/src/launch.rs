@@ -194,6 +194,9 @@ pub struct RobotArgs {
     /// Bus namespace (default: robot-<pid>).
     #[arg(long)]
     pub ns: Option<String>,
+    /// Dead-man: stop the wheels when the operator's safety heartbeat is older than this (s).
+    #[arg(long)]
+    pub deadman: Option<f64>,
 }
 
 /// `rowpilot camera-node`.

@@ -81,6 +81,9 @@ pub struct NodeArgs {
     /// Bus namespace (default: ROWPILOT_NS, then the configuration).
     #[arg(long)]
     pub ns: Option<String>,
+    /// Dead-man: stop the wheels when the operator's safety heartbeat (`safety/estop`) is older than this (s).
+    #[arg(long)]
+    pub deadman: Option<f64>,
 }
 
 fn driver(port: &PathBuf, cfg: &SystemConfig) -> Driver<SerialConnector> {
@@ -332,7 +335,14 @@ pub fn node(a: &NodeArgs, cfg: &SystemConfig) -> Result<(), String> {
     install_signals();
     let model = rowpilot_sim::load_robot(&a.robot).map_err(|e| e.to_string())?;
     let g = model.geometry();
-    let mut node = rowpilot_nodes::roboteq_node::RoboteqNode::new(
+    if let Some(d) = a.deadman
+        && !(d.is_finite() && d > 0.0)
+    {
+        return Err(format!(
+            "--deadman {d}: must be a positive number of seconds"
+        ));
+    }
+    let mut node = rowpilot_nodes::roboteq_node::RoboteqNode::with_deadman(
         cfg.roboteq.driver_config(),
         SerialConnector::new(&a.port),
         rowpilot_estimation::DiffDrive {
@@ -340,6 +350,7 @@ pub fn node(a: &NodeArgs, cfg: &SystemConfig) -> Result<(), String> {
             track_m: g.track_m,
         },
         rowpilot_control::wheels::WheelLimits::default(),
+        a.deadman,
     );
     let ns =
         a.ns.clone()

@@ -136,6 +136,9 @@ fn sources<S: Service + 'static>(bus: &Bus<S>) -> Result<Vec<Box<dyn Source<S>>>
         nothing,
     )?);
     v.push(json::<S, VelocityCommand>(bus, &TELEOP, nothing)?);
+    v.push(json::<S, rowpilot_msgs::SafetyCommand>(
+        bus, &SAFETY, nothing,
+    )?);
     v.push(json::<S, WheelSpeeds>(bus, &WHEEL_COMMANDS, nothing)?);
     v.push(json::<S, WheelSpeeds>(bus, &WHEEL_SPEEDS, nothing)?);
     v.push(json::<S, WheelOdometry>(bus, &ODOMETRY, odom_tf)?);

@@ -212,6 +212,18 @@ wire_struct! {
 }
 
 wire_struct! {
+    /// The operator's e-stop and reset (a remote, a button): published as a heartbeat (≥ 5 Hz).
+    SafetyCommand = "rowpilot.msgs.SafetyCommand.v1", size 16, {
+        /// Time (ns).
+        stamp_ns: u64,
+        /// 1 while the e-stop is pressed.
+        estop: u32,
+        /// 1 to request an operator reset of a latched e-stop (only honoured with `estop` = 0).
+        reset: u32,
+    }
+}
+
+wire_struct! {
     /// Wheel angular speeds (thesis 4.5–4.6), commanded or measured.
     WheelSpeeds = "rowpilot.msgs.WheelSpeeds.v1", size 24, {
         /// Time (ns).
@@ -360,6 +372,7 @@ pub fn all_wire_types() -> Vec<(&'static str, String)> {
         (RowPose::TYPE_NAME, RowPose::json_schema()),
         (RowEstimate::TYPE_NAME, RowEstimate::json_schema()),
         (VelocityCommand::TYPE_NAME, VelocityCommand::json_schema()),
+        (SafetyCommand::TYPE_NAME, SafetyCommand::json_schema()),
         (WheelSpeeds::TYPE_NAME, WheelSpeeds::json_schema()),
         (WheelOdometry::TYPE_NAME, WheelOdometry::json_schema()),
         (Imu::TYPE_NAME, Imu::json_schema()),

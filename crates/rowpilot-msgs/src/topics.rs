@@ -81,7 +81,7 @@ const fn topic<T: WireType>(name: &'static str, qos: Qos) -> Topic {
 
 use crate::{
     ClockTick, GroundTruth, ImageHeader, Imu, MotorStatus, NavState, RowEstimate, RowPose,
-    StepDone, VelocityCommand, WheelOdometry, WheelSpeeds,
+    SafetyCommand, StepDone, VelocityCommand, WheelOdometry, WheelSpeeds,
 };
 
 /// Camera images (`[u8]` payload, [`ImageHeader`] user header).
@@ -94,6 +94,8 @@ pub const ROW_ESTIMATE: Topic = topic::<RowEstimate>("row/kalman/pose", CONTROL_
 pub const CONTROLLER_INPUTS: Topic = topic::<VelocityCommand>("controller_inputs", CONTROL_QOS);
 /// Teleoperation override.
 pub const TELEOP: Topic = topic::<VelocityCommand>("teleop/cmd_vel", CONTROL_QOS);
+/// The operator's e-stop and reset, a heartbeat.
+pub const SAFETY: Topic = topic::<SafetyCommand>("safety/estop", CONTROL_QOS);
 /// Wheel speed commands to the motor driver.
 pub const WHEEL_COMMANDS: Topic = topic::<WheelSpeeds>("wheels/command", CONTROL_QOS);
 /// Measured wheel speeds.
@@ -120,6 +122,7 @@ pub const ALL: &[Topic] = &[
     ROW_ESTIMATE,
     CONTROLLER_INPUTS,
     TELEOP,
+    SAFETY,
     WHEEL_COMMANDS,
     WHEEL_SPEEDS,
     ODOMETRY,

@@ -11,11 +11,11 @@
 //! [`RoboteqNode`] is the deterministic part (the caller owns the clock and the port);
 //! [`run_roboteq_node`] is its loop on rowpilot-bus.
 
-use rowpilot_control::mux::{CommandMux, MuxInput, MuxOutput};
+use rowpilot_control::mux::{CommandMux, MuxInput, MuxLock, MuxOutput};
 use rowpilot_control::wheels::{WheelLimits, twist_from_wheels, wheels_from_twist};
 use rowpilot_core::{Frame, Pose2};
 use rowpilot_estimation::{DiffDrive, Odometry, OdometryConfig};
-use rowpilot_msgs::{MotorStatus, VelocityCommand, WheelOdometry, WheelSpeeds};
+use rowpilot_msgs::{MotorStatus, SafetyCommand, VelocityCommand, WheelOdometry, WheelSpeeds};
 use rowpilot_roboteq::{Connector, Driver, DriverConfig, LinkState, Status};
 use std::time::Duration;
 
@@ -55,6 +55,18 @@ impl<C: Connector> RoboteqNode<C> {
     /// A node for a robot with `drive` geometry; counts per wheel revolution come from the
     /// driver's motor scale.
     pub fn new(driver: DriverConfig, connector: C, drive: DiffDrive, limits: WheelLimits) -> Self {
+        Self::with_deadman(driver, connector, drive, limits, None)
+    }
+
+    /// As [`RoboteqNode::new`], and with a dead-man heartbeat: when the operator's safety messages stop for
+    /// `deadman_s`, every input is blocked and the wheels are commanded to zero (R20's heartbeat lock).
+    pub fn with_deadman(
+        driver: DriverConfig,
+        connector: C,
+        drive: DiffDrive,
+        limits: WheelLimits,
+        deadman_s: Option<f64>,
+    ) -> Self {
         let counts_per_rev = std::f64::consts::TAU / driver.left.scale.rad_per_count().abs();
         let odom = Odometry::new(
             OdometryConfig {
@@ -75,9 +87,16 @@ impl<C: Connector> RoboteqNode<C> {
                     timeout_s: 0.3,
                 },
             ],
-            &[],
+            match deadman_s {
+                Some(t) => vec![MuxLock {
+                    priority: 255,
+                    timeout_s: t.max(0.01),
+                }],
+                None => vec![],
+            }
+            .as_slice(),
         )
-        .expect("two inputs with valid timeouts");
+        .expect("two inputs and a lock with valid timeouts");
         RoboteqNode {
             driver: Driver::new(driver, connector),
             mux,
@@ -119,6 +138,17 @@ impl<C: Connector> RoboteqNode<C> {
             .input(TELEOP_INPUT, v.u_mps, v.omega_radps, now.as_secs_f64());
     }
 
+    /// The operator's safety message arrived: the e-stop input (`!EX` at once), an operator reset (`!MG`,
+    /// only with the e-stop released), and the dead-man heartbeat.
+    pub fn on_safety(&mut self, m: &SafetyCommand, now: Duration) {
+        let pressed = m.estop != 0;
+        self.driver.set_estop(pressed);
+        self.mux.lock(0, pressed, now.as_secs_f64());
+        if m.reset != 0 && !pressed {
+            self.driver.operator_reset();
+        }
+    }
+
     /// One step at `now` (monotonic; stamps of the outputs are `now` in ns).
     pub fn spin(&mut self, now: Duration) -> RoboteqOutputs {
         let dt = self
@@ -128,16 +158,32 @@ impl<C: Connector> RoboteqNode<C> {
         self.last_spin = Some(now);
         let t_s = now.as_secs_f64();
         let out = self.mux.output(t_s);
-        if let Some((u, om)) = out.twist() {
-            let req = wheels_from_twist(self.drive.wheel_radius_m, self.drive.track_m, u, om);
-            let w = self.limits.apply(req, self.last_wheels, dt);
-            self.last_wheels = w;
-            // Aged from the winning input's arrival, so the driver's 300 ms rule counts from there.
-            let stamp = match out {
-                MuxOutput::Command { stamp_s, .. } => Duration::from_secs_f64(stamp_s.max(0.0)),
-                _ => now,
-            };
-            self.driver.set_command(w.0, w.1, stamp);
+        match out {
+            // A lock (dead-man lost, operator pause) is a safety stop: zero at once, the controller's own
+            // deceleration (MDEC) ramps the motors, not the wheel limits.
+            MuxOutput::Locked { .. } => {
+                self.last_wheels = (0.0, 0.0);
+                self.driver.set_command(0.0, 0.0, now);
+            }
+            MuxOutput::Command {
+                u_mps,
+                omega_rad_s,
+                stamp_s,
+                ..
+            } => {
+                let req = wheels_from_twist(
+                    self.drive.wheel_radius_m,
+                    self.drive.track_m,
+                    u_mps,
+                    omega_rad_s,
+                );
+                let w = self.limits.apply(req, self.last_wheels, dt);
+                self.last_wheels = w;
+                // Aged from the winning input's arrival, so the driver's 300 ms rule counts from there.
+                self.driver
+                    .set_command(w.0, w.1, Duration::from_secs_f64(stamp_s.max(0.0)));
+            }
+            MuxOutput::Idle => {}
         }
         let status = self.driver.spin(now);
         // The wheels are being stopped (stale input, link down, fault): ramp up from zero later.
@@ -215,13 +261,16 @@ pub fn run_roboteq_node<C: Connector>(
     bus_config: &rowpilot_bus::BusConfig,
     stop: &dyn Fn() -> bool,
 ) -> Result<(), rowpilot_bus::BusError> {
-    use rowpilot_msgs::topics::{MOTOR_STATUS, ODOMETRY, TELEOP, WHEEL_COMMANDS, WHEEL_SPEEDS};
+    use rowpilot_msgs::topics::{
+        MOTOR_STATUS, ODOMETRY, SAFETY, TELEOP, WHEEL_COMMANDS, WHEEL_SPEEDS,
+    };
     let bus = rowpilot_bus::Bus::<rowpilot_bus::Ipc>::new(&rowpilot_bus::BusConfig {
         node_name: "roboteq".into(),
         namespace: bus_config.namespace.clone(),
     })?;
     let cmds = bus.subscriber::<WheelSpeeds>(&WHEEL_COMMANDS)?;
     let teleop = bus.subscriber::<VelocityCommand>(&TELEOP)?;
+    let safety = bus.subscriber::<SafetyCommand>(&SAFETY)?;
     let speeds = bus.publisher::<WheelSpeeds>(&WHEEL_SPEEDS)?;
     let odom = bus.publisher::<WheelOdometry>(&ODOMETRY)?;
     let status = bus.publisher::<MotorStatus>(&MOTOR_STATUS)?;
@@ -233,6 +282,9 @@ pub fn run_roboteq_node<C: Connector>(
         }
         while let Some(v) = teleop.take()? {
             node.on_teleop(&v, now);
+        }
+        while let Some(m) = safety.take()? {
+            node.on_safety(&m, now);
         }
         let out = node.spin(now);
         if let Some(w) = out.wheel_speeds {
