@@ -8,6 +8,8 @@
 //!
 //! Both take d and θ from [`crate::line_error`] and return ω_r (rad/s); non-finite input gives 0.
 
+use rowpilot_core::{Line2, Pose2};
+
 /// Gains of (3.11).
 #[derive(Clone, Copy, Debug, PartialEq, serde::Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -99,6 +101,40 @@ impl MorroController {
         let w = -self.k1 * u_mps * d_m * sinc - self.k2 * u_mps.abs() * theta_rad;
         if w.is_finite() { w } else { 0.0 }
     }
+}
+
+/// The row controller (3.11) on the kinematic model (3.1) with ω = ω_r (the thesis's 6.1 assumption): from
+/// `start` towards `row` at forward speed `u` for `seconds`, integrated by exact arcs every `dt`; returns
+/// (pose, d, θ) at every step. Used by the Fig. 6.1/6.2 tests and `rowpilot experiment 6.1`.
+pub fn simulate_kinematic(
+    controller: &RowController,
+    start: Pose2,
+    row: &Line2,
+    u: f64,
+    seconds: f64,
+    dt: f64,
+) -> Vec<(Pose2, f64, f64)> {
+    let mut p = start;
+    let mut out = vec![];
+    for _ in 0..(seconds / dt) as usize {
+        let Some((d, t)) = crate::line_error(row, &p) else {
+            break;
+        };
+        out.push((p, d, t));
+        let dth = controller.omega(d, t, u) * dt;
+        let (a, b) = if dth.abs() < 1e-9 {
+            (1.0, 0.0)
+        } else {
+            (dth.sin() / dth, (1.0 - dth.cos()) / dth)
+        };
+        let (s, co) = p.yaw.sin_cos();
+        p = Pose2::new(
+            p.x + u * dt * (a * co - b * s),
+            p.y + u * dt * (a * s + b * co),
+            p.yaw + dth,
+        );
+    }
+    out
 }
 
 #[cfg(test)]

@@ -1,7 +1,7 @@
 //! The thesis's claims for the row controller (6.1, Figs. 6.1–6.2) on the kinematic model (3.1), ω = ω_r.
 
 use proptest::prelude::*;
-use rowpilot_control::{RowController, line_error};
+use rowpilot_control::RowController;
 use rowpilot_core::{Line2, Pose2};
 
 /// Integrate (3.2) with (3.11) by RK4: state (d, θ).
@@ -19,29 +19,14 @@ fn rk4(c: &RowController, d: f64, t: f64, u: f64, dt: f64) -> (f64, f64) {
 
 /// Drive the unicycle (3.1) in the plane from `start` towards `row`, returning (x, y, ψ, θ) samples.
 fn drive(start: Pose2, row: Line2, u: f64, seconds: f64) -> Vec<(Pose2, f64, f64)> {
-    let c = RowController::default();
-    let dt = 0.01;
-    let mut p = start;
-    let mut out = vec![];
-    for _ in 0..(seconds / dt) as usize {
-        let (d, t) = line_error(&row, &p).unwrap();
-        out.push((p, d, t));
-        let w = c.omega(d, t, u);
-        // Exact arc for the step.
-        let dth = w * dt;
-        let (a, b) = if dth.abs() < 1e-9 {
-            (1.0, 0.0)
-        } else {
-            (dth.sin() / dth, (1.0 - dth.cos()) / dth)
-        };
-        let (s, co) = p.yaw.sin_cos();
-        p = Pose2::new(
-            p.x + u * dt * (a * co - b * s),
-            p.y + u * dt * (a * s + b * co),
-            p.yaw + dth,
-        );
-    }
-    out
+    rowpilot_control::row::simulate_kinematic(
+        &RowController::default(),
+        start,
+        &row,
+        u,
+        seconds,
+        0.01,
+    )
 }
 
 #[test]

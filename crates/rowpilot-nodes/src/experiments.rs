@@ -19,7 +19,6 @@ use rowpilot_control::wheels::{WheelLimits, wheels_from_twist};
 use rowpilot_control::{RowController, line_error};
 use rowpilot_core::{Line2, Pose2};
 use rowpilot_estimation::RowFilterConfig;
-use rowpilot_sim::field::{BandSpec, LightingSpec, SoilSpec, WeedSpec};
 use rowpilot_sim::{FieldSpec, Sim, SimOptions, WheelCommand, load_robot};
 
 /// Every experiment, in order.
@@ -131,64 +130,25 @@ fn approach_metrics(trace: &[[f64; 6]]) -> (f64, f64, f64) {
 }
 
 fn kinematic_run(start: Pose2, row: Line2, u: f64, seconds: f64) -> Vec<[f64; 6]> {
-    let c = RowController::default();
     let dt = 0.01;
-    let mut p = start;
-    let mut out = vec![];
-    for k in 0..(seconds / dt) as usize {
-        let Some((d, t)) = line_error(&row, &p) else {
-            break;
-        };
-        if k % 5 == 0 {
-            out.push([k as f64 * dt, p.x, p.y, p.yaw, d, t]);
-        }
-        let w = c.omega(d, t, u);
-        let dth = w * dt;
-        let (a, b) = if dth.abs() < 1e-9 {
-            (1.0, 0.0)
-        } else {
-            (dth.sin() / dth, (1.0 - dth.cos()) / dth)
-        };
-        let (s, co) = p.yaw.sin_cos();
-        p = Pose2::new(
-            p.x + u * dt * (a * co - b * s),
-            p.y + u * dt * (a * s + b * co),
-            p.yaw + dth,
-        );
-    }
-    out
+    rowpilot_control::row::simulate_kinematic(
+        &RowController::default(),
+        start,
+        &row,
+        u,
+        seconds,
+        dt,
+    )
+    .iter()
+    .enumerate()
+    .step_by(5)
+    .map(|(k, (p, d, t))| [k as f64 * dt, p.x, p.y, p.yaw, *d, *t])
+    .collect()
 }
 
 /// An empty field with one green line along y = 0 (the thesis's 6.2 set-up), no sun.
 pub fn green_line_field() -> FieldSpec {
-    FieldSpec {
-        name: "green-line".into(),
-        beds: 1,
-        rows_per_bed: 1,
-        row_length_m: 40.0,
-        headland_m: 8.0,
-        weeds: WeedSpec {
-            per_m2: 0.0,
-            ..Default::default()
-        },
-        soil: SoilSpec {
-            color: [120, 110, 100],
-            texture: 0.05,
-            stones_per_m2: 0.0,
-            tyre_tracks: false,
-        },
-        lighting: LightingSpec {
-            sun: false,
-            ..Default::default()
-        },
-        bands: BandSpec {
-            enabled: true,
-            width_m: 0.05,
-            stripe_m: 1.0,
-            colors: [[40, 200, 40], [40, 200, 40]],
-        },
-        ..FieldSpec::default()
-    }
+    FieldSpec::green_line()
 }
 
 fn sim_err(e: impl std::fmt::Display) -> RunError {

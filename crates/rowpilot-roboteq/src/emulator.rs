@@ -524,6 +524,17 @@ impl Mdc2230 {
         }
     }
 
+    /// A reply of three values (`?V`, `?T`): all of them, or the one asked for (1–3).
+    fn three(&mut self, name: Name, a: &[i64], all: [i64; 3]) -> bool {
+        let v = match a {
+            [] => Values::from_slice(&all),
+            [e] if (1..=3).contains(e) => Values::from_slice(&[all[*e as usize - 1]]),
+            _ => return false,
+        };
+        self.reply(Reply::Values(name, v));
+        true
+    }
+
     fn query(&mut self, name: Name, a: &[i64]) -> bool {
         match name.as_str() {
             "A" => self.per_channel(name, a, |m, i| m.amps_x10(i)),
@@ -537,38 +548,9 @@ impl Mdc2230 {
             "BA" => self.per_channel(name, a, |m, i| m.amps_x10(i) / 2),
             "V" => {
                 let all = [135, (self.cfg.battery_v * 10.0).round() as i64, 4730];
-                match a {
-                    [] => {
-                        self.reply(Reply::Values(name, Values::from_slice(&all)));
-                        true
-                    }
-                    [e] if (1..=3).contains(e) => {
-                        self.reply(Reply::Values(
-                            name,
-                            Values::from_slice(&[all[*e as usize - 1]]),
-                        ));
-                        true
-                    }
-                    _ => false,
-                }
+                self.three(name, a, all)
             }
-            "T" => {
-                let all = [35, 31, 32];
-                match a {
-                    [] => {
-                        self.reply(Reply::Values(name, Values::from_slice(&all)));
-                        true
-                    }
-                    [e] if (1..=3).contains(e) => {
-                        self.reply(Reply::Values(
-                            name,
-                            Values::from_slice(&[all[*e as usize - 1]]),
-                        ));
-                        true
-                    }
-                    _ => false,
-                }
-            }
+            "T" => self.three(name, a, [35, 31, 32]),
             "FF" if a.is_empty() => {
                 let v = self.fault_flags() as i64;
                 self.reply(Reply::Values(name, Values::from_slice(&[v])));

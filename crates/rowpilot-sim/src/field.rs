@@ -243,6 +243,39 @@ impl rowpilot_config::Validate for FieldSpec {
 pub const PRESETS: [&str; 5] = ["carrot", "lab", "tiny", "weedy", "curved"];
 
 impl FieldSpec {
+    /// The thesis's 6.2 test field: one bright green line along y = 0 on plain soil, no weeds, stones, tyre
+    /// tracks or sun (Table 6.1, Fig. 6.4).
+    pub fn green_line() -> Self {
+        FieldSpec {
+            name: "green-line".into(),
+            beds: 1,
+            rows_per_bed: 1,
+            row_length_m: 40.0,
+            headland_m: 8.0,
+            weeds: WeedSpec {
+                per_m2: 0.0,
+                ..Default::default()
+            },
+            soil: SoilSpec {
+                color: [120, 110, 100],
+                texture: 0.05,
+                stones_per_m2: 0.0,
+                tyre_tracks: false,
+            },
+            lighting: LightingSpec {
+                sun: false,
+                ..Default::default()
+            },
+            bands: BandSpec {
+                enabled: true,
+                width_m: 0.05,
+                stripe_m: 1.0,
+                colors: [[40, 200, 40], [40, 200, 40]],
+            },
+            ..FieldSpec::default()
+        }
+    }
+
     /// A preset by name.
     pub fn preset(name: &str) -> Result<Self, FieldError> {
         let base = FieldSpec::default();

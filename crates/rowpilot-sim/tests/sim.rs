@@ -2,7 +2,6 @@
 //! shipped field files, sensors.
 
 use rowpilot_core::Pose2;
-use rowpilot_sim::field::{BandSpec, LightingSpec, SoilSpec, WeedSpec};
 use rowpilot_sim::{FieldSpec, Sim, SimOptions, WheelCommand, load_robot};
 use std::path::Path;
 
@@ -48,33 +47,11 @@ fn same_seed_gives_bit_identical_trajectories_and_images() {
 
 /// A field with one straight green line along y = 0 on a plain floor.
 fn green_line() -> FieldSpec {
+    // The thesis's 6.2 field, 30 m long as this test always used.
     FieldSpec {
-        name: "green-line".into(),
-        beds: 1,
-        rows_per_bed: 1,
         row_length_m: 30.0,
         headland_m: 6.0,
-        weeds: WeedSpec {
-            per_m2: 0.0,
-            ..Default::default()
-        },
-        soil: SoilSpec {
-            color: [120, 110, 100],
-            texture: 0.05,
-            stones_per_m2: 0.0,
-            tyre_tracks: false,
-        },
-        lighting: LightingSpec {
-            sun: false,
-            ..Default::default()
-        },
-        bands: BandSpec {
-            enabled: true,
-            width_m: 0.05,
-            stripe_m: 1.0,
-            colors: [[40, 200, 40], [40, 200, 40]],
-        },
-        ..FieldSpec::default()
+        ..FieldSpec::green_line()
     }
 }
 
