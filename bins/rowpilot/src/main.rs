@@ -47,7 +47,7 @@ enum Command {
     Sim(simrun::SimArgs),
     /// Run the system as separate processes over iceoryx2: the four nodes and the simulator.
     Launch {
-        /// With the simulator (the real robot's launch is `rowpilot robot`, not built yet).
+        /// With the simulator (the real robot's processes are `rowpilot robot`).
         #[arg(long, required = true)]
         sim: bool,
         #[command(flatten)]
