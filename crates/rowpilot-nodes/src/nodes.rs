@@ -290,18 +290,27 @@ impl OdometryNode {
         if self.last_ns.is_none_or(|l| w.stamp_ns > l) {
             self.last_ns = Some(w.stamp_ns);
         }
-        let p = self.odom.pose();
-        WheelOdometry {
-            stamp_ns: w.stamp_ns,
-            x_m: p.x,
-            y_m: p.y,
-            yaw_rad: p.yaw,
-            u_mps: twist.u_mps,
-            omega_radps: twist.omega_rad_s,
-            distance_m: self.odom.distance_m(),
-            frame: Frame::Odom.code(),
-            child_frame: Frame::BaseLink.code(),
-        }
+        odometry_message(w.stamp_ns, &self.odom, twist)
+    }
+}
+
+/// The odometry message of `odom`'s current pose and distance with the body velocities `twist`.
+pub fn odometry_message(
+    stamp_ns: u64,
+    odom: &Odometry,
+    twist: rowpilot_estimation::Twist,
+) -> WheelOdometry {
+    let p = odom.pose();
+    WheelOdometry {
+        stamp_ns,
+        x_m: p.x,
+        y_m: p.y,
+        yaw_rad: p.yaw,
+        u_mps: twist.u_mps,
+        omega_radps: twist.omega_rad_s,
+        distance_m: odom.distance_m(),
+        frame: Frame::Odom.code(),
+        child_frame: Frame::BaseLink.code(),
     }
 }
 

@@ -13,7 +13,7 @@
 
 use rowpilot_control::mux::{CommandMux, MuxInput, MuxLock, MuxOutput};
 use rowpilot_control::wheels::{WheelLimits, twist_from_wheels, wheels_from_twist};
-use rowpilot_core::{Frame, Pose2};
+use rowpilot_core::Pose2;
 use rowpilot_estimation::{DiffDrive, Odometry, OdometryConfig};
 use rowpilot_msgs::{MotorStatus, SafetyCommand, VelocityCommand, WheelOdometry, WheelSpeeds};
 use rowpilot_roboteq::{Connector, Driver, DriverConfig, LinkState, Status};
@@ -215,18 +215,7 @@ impl<C: Connector> RoboteqNode<C> {
                 let _ = self.odom.step_counts(t.counts[0], t.counts[1], None, 1.0);
                 Default::default()
             };
-            let p = self.odom.pose();
-            odometry = Some(WheelOdometry {
-                stamp_ns,
-                x_m: p.x,
-                y_m: p.y,
-                yaw_rad: p.yaw,
-                u_mps: twist.u_mps,
-                omega_radps: twist.omega_rad_s,
-                distance_m: self.odom.distance_m(),
-                frame: Frame::Odom.code(),
-                child_frame: Frame::BaseLink.code(),
-            });
+            odometry = Some(crate::nodes::odometry_message(stamp_ns, &self.odom, twist));
         }
         let motor_status = MotorStatus {
             stamp_ns,
