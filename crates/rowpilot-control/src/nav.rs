@@ -370,19 +370,8 @@ impl Navigator {
 
     /// Advance by one step.
     pub fn step(&mut self, input: &NavInput) -> NavOutput {
-        let mut out = NavOutput {
-            u_mps: 0.0,
-            omega_rad_s: 0.0,
-            state: self.state,
-            reason: self.reason,
-            transition: None,
-            widen_fov: false,
-            reset_row_filter: false,
-            row_index: self.row_index,
-            turn_direction: self.next_turn,
-            distance_in_state_m: self.distance_in_state_m,
-            line_error: None,
-        };
+        // Zero speed in the current state unless the state below commands otherwise.
+        let mut out = self.hold(self.reason);
         if !(input.t_s.is_finite() && input.pose.is_finite()) {
             // Garbage in: no motion, no transition.
             return out;
