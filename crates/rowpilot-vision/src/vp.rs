@@ -10,13 +10,19 @@
 //!    `min_exg`) are plant evidence, weighted by how far above.
 //! 2. **Vanishing point.** For a candidate V every plant cell (x, y) below V is projected along the ray from V
 //!    to the bottom image row: x_b = V_x + (x − V_x)(Y − V_y)/(y − V_y). When V is right, the cells of one row
-//!    all land on the same x_b, so the weighted histogram of x_b is concentrated; the score is Σh² / Σw (a
-//!    wrong V smears every row). V is searched on a polar grid around the bottom centre (angle ψ from the
-//!    vertical, log-spaced distance r, so near-parallel rows with V far away are covered), then refined twice
-//!    on finer local grids. Each projected cell is weighted by (y − V_y)/(Y − V_y), the inverse of the
-//!    magnification of its position error, so the far field does not dominate.
-//! 3. **Rows.** The peaks of the smoothed x_b histogram are the rows; each is the line from V through
-//!    (x_b, Y). Rows are undirected by construction.
+//!    all land on the same x_b, and the rows land at a common spacing (parallel rows at equal spacing on the
+//!    ground meet the bottom row at equal spacing when the camera has no roll). The score is the strongest
+//!    Fourier component of the weighted x_b histogram, max over spacings s of |Σ h(x) e^{2πi x/s}| / Σw
+//!    (`VpScore::Periodicity`): a comb of rows scores high, a wrong V smears them; at the longest spacings it
+//!    measures how compact the whole pattern is. (`VpScore::Concentration`, Σh²/Σw, is the older score.) Far
+//!    cells weigh more (magnification (Y − V_y)/(y − V_y), square root, capped): near the bottom every V puts a
+//!    cell in the same place, so only the far cells tell the candidates apart. V is searched on a polar grid
+//!    around the bottom centre (angle ψ from the vertical, log-spaced distance r, so near-parallel rows with V
+//!    far away are covered), then refined three times on finer local grids.
+//! 3. **Rows.** The teeth of the best comb (the strongest component's spacing and phase), each moved to the
+//!    centroid of the histogram within a third of a spacing (`VpRows::Comb`; or the local maxima of the
+//!    smoothed histogram, `VpRows::Peaks`); each row is the line from V through (x_b, Y). Rows are undirected
+//!    by construction.
 //! 4. **Centre row.** Among rows whose lowest image point lies in the bottom quarter, the one crossing the
 //!    bottom row closest to the image centre (the row under the robot). It is refined by a weighted total least
 //!    squares fit of the plant cells in a band around it (the thesis's Method 2 idea, 5.5.1), so a slightly
@@ -64,6 +70,46 @@ pub struct VpConfig {
     pub band_frac: f64,
     /// The refined centre line is kept only within this angle of the model line (degrees).
     pub max_refine_deg: f64,
+    /// How a vanishing point is scored: `periodicity` (default) or `concentration`.
+    pub score: VpScore,
+    /// Far cells weigh more in the score: weight × min((Y − V_y)/(y − V_y), cap)^power. Their intercepts are
+    /// the ones that move with V; the near cells land in the same place whatever V is.
+    pub far_weight_power: f64,
+    /// Cap on the far-cell magnification factor.
+    pub far_weight_cap: f64,
+    /// Shortest row spacing at the bottom row tried by the periodicity score, as a fraction of the width.
+    pub spacing_min_frac: f64,
+    /// Longest row spacing tried, as a fraction of the width.
+    pub spacing_max_frac: f64,
+    /// Number of spacings tried (log-spaced).
+    pub spacing_steps: usize,
+    /// How the rows are read off the intercept histogram: `comb` (default) or `peaks`.
+    pub rows: VpRows,
+    /// Refine the centre row by a total-least-squares fit in a band around it.
+    pub refine_center: bool,
+}
+
+/// The vanishing-point score.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum VpScore {
+    /// Σh²/Σw of the intercept histogram (scale-corrected).
+    Concentration,
+    /// The strongest Fourier component |Σ h e^{2πi x/s}| / Σw over the row spacings s: rows at a common
+    /// spacing, and at long s the compactness of the whole pattern.
+    Periodicity,
+}
+
+/// How rows are read off the intercept histogram.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum VpRows {
+    /// Local maxima of the smoothed histogram above `peak_rel` of the highest.
+    Peaks,
+    /// The teeth of the best comb (spacing and phase of the strongest Fourier component), each moved to the
+    /// centroid of the histogram within a third of a spacing: a missing or weak row does not shift the others,
+    /// and weeds between rows do not make rows of their own.
+    Comb,
 }
 
 impl Default for VpConfig {
@@ -73,7 +119,7 @@ impl Default for VpConfig {
             min_exg: 10,
             max_cover: 0.8,
             max_weight: 10.0,
-            top_skip: 0.3,
+            top_skip: 0.1,
             psi_max_deg: 60.0,
             vp_max_y: 0.2,
             psi_steps: 31,
@@ -84,6 +130,14 @@ impl Default for VpConfig {
             peak_rel: 0.3,
             band_frac: 0.3,
             max_refine_deg: 4.0,
+            score: VpScore::Periodicity,
+            far_weight_power: 0.5,
+            far_weight_cap: 5.0,
+            spacing_min_frac: 40.0 / 512.0,
+            spacing_max_frac: 500.0 / 512.0,
+            spacing_steps: 40,
+            rows: VpRows::Comb,
+            refine_center: true,
         }
     }
 }
@@ -119,6 +173,73 @@ pub struct VpDetector {
     smooth: Vec<f32>,
     peaks: Vec<(f64, f32)>,
     gaps: Vec<f64>,
+    /// cos/sin of 2π·x/s for every bin position x and spacing s (row-major by spacing), and the spacings.
+    table: FourierTable,
+}
+
+#[derive(Clone, Debug, Default)]
+struct FourierTable {
+    key: (usize, u64, u64, usize, u64, u64),
+    spacing: Vec<f32>,
+    cos: Vec<f32>,
+    sin: Vec<f32>,
+}
+
+impl FourierTable {
+    fn prepare(&mut self, fr: &Frame, cfg: &VpConfig) {
+        let n = cfg.spacing_steps.max(1);
+        let (s0, s1) = (cfg.spacing_min_frac * fr.w, cfg.spacing_max_frac * fr.w);
+        let key = (
+            fr.nbins,
+            fr.bin.to_bits(),
+            fr.xmin.to_bits(),
+            n,
+            s0.to_bits(),
+            s1.to_bits(),
+        );
+        if key == self.key && !self.spacing.is_empty() {
+            return;
+        }
+        self.key = key;
+        self.spacing.clear();
+        self.cos.clear();
+        self.sin.clear();
+        for k in 0..n {
+            let s = if n == 1 {
+                s0
+            } else {
+                (s0.ln() + (s1.ln() - s0.ln()) * k as f64 / (n - 1) as f64).exp()
+            };
+            self.spacing.push(s as f32);
+            for i in 0..fr.nbins {
+                let x = fr.xmin + i as f64 * fr.bin;
+                let a = std::f64::consts::TAU * x / s;
+                self.cos.push(a.cos() as f32);
+                self.sin.push(a.sin() as f32);
+            }
+        }
+    }
+
+    /// The strongest component of `hist` over bins `lo..hi`: (|Z|, spacing index, phase).
+    fn strongest(&self, hist: &[f32], lo: usize, hi: usize) -> (f32, usize, f32) {
+        let n = hist.len();
+        let mut best = (0.0f32, 0usize, 0.0f32);
+        for k in 0..self.spacing.len() {
+            let c = &self.cos[k * n + lo..k * n + hi];
+            let sn = &self.sin[k * n + lo..k * n + hi];
+            let h = &hist[lo..hi];
+            let (mut re, mut im) = (0.0f32, 0.0f32);
+            for i in 0..h.len() {
+                re += h[i] * c[i];
+                im += h[i] * sn[i];
+            }
+            let z2 = re * re + im * im;
+            if z2 > best.0 {
+                best = (z2, k, im.atan2(re));
+            }
+        }
+        (best.0.sqrt(), best.1, best.2)
+    }
 }
 
 struct Frame {
@@ -173,6 +294,7 @@ impl VpDetector {
             return;
         }
         let fr = Frame::new(w, h, self.config.bin_frac);
+        self.table.prepare(&fr, &self.config);
         let total: f32 = self.cells.iter().map(|c| c.w).sum();
 
         // Coarse polar grid, then two local refinements.
@@ -218,7 +340,10 @@ impl VpDetector {
         }
         let vp = vp_of(&fr, best.1, best.2.exp());
         self.score(&fr, vp, total);
-        self.find_peaks(&fr);
+        match self.config.rows {
+            VpRows::Peaks => self.find_peaks(&fr),
+            VpRows::Comb => self.comb_rows(&fr),
+        }
         if self.peaks.is_empty() {
             return;
         }
@@ -234,7 +359,13 @@ impl VpDetector {
             .map(|&(xb, _)| xb)
             .filter(|&xb| lowest_y(&fr, vp, xb) >= 0.75 * fr.h - 1.0)
             .min_by(|a, b| (a - xc).abs().total_cmp(&(b - xc).abs()));
-        out.center = center_xb.map(|xb| self.refine(&fr, vp, xb, spacing));
+        out.center = center_xb.map(|xb| {
+            if self.config.refine_center {
+                self.refine(&fr, vp, xb, spacing)
+            } else {
+                row_segment(&fr, vp, xb)
+            }
+        });
         out.vanishing_point = Some(vp);
         out.quality = (best.0 as f64).clamp(0.0, 1.0);
     }
@@ -245,6 +376,7 @@ impl VpDetector {
         let cell = (w.min(h) / self.config.cells_across.max(1)).max(1);
         self.plant_cells(img, cell);
         let fr = Frame::new(w, h, self.config.bin_frac);
+        self.table.prepare(&fr, &self.config);
         let total: f32 = self.cells.iter().map(|c| c.w).sum();
         self.score(&fr, vp, total)
     }
@@ -280,7 +412,7 @@ impl VpDetector {
         }
     }
 
-    /// Fills `hist` with the weighted bottom-row intercepts for V and returns Σh²/Σw of the smoothed histogram.
+    /// Fills `hist` with the weighted bottom-row intercepts for V and returns its score (`VpScore`).
     fn score(&mut self, fr: &Frame, vp: [f64; 2], total: f32) -> f32 {
         self.hist.clear();
         self.hist.resize(fr.nbins, 0.0);
@@ -290,6 +422,9 @@ impl VpDetector {
         let inv_bin = 1.0 / fr.bin as f32;
         let xmin = fr.xmin as f32;
         let eps = 0.02 * span;
+        let cap = self.config.far_weight_cap.max(1.0) as f32;
+        let power = self.config.far_weight_power as f32;
+        let (mut lo, mut hi) = (fr.nbins, 0usize);
         for c in &self.cells {
             let dy = c.y - vy;
             if dy <= eps {
@@ -299,14 +434,37 @@ impl VpDetector {
             let xb = vx + (c.x - vx) * t;
             let b = (xb - xmin) * inv_bin;
             if b >= 0.0 && b < (fr.nbins - 1) as f32 {
+                let m = t.min(cap);
+                let far = if power == 0.0 {
+                    1.0
+                } else if power == 0.5 {
+                    m.sqrt()
+                } else if power == 1.0 {
+                    m
+                } else {
+                    m.powf(power)
+                };
                 // Linear split between two bins keeps the score smooth in V.
                 let i = b as usize;
                 let f = b - i as f32;
-                let wt = c.w;
+                let wt = c.w * far;
                 self.hist[i] += wt * (1.0 - f);
                 self.hist[i + 1] += wt * f;
+                lo = lo.min(i);
+                hi = hi.max(i + 2);
             }
         }
+        if lo >= hi || total <= 0.0 {
+            return 0.0;
+        }
+        match self.config.score {
+            VpScore::Periodicity => self.table.strongest(&self.hist, lo, hi).0 / total,
+            VpScore::Concentration => self.concentration(fr, total),
+        }
+    }
+
+    /// Σh²/Σw of the smoothed histogram, corrected for a pure change of scale.
+    fn concentration(&self, fr: &Frame, total: f32) -> f32 {
         let mut s2 = 0.0f32;
         let mut prev = 0.0f32;
         let (mut m0, mut m1) = (0.0f32, 0.0f32);
@@ -323,7 +481,7 @@ impl VpDetector {
             m0 += cur;
             m1 += cur * i as f32;
         }
-        if m0 <= 0.0 || total <= 0.0 {
+        if m0 <= 0.0 {
             return 0.0;
         }
         // Scale invariance: a wrong V also stretches or squeezes the whole histogram, and squeezing alone
@@ -338,6 +496,51 @@ impl VpDetector {
             .sum::<f32>()
             / m0;
         s2 / total * mad.max(1.0) * (m0 / total)
+    }
+
+    /// The comb rows: teeth of the strongest Fourier component of `hist`, each moved to its local centroid.
+    fn comb_rows(&mut self, fr: &Frame) {
+        self.peaks.clear();
+        let n = self.hist.len();
+        let lo = self.hist.iter().position(|&h| h > 0.0).unwrap_or(n);
+        let hi = self
+            .hist
+            .iter()
+            .rposition(|&h| h > 0.0)
+            .map_or(0, |i| i + 1);
+        if lo >= hi {
+            return;
+        }
+        let (_, k, phase) = self.table.strongest(&self.hist, lo, hi);
+        let s = self.table.spacing[k] as f64;
+        // Teeth at x = u0 + j·s, u0 = phase·s/2π.
+        let u0 = phase as f64 * s / std::f64::consts::TAU;
+        let (x_lo, x_hi) = (fr.xmin, fr.xmin + (n - 1) as f64 * fr.bin);
+        let j0 = ((x_lo - u0) / s).floor() as i64;
+        let j1 = ((x_hi - u0) / s).ceil() as i64;
+        let reach = s / 3.0;
+        let mut strongest = 0.0f64;
+        for j in j0..=j1 {
+            let x = u0 + j as f64 * s;
+            let b0 = (((x - reach - fr.xmin) / fr.bin).ceil().max(0.0)) as usize;
+            let b1 = ((((x + reach - fr.xmin) / fr.bin).floor()) as i64).min(n as i64 - 1);
+            if b1 < b0 as i64 {
+                continue;
+            }
+            let (mut m0, mut m1) = (0.0f64, 0.0f64);
+            for b in b0..=b1 as usize {
+                let h = self.hist[b] as f64;
+                m0 += h;
+                m1 += h * (fr.xmin + b as f64 * fr.bin);
+            }
+            if m0 > 0.0 {
+                self.peaks.push((m1 / m0, m0 as f32));
+                strongest = strongest.max(m0);
+            }
+        }
+        // A tooth with a few stray cells is not a row.
+        let floor = (self.config.peak_rel as f64 * 0.25 * strongest) as f32;
+        self.peaks.retain(|p| p.1 >= floor);
     }
 
     fn find_peaks(&mut self, fr: &Frame) {
