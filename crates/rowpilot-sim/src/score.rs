@@ -4,7 +4,8 @@
 //! the wheels and the caster touch the ground. From that it keeps:
 //!
 //! * the lateral and heading error to the nearest followed (middle) row while the robot says it is following
-//!   (RMS, max);
+//!   and base_link is alongside the row (RMS, max): after the row's end the robot drives out blind on
+//!   odometry for d_r (5.7) over bare headland, where there is no crop to be accurate about;
 //! * **crop damage**: every crop plant whose stem lies under a wheel or caster footprint is counted once
 //!   (Dogmatix's centred caster rides on the middle row, so it damages by design, and that is counted);
 //! * rows completed: a followed row is complete when the robot has followed it from within 1 m of one end to
@@ -28,6 +29,8 @@ pub struct Truth {
     pub heading_rad: f64,
     /// The row's centre line at the robot: point (x, y) and direction (rad).
     pub row_line: [f64; 3],
+    /// base_link is between the row's two ends (not out in the headland).
+    pub alongside: bool,
 }
 
 /// One entry into a row.
@@ -150,6 +153,7 @@ impl Scorer {
             lateral_m: line.signed_distance(nalgebra::Point2::new(pose.x, pose.y)),
             heading_rad: undirected_diff(pose.yaw, a),
             row_line: [x, y, a],
+            alongside: (r.x0..=r.x1).contains(&pose.x),
         }
     }
 
@@ -162,12 +166,14 @@ impl Scorer {
         following: bool,
     ) -> Truth {
         let t = Self::truth(field, pose);
-        if following {
+        if following && t.alongside {
             self.samples += 1;
             self.sum_lat2 += t.lateral_m * t.lateral_m;
             self.sum_lat += t.lateral_m.abs();
             self.sum_head2 += t.heading_rad * t.heading_rad;
             self.max_lat = self.max_lat.max(t.lateral_m.abs());
+        }
+        if following {
             if !self.was_following {
                 self.entries.push(RowEntry {
                     row: t.row,

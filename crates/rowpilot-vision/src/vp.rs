@@ -87,6 +87,11 @@ pub struct VpConfig {
     pub rows: VpRows,
     /// Refine the centre row by a total-least-squares fit in a band around it.
     pub refine_center: bool,
+    /// How many of the three local refinements of V still use the merged 2×2 cells of the coarse grid search
+    /// (the rest use every cell).
+    pub coarse_refinements: usize,
+    /// The coarse search tries every n-th row spacing only.
+    pub coarse_spacing_stride: usize,
 }
 
 /// The vanishing-point score.
@@ -138,6 +143,8 @@ impl Default for VpConfig {
             spacing_steps: 40,
             rows: VpRows::Comb,
             refine_center: true,
+            coarse_refinements: 2,
+            coarse_spacing_stride: 1,
         }
     }
 }
@@ -162,6 +169,42 @@ struct Cell {
     w: f32,
 }
 
+/// Cells that share one image row (so one y, one magnification per candidate V): `cells[start..end]`.
+#[derive(Clone, Copy, Debug, Default)]
+struct CellRow {
+    y: f32,
+    start: u32,
+    end: u32,
+}
+
+/// Plant cells grouped by image row.
+#[derive(Clone, Debug, Default)]
+struct CellSet {
+    cells: Vec<Cell>,
+    rows: Vec<CellRow>,
+}
+
+impl CellSet {
+    fn clear(&mut self) {
+        self.cells.clear();
+        self.rows.clear();
+    }
+
+    /// Appends a cell; cells must come row by row.
+    fn push(&mut self, c: Cell) {
+        let i = self.cells.len() as u32;
+        match self.rows.last_mut() {
+            Some(r) if r.y == c.y => r.end = i + 1,
+            _ => self.rows.push(CellRow {
+                y: c.y,
+                start: i,
+                end: i + 1,
+            }),
+        }
+        self.cells.push(c);
+    }
+}
+
 /// The detector with its reusable buffers.
 #[derive(Clone, Debug, Default)]
 pub struct VpDetector {
@@ -169,6 +212,9 @@ pub struct VpDetector {
     pub config: VpConfig,
     grid: ExgGrid,
     cells: Vec<Cell>,
+    /// The plant cells by row, and merged 2×2 for the coarse search.
+    fine: CellSet,
+    coarse: CellSet,
     hist: Vec<f32>,
     smooth: Vec<f32>,
     peaks: Vec<(f64, f32)>,
@@ -221,17 +267,27 @@ impl FourierTable {
     }
 
     /// The strongest component of `hist` over bins `lo..hi`: (|Z|, spacing index, phase).
-    fn strongest(&self, hist: &[f32], lo: usize, hi: usize) -> (f32, usize, f32) {
+    fn strongest(&self, hist: &[f32], lo: usize, hi: usize, stride: usize) -> (f32, usize, f32) {
         let n = hist.len();
         let mut best = (0.0f32, 0usize, 0.0f32);
-        for k in 0..self.spacing.len() {
+        for k in (0..self.spacing.len()).step_by(stride.max(1)) {
             let c = &self.cos[k * n + lo..k * n + hi];
             let sn = &self.sin[k * n + lo..k * n + hi];
             let h = &hist[lo..hi];
-            let (mut re, mut im) = (0.0f32, 0.0f32);
-            for i in 0..h.len() {
-                re += h[i] * c[i];
-                im += h[i] * sn[i];
+            // Eight independent partial sums so the compiler can keep them in vector registers.
+            let (mut re8, mut im8) = ([0.0f32; 8], [0.0f32; 8]);
+            let (hc, cc, sc) = (h.chunks_exact(8), c.chunks_exact(8), sn.chunks_exact(8));
+            let (hr, cr, sr) = (hc.remainder(), cc.remainder(), sc.remainder());
+            for ((h8, c8), s8) in hc.zip(cc).zip(sc) {
+                for l in 0..8 {
+                    re8[l] += h8[l] * c8[l];
+                    im8[l] += h8[l] * s8[l];
+                }
+            }
+            let (mut re, mut im) = (re8.iter().sum::<f32>(), im8.iter().sum::<f32>());
+            for i in 0..hr.len() {
+                re += hr[i] * cr[i];
+                im += hr[i] * sr[i];
             }
             let z2 = re * re + im * im;
             if z2 > best.0 {
@@ -313,16 +369,21 @@ impl VpDetector {
                 if vp[1] > vy_max {
                     continue;
                 }
-                let s = self.score(&fr, vp, total);
+                let s = self.score_set(&fr, vp, total, true);
                 if s > best.0 {
                     best = (s, psi, lr);
                 }
             }
         }
         let (mut sp, mut sr) = (dpsi, dlr);
-        for _ in 0..3 {
+        for it in 0..3 {
             sp /= 2.5;
             sr /= 2.5;
+            let coarse = it < cfg.coarse_refinements;
+            if !coarse && (it == 0 || it == cfg.coarse_refinements) {
+                // From here on the fine cells: re-score the best so far on them.
+                best.0 = self.score_set(&fr, vp_of(&fr, best.1, best.2.exp()), total, false);
+            }
             let (_, p0, r0) = best;
             for i in -2i32..=2 {
                 for j in -2i32..=2 {
@@ -331,7 +392,7 @@ impl VpDetector {
                     if vp[1] > vy_max || psi.abs() > psi_max {
                         continue;
                     }
-                    let s = self.score(&fr, vp, total);
+                    let s = self.score_set(&fr, vp, total, coarse);
                     if s > best.0 {
                         best = (s, psi, lr);
                     }
@@ -410,10 +471,55 @@ impl VpDetector {
         if self.cells.len() as f64 > self.config.max_cover * voting as f64 {
             self.cells.clear();
         }
+        self.group_cells(t, gy0, c);
     }
 
-    /// Fills `hist` with the weighted bottom-row intercepts for V and returns its score (`VpScore`).
+    /// Fills the row-grouped sets: every plant cell, and 2×2 blocks of them (weights summed, x weighted, y at
+    /// the block centre) for the coarse grid, which needs a quarter of the work for the same picture.
+    fn group_cells(&mut self, t: i32, gy0: usize, c: f32) {
+        self.fine.clear();
+        self.coarse.clear();
+        if self.cells.is_empty() {
+            return;
+        }
+        for &cell in &self.cells {
+            self.fine.push(cell);
+        }
+        let (gw, gh) = (self.grid.width, self.grid.height);
+        let mut gy = gy0;
+        while gy + 1 < gh {
+            let y = (gy as f32 + 1.0) * c - 0.5;
+            let mut gx = 0;
+            while gx + 1 < gw {
+                let (mut sw, mut sx) = (0.0f32, 0.0f32);
+                for (dx, dy) in [(0, 0), (1, 0), (0, 1), (1, 1)] {
+                    let v = self.grid.data[(gy + dy) * gw + gx + dx];
+                    if v > t {
+                        let w = ((v - t) as f32).min(self.config.max_weight);
+                        sw += w;
+                        sx += w * ((gx + dx) as f32 + 0.5);
+                    }
+                }
+                if sw > 0.0 {
+                    self.coarse.push(Cell {
+                        x: sx / sw * c - 0.5,
+                        y,
+                        w: sw,
+                    });
+                }
+                gx += 2;
+            }
+            gy += 2;
+        }
+    }
+
+    /// Fills `hist` with the weighted bottom-row intercepts for V and returns its score (`VpScore`), from the
+    /// fine or the coarse cell set.
     fn score(&mut self, fr: &Frame, vp: [f64; 2], total: f32) -> f32 {
+        self.score_set(fr, vp, total, false)
+    }
+
+    fn score_set(&mut self, fr: &Frame, vp: [f64; 2], total: f32, coarse: bool) -> f32 {
         self.hist.clear();
         self.hist.resize(fr.nbins, 0.0);
         let (vx, vy) = (vp[0] as f32, vp[1] as f32);
@@ -424,41 +530,49 @@ impl VpDetector {
         let eps = 0.02 * span;
         let cap = self.config.far_weight_cap.max(1.0) as f32;
         let power = self.config.far_weight_power as f32;
+        let top = (fr.nbins - 1) as f32;
         let (mut lo, mut hi) = (fr.nbins, 0usize);
-        for c in &self.cells {
-            let dy = c.y - vy;
+        let set = if coarse { &self.coarse } else { &self.fine };
+        for row in &set.rows {
+            let dy = row.y - vy;
             if dy <= eps {
                 continue;
             }
+            // One division and one weight per row: x_b = V_x + (x − V_x)·t is affine in x.
             let t = span / dy;
-            let xb = vx + (c.x - vx) * t;
-            let b = (xb - xmin) * inv_bin;
-            if b >= 0.0 && b < (fr.nbins - 1) as f32 {
-                let m = t.min(cap);
-                let far = if power == 0.0 {
-                    1.0
-                } else if power == 0.5 {
-                    m.sqrt()
-                } else if power == 1.0 {
-                    m
-                } else {
-                    m.powf(power)
-                };
-                // Linear split between two bins keeps the score smooth in V.
-                let i = b as usize;
-                let f = b - i as f32;
-                let wt = c.w * far;
-                self.hist[i] += wt * (1.0 - f);
-                self.hist[i + 1] += wt * f;
-                lo = lo.min(i);
-                hi = hi.max(i + 2);
+            let m = t.min(cap);
+            let far = if power == 0.0 {
+                1.0
+            } else if power == 0.5 {
+                m.sqrt()
+            } else if power == 1.0 {
+                m
+            } else {
+                m.powf(power)
+            };
+            let (a, b0) = (t * inv_bin, (vx - vx * t - xmin) * inv_bin);
+            for c in &set.cells[row.start as usize..row.end as usize] {
+                let b = c.x * a + b0;
+                if b >= 0.0 && b < top {
+                    // Linear split between two bins keeps the score smooth in V.
+                    let i = b as usize;
+                    let f = b - i as f32;
+                    let wt = c.w * far;
+                    self.hist[i] += wt * (1.0 - f);
+                    self.hist[i + 1] += wt * f;
+                    lo = lo.min(i);
+                    hi = hi.max(i + 2);
+                }
             }
         }
         if lo >= hi || total <= 0.0 {
             return 0.0;
         }
         match self.config.score {
-            VpScore::Periodicity => self.table.strongest(&self.hist, lo, hi).0 / total,
+            VpScore::Periodicity => {
+                let stride = if coarse { self.config.coarse_spacing_stride } else { 1 };
+                self.table.strongest(&self.hist, lo, hi, stride).0 / total
+            }
             VpScore::Concentration => self.concentration(fr, total),
         }
     }
@@ -511,7 +625,7 @@ impl VpDetector {
         if lo >= hi {
             return;
         }
-        let (_, k, phase) = self.table.strongest(&self.hist, lo, hi);
+        let (_, k, phase) = self.table.strongest(&self.hist, lo, hi, 1);
         let s = self.table.spacing[k] as f64;
         // Teeth at x = u0 + j·s, u0 = phase·s/2π.
         let u0 = phase as f64 * s / std::f64::consts::TAU;
