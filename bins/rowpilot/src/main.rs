@@ -1,15 +1,6 @@
 //! `rowpilot`: the command line. Thin: parse arguments, load configuration, call into the crates.
 
-mod bench;
-mod calibrate;
-mod config;
-mod detect;
-mod experiment;
-mod hist;
-mod launch;
-mod plot;
-mod roboteq;
-mod simrun;
+use rowpilot_cli::{bench, calibrate, config, detect, experiment, hist, launch, roboteq, simrun};
 
 use clap::{Args, Parser, Subcommand};
 use config::SystemConfig;

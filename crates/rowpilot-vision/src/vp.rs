@@ -570,7 +570,11 @@ impl VpDetector {
         }
         match self.config.score {
             VpScore::Periodicity => {
-                let stride = if coarse { self.config.coarse_spacing_stride } else { 1 };
+                let stride = if coarse {
+                    self.config.coarse_spacing_stride
+                } else {
+                    1
+                };
                 self.table.strongest(&self.hist, lo, hi, stride).0 / total
             }
             VpScore::Concentration => self.concentration(fr, total),

@@ -1,0 +1,43 @@
+"""Crop-row detection on numpy images (the detector of ``rowpilot detect``) and reference histograms."""
+from __future__ import annotations
+
+from typing import Any, Mapping, Optional, Union
+
+import numpy as np
+
+from . import _rowpilot
+from ._rowpilot import Histogram
+
+__all__ = ["detect", "Histogram", "to_toml"]
+
+
+def to_toml(config: Mapping[str, Any]) -> str:
+    """Flat ``{key: value}`` (numbers, bools, strings) as TOML text for the detector configuration."""
+    lines = []
+    for k, v in config.items():
+        if isinstance(v, bool):
+            lines.append(f"{k} = {'true' if v else 'false'}")
+        elif isinstance(v, (int, float)):
+            lines.append(f"{k} = {float(v)!r}" if isinstance(v, float) else f"{k} = {v}")
+        elif isinstance(v, str):
+            lines.append(f'{k} = "{v}"')
+        else:
+            raise _rowpilot.ConfigError(f"{k}: only numbers, bools and strings are supported")
+    return "\n".join(lines) + "\n"
+
+
+def detect(
+    image: np.ndarray,
+    method: str = "ours",
+    config: Optional[Union[str, Mapping[str, Any]]] = None,
+) -> dict:
+    """Detect the crop rows of an (H, W, 3) uint8 RGB image.
+
+    Returns ``{"rows": [[x1, y1, x2, y2], ...], "center": [x1, y1, x2, y2] | None, "quality", "vanishing_point",
+    "time_ms"}`` in the image's pixels, the same as ``rowpilot detect`` writes. ``method`` is ``"ours"``
+    (vanishing-point model), ``"1"`` or ``"2"`` (the thesis's methods); ``config`` is TOML text or a flat dict
+    of the detector's keys. The GIL is released while the detector runs.
+    """
+    if isinstance(config, Mapping):
+        config = to_toml(config)
+    return _rowpilot.detect(image, str(method), config)
