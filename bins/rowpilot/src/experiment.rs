@@ -10,7 +10,7 @@ use std::path::{Path, PathBuf};
 /// `rowpilot experiment`.
 #[derive(Args, Debug)]
 pub struct ExperimentArgs {
-    /// `6.1`, `6.2`, `6.3`, `6.4`, `6.5`, `fig8` or `all`.
+    /// `6.1`, `6.2`, `6.3`, `6.4`, `6.5`, `8.3`, `fig8` or `all`.
     pub name: String,
     /// Output directory.
     #[arg(long)]

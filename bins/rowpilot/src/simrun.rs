@@ -12,7 +12,7 @@ pub struct SimArgs {
     /// Robot: dogmatix, asterix or a URDF file.
     #[arg(long, default_value = "dogmatix")]
     pub robot: String,
-    /// Field: carrot, lab, tiny, weedy, curved or a TOML file.
+    /// Field: carrot, lab, tiny, weedy, curved, furrows or a TOML file.
     #[arg(long, default_value = "carrot")]
     pub field: String,
     /// Seed of the field and the sensor noise.

@@ -39,7 +39,7 @@ fn every_experiment_runs_and_reproduces_the_thesis() {
         .unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let index = std::fs::read_to_string(dir.path().join("README.md")).unwrap();
-    for sub in ["6_1", "6_2", "6_3", "6_4", "6_5", "fig8"] {
+    for sub in ["6_1", "6_2", "6_3", "6_4", "6_5", "8_3", "fig8"] {
         let d = dir.path().join(sub);
         let report = std::fs::read_to_string(d.join("report.md")).unwrap();
         assert!(index.contains(&format!("{sub}/report.md")));
@@ -86,6 +86,15 @@ fn every_experiment_runs_and_reproduces_the_thesis() {
     let r65 = std::fs::read_to_string(dir.path().join("6_5/report.md")).unwrap();
     let dog = &rows(&r65, "dogmatix")[0];
     assert!(dog[7].starts_with("1 2 3 4 1 2"), "{dog:?}");
+    // 8.3 (Fig. 8.7): on the field without visible plants, Method 2 on the dark-row evidence with the
+    // Kalman filter completes the field.
+    let r83 = std::fs::read_to_string(dir.path().join("8_3/report.md")).unwrap();
+    let m2 = rows(&r83, "asterix")
+        .into_iter()
+        .find(|r| r[1] == "Method 2")
+        .expect("an Asterix Method 2 row");
+    assert_eq!(m2[4], "yes", "{m2:?}");
+    assert!(num(&m2[6]) < 2.0, "{m2:?}");
     let r8 = std::fs::read_to_string(dir.path().join("fig8/report.md")).unwrap();
     let kin = &rows(&r8, "kinematic")[0];
     let ada = &rows(&r8, "adaptive dynamic")[0];

@@ -11,6 +11,7 @@
 //!   Kalman filter (the filter passes the measurements through).
 //! - `6.4` the same with the Kalman filter: R of (6.2) for Method 1, (6.3) for Method 2 and ours.
 //! - `6.5` the full field with the 4-state machine, both robots.
+//! - `8.3` the field without visible plants: dark furrows by the inverse adaptive threshold (8.1).
 //! - `fig8` the paper's figure eight: every controller, slow and fast motor dynamics (paper Fig. 8).
 
 use crate::nodes::{VisionConfig, VisionMethod};
@@ -22,7 +23,7 @@ use rowpilot_estimation::RowFilterConfig;
 use rowpilot_sim::{FieldSpec, Sim, SimOptions, WheelCommand, load_robot};
 
 /// Every experiment, in order.
-pub const ALL: &[&str] = &["6.1", "6.2", "6.3", "6.4", "6.5", "fig8"];
+pub const ALL: &[&str] = &["6.1", "6.2", "6.3", "6.4", "6.5", "8.3", "fig8"];
 
 /// A table of the report.
 #[derive(Clone, Debug, Default)]
@@ -94,6 +95,7 @@ pub fn run_experiment(name: &str, quick: bool) -> Result<Experiment, RunError> {
         "6.3" => exp_rows(false, quick),
         "6.4" => exp_rows(true, quick),
         "6.5" => exp_6_5(quick),
+        "8.3" => exp_8_3(quick),
         "fig8" => Ok(exp_fig8(quick)),
         other => Err(RunError::Config(format!(
             "unknown experiment `{other}` (known: {}, all)",
@@ -686,6 +688,131 @@ fn exp_6_5(quick: bool) -> Result<Experiment, RunError> {
         "The thesis's expected sequence: 1 → 2 → 3 → 4 → 1 → 2 → … and, after the last row, idling in state 1 \
          until the search timeout. Dogmatix's centred caster rides on the middle row by design (thesis 7); \
          Asterix's off-centre caster runs in the wheel track."
+            .into(),
+    );
+    Ok(e)
+}
+
+/// Thesis 8.3 (Figs. 8.6–8.7): the field with almost no visible plants, rows found as the darker furrows by
+/// the inverse adaptive threshold (8.1), the whole field with the state machine.
+fn exp_8_3(quick: bool) -> Result<Experiment, RunError> {
+    use rowpilot_vision::plants::Evidence;
+    let mut e = Experiment {
+        name: "8.3".into(),
+        title: "The field without plants: inverse adaptive threshold (thesis 8.3, Figs. 8.6–8.7)"
+            .into(),
+        ..Default::default()
+    };
+    let mut field = FieldSpec::preset("furrows").expect("preset");
+    if quick {
+        field.beds = 2;
+        field.row_length_m = 5.0;
+    }
+    let mut table = Table {
+        title: format!(
+            "The `furrows` field ({} beds × {} m, plants at growth {}: too small to see), seed 1",
+            field.beds, field.row_length_m, field.plants.growth
+        ),
+        columns: [
+            "robot",
+            "detector",
+            "evidence",
+            "filter",
+            "success",
+            "rows",
+            "lateral RMS (cm)",
+            "heading RMS (°)",
+            "crop damage",
+            "frames with a row",
+        ]
+        .map(String::from)
+        .to_vec(),
+        rows: vec![],
+    };
+    let runs: [(&str, &str, VisionMethod, Evidence); 5] = [
+        (
+            "asterix",
+            "Method 2",
+            VisionMethod::Method2,
+            Evidence::DarkRows,
+        ),
+        ("asterix", "ours", VisionMethod::Ours, Evidence::DarkRows),
+        (
+            "dogmatix",
+            "Method 2",
+            VisionMethod::Method2,
+            Evidence::DarkRows,
+        ),
+        ("dogmatix", "ours", VisionMethod::Ours, Evidence::DarkRows),
+        ("asterix", "ours", VisionMethod::Ours, Evidence::Exg),
+    ];
+    for (robot, label, method, evidence) in runs {
+        let mut vision = VisionConfig {
+            method,
+            ..VisionConfig::default()
+        };
+        vision.vp.evidence = evidence;
+        vision.thesis.evidence = evidence;
+        let filter = if method == VisionMethod::Method2 {
+            RowFilterConfig::thesis_method2()
+        } else {
+            RowFilterConfig::default()
+        };
+        let cfg = RunConfig {
+            robot: robot.into(),
+            field_name: field.name.clone(),
+            field: field.clone(),
+            vision,
+            filter,
+            max_sim_s: if quick { 120.0 } else { 600.0 },
+            ..RunConfig::default()
+        };
+        let r = run(&cfg, &mut |_, _| {}, &|| false)?;
+        let ev = match evidence {
+            Evidence::Exg => "ExG (plants)",
+            Evidence::DarkRows => "dark rows (8.1)",
+        };
+        table.rows.push(vec![
+            robot.into(),
+            label.into(),
+            ev.into(),
+            if method == VisionMethod::Method2 {
+                "KF, R (6.3)".into()
+            } else {
+                "KF (default)".into()
+            },
+            if r.success { "yes" } else { "no" }.into(),
+            format!("{}/{}", r.rows_completed, r.rows_total),
+            f(r.lateral_rms_m * 100.0, 2),
+            f(r.heading_rms_rad.to_degrees(), 2),
+            r.crop_damage.to_string(),
+            format!("{}/{}", r.detections, r.frames),
+        ]);
+        let stem = format!(
+            "8_3_{robot}_{}_{}",
+            label.replace(' ', "").to_lowercase(),
+            if evidence == Evidence::Exg {
+                "exg"
+            } else {
+                "dark"
+            }
+        );
+        e.series.push(samples_series(&stem, &r.samples));
+        e.runs.push((stem.clone(), field.clone(), r));
+    }
+    e.tables.push(table);
+    e.notes.push(
+        "Thesis 8.3: in the real field the carrots were too small to see, so the field was recreated in the \
+         simulator and the rows found as the darker areas by an inverse adaptive mean threshold with a very \
+         large box (8.1), then Method 1 or 2; a whole run with Method 2 and the Kalman filter succeeded \
+         (Fig. 8.7). Here the same evidence (on cells: grey mean below the mean of a box of 0.3 × the shorter \
+         side by more than C_o = 10 grey levels) feeds Method 2 and our vanishing-point detector. Method 2's \
+         Hough needs long straight segments, so bare soil gives it nothing and the end of the row is found. Our \
+         detector with dark-row evidence follows the furrows but finds a comb in the soil texture beyond the \
+         row's end, so it does not stop there (a known limitation: it needs a row-contrast test for this \
+         evidence). The last row: the renderer still draws the 3 mm seedlings as 1–2 px specks, and our ExG \
+         detector sees them. The thesis warns that direct sunlight may make the furrows no darker than the \
+         ridges: that is not modelled (the preset is overcast)."
             .into(),
     );
     Ok(e)

@@ -168,6 +168,29 @@ impl Default for BandSpec {
     }
 }
 
+/// Furrows (thesis 8.3): each row lies in a darker strip of soil, because the ridges on both sides catch more
+/// light. For a field with almost no visible plants; the vision node then needs the dark-rows evidence (8.1).
+#[derive(Clone, Debug, PartialEq, serde::Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct FurrowSpec {
+    /// Darker strips along the rows.
+    pub enabled: bool,
+    /// Strip width (m).
+    pub width_m: f64,
+    /// Darkening at the strip's centre (0–1), falling off as a raised cosine to its edges.
+    pub darkness: f64,
+}
+
+impl Default for FurrowSpec {
+    fn default() -> Self {
+        FurrowSpec {
+            enabled: false,
+            width_m: 0.07,
+            darkness: 0.3,
+        }
+    }
+}
+
 /// A field description. Every key is optional (the defaults are the `carrot` preset).
 #[derive(Clone, Debug, PartialEq, serde::Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -198,6 +221,8 @@ pub struct FieldSpec {
     pub curvature: CurvatureSpec,
     /// Lab bands.
     pub bands: BandSpec,
+    /// Darker furrows along the rows (thesis 8.3).
+    pub furrows: FurrowSpec,
 }
 
 impl Default for FieldSpec {
@@ -216,6 +241,7 @@ impl Default for FieldSpec {
             lighting: LightingSpec::default(),
             curvature: CurvatureSpec::default(),
             bands: BandSpec::default(),
+            furrows: FurrowSpec::default(),
         }
     }
 }
@@ -228,7 +254,7 @@ pub enum FieldError {
     Spec(#[from] rowpilot_config::ConfigError),
     /// Unknown preset name.
     #[error(
-        "unknown field `{0}` (presets: carrot, lab, tiny, weedy, curved; or a path to a .toml file)"
+        "unknown field `{0}` (presets: carrot, lab, tiny, weedy, curved, furrows; or a path to a .toml file)"
     )]
     UnknownPreset(String),
 }
@@ -240,7 +266,7 @@ impl rowpilot_config::Validate for FieldSpec {
 }
 
 /// The names of the presets.
-pub const PRESETS: [&str; 5] = ["carrot", "lab", "tiny", "weedy", "curved"];
+pub const PRESETS: [&str; 6] = ["carrot", "lab", "tiny", "weedy", "curved", "furrows"];
 
 impl FieldSpec {
     /// The thesis's 6.2 test field: one bright green line along y = 0 on plain soil, no weeds, stones, tyre
@@ -336,6 +362,34 @@ impl FieldSpec {
                     wavelength_m: 24.0,
                 },
                 row_length_m: 16.0,
+                ..base
+            },
+            // Thesis 8.3: the Rygge carrot field in early May, recreated: the plants are too small to see, the
+            // rows are the darker furrows; rows closer together than in the lab.
+            "furrows" => FieldSpec {
+                name: "furrows".into(),
+                row_spacing_m: 0.15,
+                plants: PlantSpec {
+                    growth: 0.003,
+                    size_variation: 0.4,
+                    ..Default::default()
+                },
+                weeds: WeedSpec {
+                    per_m2: 0.0,
+                    ..Default::default()
+                },
+                soil: SoilSpec {
+                    tyre_tracks: false,
+                    ..Default::default()
+                },
+                lighting: LightingSpec {
+                    sun: false,
+                    ..Default::default()
+                },
+                furrows: FurrowSpec {
+                    enabled: true,
+                    ..Default::default()
+                },
                 ..base
             },
             other => return Err(FieldError::UnknownPreset(other.into())),
@@ -446,6 +500,10 @@ impl FieldSpec {
         nonneg("curvature.amplitude_m", self.curvature.amplitude_m)?;
         pos("curvature.wavelength_m", self.curvature.wavelength_m)?;
         pos("bands.width_m", self.bands.width_m)?;
+        pos("furrows.width_m", self.furrows.width_m)?;
+        if !(0.0..=1.0).contains(&self.furrows.darkness) {
+            return Err(("furrows.darkness".into(), "must be in [0, 1]".into()));
+        }
         pos("bands.stripe_m", self.bands.stripe_m)?;
         Ok(())
     }

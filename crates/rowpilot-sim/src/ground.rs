@@ -380,6 +380,30 @@ impl Ground {
                 img[o + 2] = soil[2] * k;
             }
         }
+        // Furrows (8.3): darker soil along the rows, a raised-cosine profile across the strip.
+        if spec.furrows.enabled {
+            let (half, dark) = (spec.furrows.width_m / 2.0, spec.furrows.darkness as f32);
+            for row in &f.rows {
+                for j in 0..TILE {
+                    let y = y0 + (j as f64 + 0.5) * RES_M;
+                    for i in 0..TILE {
+                        let x = x0 + (i as f64 + 0.5) * RES_M;
+                        if x < row.x0 || x > row.x1 {
+                            continue;
+                        }
+                        let d = (y - row.y_at(x)).abs();
+                        if d >= half {
+                            continue;
+                        }
+                        let p = 0.5 * (1.0 + (std::f64::consts::PI * d / half).cos()) as f32;
+                        let o = (j * TILE + i) * 3;
+                        for v in &mut img[o..o + 3] {
+                            *v *= 1.0 - dark * p;
+                        }
+                    }
+                }
+            }
+        }
         let bucket = ty * self.nx + tx;
         // Stones.
         for &s in &self.stone_buckets[bucket] {

@@ -6,7 +6,7 @@
 //!
 //! * [`urdf`]: robots from URDF (Dogmatix, Asterix in `sim-assets/robots/`).
 //! * [`physics`]: URDF → rapier bodies, joints, Roboteq-like wheel motors, the ground.
-//! * [`field`]: field specs (TOML + seed) and generation; presets carrot, lab, tiny, weedy, curved.
+//! * [`field`]: field specs (TOML + seed) and generation; presets carrot, lab, tiny, weedy, curved, furrows.
 //! * [`ground`]: the lazily generated top-down ground texture with mips.
 //! * [`render`]: the camera image through the pinhole model of rowpilot-vision.
 //! * [`score`]: truth (lateral/heading error to the followed row) and scores (crop damage, rows completed).

@@ -1,4 +1,6 @@
-//! Plant evidence: the excess-green index averaged over square cells, and its Otsu threshold.
+//! Row evidence per square cell: the excess-green index with its Otsu threshold, or, for fields with no
+//! visible plants, the inverse adaptive mean threshold of eq. (8.1) on grey (thesis 8.3: the rows are the darker
+//! furrows between brighter ridges).
 //!
 //! Averaging over `cell × cell` pixels before thresholding suppresses JPEG and soil speckle and shrinks the work
 //! of everything downstream by cell²; rows are tens of pixels wide, so little is lost.
@@ -7,7 +9,19 @@ use crate::color::exg;
 use crate::image::{GrayImage, RgbView};
 use crate::threshold::otsu;
 
-/// Mean ExG per cell, reused between frames.
+/// What marks a row in the image.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Evidence {
+    /// Green plants: cell mean of ExG = 2G − R − B above its Otsu threshold.
+    #[default]
+    Exg,
+    /// Dark furrows (8.1, thesis 8.3): a cell whose grey mean is below the mean of a large box around it by
+    /// more than the offset C_o. For fields with almost no plants.
+    DarkRows,
+}
+
+/// Mean ExG per cell (or the dark-row margin, see [`ExgGrid::compute_dark`]), reused between frames.
 #[derive(Clone, Debug, Default)]
 pub struct ExgGrid {
     /// Cell means, row-major, `width × height`.
@@ -19,6 +33,8 @@ pub struct ExgGrid {
     /// Cell size (px).
     pub cell: usize,
     hist: Vec<u64>,
+    grey: Vec<i32>,
+    sums: Vec<i64>,
 }
 
 impl ExgGrid {
@@ -50,6 +66,86 @@ impl ExgGrid {
         }
     }
 
+    /// Eq. (8.1) on cells: `data` = mean of the `k × k` cell box around the cell (clipped at the borders)
+    /// − `offset` − the cell's grey mean, in grey levels; positive means darker than its surroundings by more
+    /// than the offset (a furrow). O(1) per cell for any k (integral image over the cells).
+    pub fn compute_dark(&mut self, img: RgbView<'_>, cell: usize, k: usize, offset: f64) {
+        let cell = cell.max(1);
+        let (gw, gh) = (img.width() / cell, img.height() / cell);
+        self.width = gw;
+        self.height = gh;
+        self.cell = cell;
+        self.grey.clear();
+        self.grey.resize(gw * gh, 0);
+        for gy in 0..gh {
+            for dy in 0..cell {
+                let row = img.row(gy * cell + dy);
+                for gx in 0..gw {
+                    let px = &row[gx * cell * 3..(gx + 1) * cell * 3];
+                    let acc: i32 = px.iter().map(|&v| v as i32).sum();
+                    self.grey[gy * gw + gx] += acc;
+                }
+            }
+        }
+        let n = (3 * cell * cell) as i32;
+        for v in self.grey.iter_mut() {
+            *v /= n;
+        }
+        self.sums.clear();
+        self.sums.resize((gw + 1) * (gh + 1), 0);
+        for gy in 0..gh {
+            let mut acc = 0i64;
+            for gx in 0..gw {
+                acc += self.grey[gy * gw + gx] as i64;
+                self.sums[(gy + 1) * (gw + 1) + gx + 1] = self.sums[gy * (gw + 1) + gx + 1] + acc;
+            }
+        }
+        let r = k.max(1) / 2;
+        self.data.clear();
+        self.data.resize(gw * gh, 0);
+        for gy in 0..gh {
+            let (y0, y1) = (gy.saturating_sub(r), (gy + r + 1).min(gh));
+            for gx in 0..gw {
+                let (x0, x1) = (gx.saturating_sub(r), (gx + r + 1).min(gw));
+                let w = gw + 1;
+                let s = self.sums[y1 * w + x1] + self.sums[y0 * w + x0]
+                    - self.sums[y0 * w + x1]
+                    - self.sums[y1 * w + x0];
+                let mean = s as f64 / ((x1 - x0) * (y1 - y0)) as f64;
+                self.data[gy * gw + gx] =
+                    (mean - offset - self.grey[gy * gw + gx] as f64).round() as i32;
+            }
+        }
+    }
+
+    /// The cells of `img` for `evidence` and the threshold above which a cell is a row: Otsu of the ExG
+    /// means (never below `min_exg`; `None` for a one-coloured image), or 0 for dark rows (8.1 already
+    /// subtracted the local mean and the offset). `dark_kernel_frac` is the box size as a fraction of the
+    /// grid's shorter side.
+    pub fn evidence(
+        &mut self,
+        img: RgbView<'_>,
+        cell: usize,
+        evidence: Evidence,
+        min_exg: i32,
+        dark_kernel_frac: f64,
+        dark_offset: f64,
+    ) -> Option<i32> {
+        match evidence {
+            Evidence::Exg => {
+                self.compute(img, cell);
+                self.otsu_threshold(min_exg)
+            }
+            Evidence::DarkRows => {
+                let c = cell.max(1);
+                let side = (img.width() / c).min(img.height() / c);
+                let k = ((dark_kernel_frac * side as f64).round() as usize).max(3) | 1;
+                self.compute_dark(img, cell, k, dark_offset);
+                Some(0)
+            }
+        }
+    }
+
     /// Otsu's threshold of the cell means, never below `min`; `None` when the cells do not split (one colour).
     pub fn otsu_threshold(&mut self, min: i32) -> Option<i32> {
         self.hist.clear();
@@ -65,6 +161,52 @@ impl ExgGrid {
         out.resize(self.width, self.height);
         for (o, &v) in out.data.iter_mut().zip(&self.data) {
             *o = if v > t { 255 } else { 0 };
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    proptest! {
+        /// The integral-image version of (8.1) on cells equals the definition, box by box.
+        #[test]
+        fn dark_margin_equals_the_naive_box_mean(
+            w in 2usize..40, h in 2usize..30, cell in 1usize..4, k in 1usize..15,
+            offset in -5.0f64..5.0, seed in 0u64..1000,
+        ) {
+            let (pw, ph) = (w * cell, h * cell);
+            let mut s = seed | 1;
+            let px: Vec<u8> = (0..pw * ph * 3).map(|_| { s ^= s << 13; s ^= s >> 7; s ^= s << 17; (s >> 40) as u8 }).collect();
+            let img = RgbView::packed(&px, pw, ph).unwrap();
+            let mut g = ExgGrid::default();
+            g.compute_dark(img, cell, k, offset);
+            let grey = |gx: usize, gy: usize| -> i32 {
+                let mut acc = 0i32;
+                for y in gy * cell..(gy + 1) * cell {
+                    for x in gx * cell..(gx + 1) * cell {
+                        let o = (y * pw + x) * 3;
+                        acc += px[o] as i32 + px[o + 1] as i32 + px[o + 2] as i32;
+                    }
+                }
+                acc / (3 * cell * cell) as i32
+            };
+            let r = k.max(1) / 2;
+            for gy in 0..h {
+                for gx in 0..w {
+                    let (mut sum, mut n) = (0i64, 0i64);
+                    for y in gy.saturating_sub(r)..(gy + r + 1).min(h) {
+                        for x in gx.saturating_sub(r)..(gx + r + 1).min(w) {
+                            sum += grey(x, y) as i64;
+                            n += 1;
+                        }
+                    }
+                    let want = (sum as f64 / n as f64 - offset - grey(gx, gy) as f64).round() as i32;
+                    prop_assert_eq!(g.data[gy * w + gx], want);
+                }
+            }
         }
     }
 }

@@ -55,6 +55,12 @@ pub struct ThesisConfig {
     pub rows: usize,
     /// Method 2's band half-width (fraction of the width).
     pub band: f64,
+    /// What marks a row: `exg` (green plants, default) or `dark_rows` (furrows, eq. 8.1, thesis 8.3).
+    pub evidence: crate::plants::Evidence,
+    /// Dark rows: the box of the adaptive mean, as a fraction of the shorter side.
+    pub dark_kernel_frac: f64,
+    /// Dark rows: C_o of (8.1), grey levels a cell must be darker than its surroundings by.
+    pub dark_offset: f64,
 }
 
 impl Default for ThesisConfig {
@@ -70,6 +76,9 @@ impl Default for ThesisConfig {
             class_angle_deg: 10.0,
             rows: 3,
             band: 0.04,
+            evidence: crate::plants::Evidence::Exg,
+            dark_kernel_frac: 0.3,
+            dark_offset: 10.0,
         }
     }
 }
@@ -152,8 +161,14 @@ impl ThesisDetector {
         out.quality = 0.0;
         let cfg = self.config.clone();
         let cell = (img.width().min(img.height()) / cfg.cells_across.max(1)).max(1);
-        self.grid.compute(img, cell);
-        let Some(t) = self.grid.otsu_threshold(cfg.min_exg) else {
+        let Some(t) = self.grid.evidence(
+            img,
+            cell,
+            cfg.evidence,
+            cfg.min_exg,
+            cfg.dark_kernel_frac,
+            cfg.dark_offset,
+        ) else {
             return;
         };
         self.grid.mask(t, &mut self.mask);

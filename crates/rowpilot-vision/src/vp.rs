@@ -92,6 +92,12 @@ pub struct VpConfig {
     pub coarse_refinements: usize,
     /// The coarse search tries every n-th row spacing only.
     pub coarse_spacing_stride: usize,
+    /// What marks a row: `exg` (green plants, default) or `dark_rows` (furrows, eq. 8.1, thesis 8.3).
+    pub evidence: crate::plants::Evidence,
+    /// Dark rows: the box of the adaptive mean, as a fraction of the shorter side.
+    pub dark_kernel_frac: f64,
+    /// Dark rows: C_o of (8.1), grey levels a cell must be darker than its surroundings by.
+    pub dark_offset: f64,
 }
 
 /// The vanishing-point score.
@@ -145,6 +151,9 @@ impl Default for VpConfig {
             refine_center: true,
             coarse_refinements: 2,
             coarse_spacing_stride: 1,
+            evidence: crate::plants::Evidence::Exg,
+            dark_kernel_frac: 0.3,
+            dark_offset: 10.0,
         }
     }
 }
@@ -443,13 +452,22 @@ impl VpDetector {
     }
 
     fn plant_cells(&mut self, img: RgbView<'_>, cell: usize) {
-        self.grid.compute(img, cell);
-        let (gw, gh) = (self.grid.width, self.grid.height);
         self.cells.clear();
+        let c = &self.config;
         // No split between plants and soil (a one-coloured image): nothing to detect.
-        let Some(t) = self.grid.otsu_threshold(self.config.min_exg) else {
+        let Some(t) = self.grid.evidence(
+            img,
+            cell,
+            c.evidence,
+            c.min_exg,
+            c.dark_kernel_frac,
+            c.dark_offset,
+        ) else {
+            self.fine.clear();
+            self.coarse.clear();
             return;
         };
+        let (gw, gh) = (self.grid.width, self.grid.height);
         let c = cell as f32;
         // The far field, where the rows converge into one green band, says little about where they converge:
         // only the lower part of the image votes.

@@ -141,3 +141,73 @@ fn degenerate_images_give_no_rows_and_never_panic() {
     let d = det.detect(RgbView::packed(&img, 200, 200).unwrap());
     assert!(d.center.is_none(), "{d:?}");
 }
+
+/// Soil with speckle and no plants; each row is a darker strip (a furrow) along the line from `vp` through
+/// its bottom intercept, as wide as `width_b` px at the bottom and narrower with distance.
+fn furrows(w: usize, h: usize, vp: [f64; 2], xbs: &[f64], width_b: f64, seed: u64) -> Vec<u8> {
+    let mut img = vec![0u8; w * h * 3];
+    let mut s = seed | 1;
+    let bottom = h as f64 - 1.0;
+    for y in 0..h {
+        let t = (y as f64 - vp[1]) / (bottom - vp[1]);
+        for x in 0..w {
+            s ^= s << 13;
+            s ^= s >> 7;
+            s ^= s << 17;
+            let n = ((s >> 11) as f64 / (1u64 << 53) as f64) * 30.0;
+            let mut k = 1.0;
+            for &xb in xbs {
+                let xr = vp[0] + (xb - vp[0]) * t;
+                let d = (x as f64 - xr).abs() / (0.5 * width_b * t).max(0.5);
+                if d < 1.0 {
+                    k *= 1.0 - 0.3 * 0.5 * (1.0 + (std::f64::consts::PI * d).cos());
+                }
+            }
+            let o = (y * w + x) * 3;
+            img[o] = ((115.0 + n) * k) as u8;
+            img[o + 1] = ((92.0 + n) * k) as u8;
+            img[o + 2] = ((70.0 + n) * k) as u8;
+        }
+    }
+    img
+}
+
+#[test]
+fn furrows_without_plants_need_the_dark_rows_evidence() {
+    use rowpilot_vision::plants::Evidence;
+    let (w, h, vp) = (640usize, 480usize, [320.0, -200.0]);
+    let xbs = [120.0, 320.0, 520.0];
+    let img = furrows(w, h, vp, &xbs, 40.0, 3);
+    let view = RgbView::packed(&img, w, h).unwrap();
+    let mut dark = VpDetector::new(VpConfig {
+        evidence: Evidence::DarkRows,
+        ..VpConfig::default()
+    });
+    let d = dark.detect(view);
+    let c = d.center.expect("the middle furrow is found");
+    let xb = c.x_at(h as f64 - 1.0).unwrap();
+    assert!((xb - 320.0).abs() < 6.0, "bottom intercept {xb}");
+    let truth = rowpilot_vision::Segment {
+        x1: 320.0,
+        y1: h as f64 - 1.0,
+        x2: vp[0],
+        y2: vp[1],
+    };
+    let dtheta = (c.angle_to_vertical_deg() - truth.angle_to_vertical_deg()).abs();
+    assert!(dtheta < 2.0, "angle off by {dtheta}°");
+    // Method 2 with the same evidence finds it too.
+    let mut m2 = rowpilot_vision::ThesisDetector::new(
+        rowpilot_vision::ThesisMethod::Method2,
+        rowpilot_vision::ThesisConfig {
+            evidence: Evidence::DarkRows,
+            ..Default::default()
+        },
+    );
+    let d2 = m2.detect(view);
+    let c2 = d2.center.expect("Method 2 finds the middle furrow");
+    let xb2 = c2.x_at(h as f64 - 1.0).unwrap();
+    assert!(
+        (xb2 - 320.0).abs() < 15.0,
+        "Method 2 bottom intercept {xb2}"
+    );
+}
