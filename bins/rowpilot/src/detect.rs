@@ -55,14 +55,42 @@ fn collect(inputs: &[PathBuf]) -> Result<Vec<PathBuf>, String> {
     Ok(files)
 }
 
-/// The chosen detector.
-enum Detector {
+/// The chosen detector (also what the Python bindings run, so both give the same rows).
+pub enum Detector {
+    /// Our vanishing-point detector.
     Ours(Box<VpDetector>),
+    /// The thesis's Method 1 or 2.
     Thesis(Box<ThesisDetector>),
 }
 
 impl Detector {
-    fn detect(&mut self, img: RgbView<'_>) -> Detection {
+    /// The detector for `method` (`1`, `2` or `ours`) with the configuration `config` = (TOML text, where it
+    /// came from for error messages), or the defaults.
+    pub fn new(method: &str, config: Option<(&str, &Path)>) -> Result<Self, String> {
+        let err = |e: rowpilot_config::ConfigError| e.to_string();
+        Ok(match method {
+            "ours" => Detector::Ours(Box::new(VpDetector::new(match config {
+                Some((t, o)) => rowpilot_config::from_str::<VpConfig>(t, o).map_err(err)?,
+                None => VpConfig::default(),
+            }))),
+            m @ ("1" | "2") => {
+                let cfg = match config {
+                    Some((t, o)) => rowpilot_config::from_str::<ThesisConfig>(t, o).map_err(err)?,
+                    None => ThesisConfig::default(),
+                };
+                let method = if m == "1" {
+                    ThesisMethod::Method1
+                } else {
+                    ThesisMethod::Method2
+                };
+                Detector::Thesis(Box::new(ThesisDetector::new(method, cfg)))
+            }
+            other => return Err(format!("method {other}: expected 1, 2 or ours")),
+        })
+    }
+
+    /// Detect the rows of one image.
+    pub fn detect(&mut self, img: RgbView<'_>) -> Detection {
         match self {
             Detector::Ours(d) => d.detect(img),
             Detector::Thesis(d) => d.detect(img),
@@ -72,25 +100,18 @@ impl Detector {
 
 /// Runs the detector on every input.
 pub fn run(a: &DetectArgs) -> Result<(), Box<dyn std::error::Error>> {
-    let mut det = match a.method.as_str() {
-        "ours" => Detector::Ours(Box::new(VpDetector::new(match &a.config {
-            Some(p) => rowpilot_config::load::<VpConfig>(p)?,
-            None => VpConfig::default(),
-        }))),
-        m @ ("1" | "2") => {
-            let cfg = match &a.config {
-                Some(p) => rowpilot_config::load::<ThesisConfig>(p)?,
-                None => ThesisConfig::default(),
-            };
-            let method = if m == "1" {
-                ThesisMethod::Method1
-            } else {
-                ThesisMethod::Method2
-            };
-            Detector::Thesis(Box::new(ThesisDetector::new(method, cfg)))
-        }
-        other => return Err(format!("--method {other}: expected 1, 2 or ours").into()),
+    let text = match &a.config {
+        Some(p) => Some(rowpilot_config::read(p)?),
+        None => None,
     };
+    let config = text.as_deref().zip(a.config.as_deref());
+    let mut det = Detector::new(&a.method, config).map_err(|e| {
+        if e.starts_with("method ") {
+            format!("--{e}")
+        } else {
+            e
+        }
+    })?;
     let files = collect(&a.inputs)?;
     std::fs::create_dir_all(&a.out).map_err(|e| format!("{}: {e}", a.out.display()))?;
     let (mut n, mut failed, mut total_ms) = (0usize, 0usize, 0.0f64);

@@ -116,7 +116,8 @@ pub fn load_validated<T: DeserializeOwned + Validate>(
     from_str_validated(&read(path)?, path)
 }
 
-fn read(path: &Path) -> Result<String, ConfigError> {
+/// Reads the text of the configuration file at `path` (an error names the file).
+pub fn read(path: &Path) -> Result<String, ConfigError> {
     std::fs::read_to_string(path).map_err(|source| ConfigError::Io {
         file: path.to_path_buf(),
         source,

@@ -12,14 +12,12 @@ use pyo3::exceptions::PyException;
 use pyo3::prelude::*;
 use pyo3::types::{PyBytes, PyDict, PyList};
 use rowpilot_cli::config::SystemConfig;
+use rowpilot_cli::detect::Detector;
 use rowpilot_cli::simrun::{SimArgs, run_config};
 use rowpilot_config::Validate;
 use rowpilot_core::{Line2, Pose2};
 use rowpilot_vision::histogram::HsHistogram;
-use rowpilot_vision::{
-    Detection, GrayImage, GrayView, RgbView, ThesisConfig, ThesisDetector, ThesisMethod, VpConfig,
-    VpDetector,
-};
+use rowpilot_vision::{Detection, GrayImage, GrayView, RgbView};
 use std::path::PathBuf;
 
 create_exception!(
@@ -75,41 +73,25 @@ fn rgb_array<'py>(image: &Bound<'py, PyAny>) -> PyResult<PyReadonlyArray3<'py, u
     Ok(arr)
 }
 
-fn view<'a>(data: &'a [u8], shape: &[usize]) -> PyResult<RgbView<'a>> {
-    RgbView::packed(data, shape[1], shape[0]).map_err(|e| ImageError::new_err(e.to_string()))
-}
-
-enum Detector {
-    Ours(Box<VpDetector>),
-    Thesis(Box<ThesisDetector>),
-}
-
+/// The detector of `rowpilot detect` for `method` with TOML `config` text.
 fn detector(method: &str, config: Option<&str>) -> PyResult<Detector> {
-    let origin = "<config argument>";
-    let cfg_err = |e: rowpilot_config::ConfigError| ConfigError::new_err(e.to_string());
-    Ok(match method {
-        "ours" => Detector::Ours(Box::new(VpDetector::new(match config {
-            Some(t) => rowpilot_config::from_str::<VpConfig>(t, origin).map_err(cfg_err)?,
-            None => VpConfig::default(),
-        }))),
-        "1" | "2" => {
-            let cfg = match config {
-                Some(t) => rowpilot_config::from_str::<ThesisConfig>(t, origin).map_err(cfg_err)?,
-                None => ThesisConfig::default(),
-            };
-            let m = if method == "1" {
-                ThesisMethod::Method1
-            } else {
-                ThesisMethod::Method2
-            };
-            Detector::Thesis(Box::new(ThesisDetector::new(m, cfg)))
-        }
-        other => {
-            return Err(ConfigError::new_err(format!(
-                "method {other:?}: expected \"1\", \"2\" or \"ours\""
-            )));
+    let origin = std::path::Path::new("<config argument>");
+    Detector::new(method, config.map(|t| (t, origin))).map_err(|e| {
+        if e.starts_with("method ") {
+            ConfigError::new_err(format!("{e:?}"))
+        } else {
+            ConfigError::new_err(e)
         }
     })
+}
+
+/// The RGB view of a borrowed H×W×3 array.
+fn rgb_view<'a>(arr: &'a PyReadonlyArray3<'_, u8>) -> PyResult<RgbView<'a>> {
+    let shape = arr.shape();
+    let data = arr
+        .as_slice()
+        .map_err(|e| ImageError::new_err(e.to_string()))?;
+    RgbView::packed(data, shape[1], shape[0]).map_err(|e| ImageError::new_err(e.to_string()))
 }
 
 fn detection_dict<'py>(py: Python<'py>, d: &Detection, ms: f64) -> PyResult<Bound<'py, PyDict>> {
@@ -133,18 +115,11 @@ fn detect<'py>(
     config: Option<&str>,
 ) -> PyResult<Bound<'py, PyDict>> {
     let arr = rgb_array(image)?;
-    let shape = arr.shape().to_vec();
-    let data = arr
-        .as_slice()
-        .map_err(|e| ImageError::new_err(e.to_string()))?;
-    let img = view(data, &shape)?;
+    let img = rgb_view(&arr)?;
     let mut det = detector(method, config)?;
     let (d, ms) = py.detach(|| {
         let t0 = std::time::Instant::now();
-        let d = match &mut det {
-            Detector::Ours(v) => v.detect(img),
-            Detector::Thesis(t) => t.detect(img),
-        };
+        let d = det.detect(img);
         (d, t0.elapsed().as_secs_f64() * 1e3)
     });
     detection_dict(py, &d, ms)
@@ -168,10 +143,6 @@ impl PyHistogram {
         s_bins: usize,
     ) -> PyResult<Self> {
         let arr = rgb_array(image)?;
-        let shape = arr.shape().to_vec();
-        let data = arr
-            .as_slice()
-            .map_err(|e| ImageError::new_err(e.to_string()))?;
         let m: PyReadonlyArray2<'py, u8> = mask
             .extract()
             .map_err(|_| ImageError::new_err("mask: expected an (H, W) uint8 array"))?;
@@ -181,7 +152,7 @@ impl PyHistogram {
         })?;
         let mv = GrayView::new(md, ms[1], ms[0], ms[1])
             .map_err(|e| ImageError::new_err(e.to_string()))?;
-        let inner = HsHistogram::from_masked(view(data, &shape)?, mv, h_bins, s_bins)
+        let inner = HsHistogram::from_masked(rgb_view(&arr)?, mv, h_bins, s_bins)
             .map_err(|e| ImageError::new_err(e.to_string()))?;
         Ok(PyHistogram { inner })
     }
@@ -217,14 +188,11 @@ impl PyHistogram {
         image: &Bound<'py, PyAny>,
     ) -> PyResult<Bound<'py, PyAny>> {
         let arr = rgb_array(image)?;
-        let shape = arr.shape().to_vec();
-        let data = arr
-            .as_slice()
-            .map_err(|e| ImageError::new_err(e.to_string()))?;
-        let img = view(data, &shape)?;
+        let (h, w) = (arr.shape()[0], arr.shape()[1]);
+        let img = rgb_view(&arr)?;
         let mut out = GrayImage::default();
         py.detach(|| self.inner.backproject(img, &mut out));
-        let a = PyArray1::from_vec(py, out.data).reshape([shape[0], shape[1]])?;
+        let a = PyArray1::from_vec(py, out.data).reshape([h, w])?;
         Ok(a.into_any())
     }
 

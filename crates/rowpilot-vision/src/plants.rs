@@ -41,29 +41,20 @@ impl ExgGrid {
     /// Computes the cell means of `img` (the right and bottom remainders are ignored).
     pub fn compute(&mut self, img: RgbView<'_>, cell: usize) {
         let cell = cell.max(1);
-        let (gw, gh) = (img.width() / cell, img.height() / cell);
-        self.width = gw;
-        self.height = gh;
-        self.cell = cell;
-        self.data.clear();
-        self.data.resize(gw * gh, 0);
-        for gy in 0..gh {
-            for dy in 0..cell {
-                let row = img.row(gy * cell + dy);
-                for gx in 0..gw {
-                    let px = &row[gx * cell * 3..(gx + 1) * cell * 3];
-                    let mut acc = 0i32;
-                    for p in px.chunks_exact(3) {
-                        acc += exg(p[0], p[1], p[2]);
-                    }
-                    self.data[gy * gw + gx] += acc;
-                }
-            }
-        }
+        self.resize(img, cell);
+        cell_sums(img, cell, self.width, &mut self.data, |p| {
+            exg(p[0], p[1], p[2])
+        });
         let n = (cell * cell) as i32;
         for v in self.data.iter_mut() {
             *v /= n;
         }
+    }
+
+    fn resize(&mut self, img: RgbView<'_>, cell: usize) {
+        self.width = img.width() / cell;
+        self.height = img.height() / cell;
+        self.cell = cell;
     }
 
     /// Eq. (8.1) on cells: `data` = mean of the `k × k` cell box around the cell (clipped at the borders)
@@ -71,22 +62,11 @@ impl ExgGrid {
     /// than the offset (a furrow). O(1) per cell for any k (integral image over the cells).
     pub fn compute_dark(&mut self, img: RgbView<'_>, cell: usize, k: usize, offset: f64) {
         let cell = cell.max(1);
-        let (gw, gh) = (img.width() / cell, img.height() / cell);
-        self.width = gw;
-        self.height = gh;
-        self.cell = cell;
-        self.grey.clear();
-        self.grey.resize(gw * gh, 0);
-        for gy in 0..gh {
-            for dy in 0..cell {
-                let row = img.row(gy * cell + dy);
-                for gx in 0..gw {
-                    let px = &row[gx * cell * 3..(gx + 1) * cell * 3];
-                    let acc: i32 = px.iter().map(|&v| v as i32).sum();
-                    self.grey[gy * gw + gx] += acc;
-                }
-            }
-        }
+        self.resize(img, cell);
+        let (gw, gh) = (self.width, self.height);
+        cell_sums(img, cell, gw, &mut self.grey, |p| {
+            p[0] as i32 + p[1] as i32 + p[2] as i32
+        });
         let n = (3 * cell * cell) as i32;
         for v in self.grey.iter_mut() {
             *v /= n;
@@ -161,6 +141,29 @@ impl ExgGrid {
         out.resize(self.width, self.height);
         for (o, &v) in out.data.iter_mut().zip(&self.data) {
             *o = if v > t { 255 } else { 0 };
+        }
+    }
+}
+
+/// Sums `f(pixel)` over each `cell × cell` block of `img` into `out` (row-major, `gw` cells across; the right
+/// and bottom remainders are ignored).
+fn cell_sums(
+    img: RgbView<'_>,
+    cell: usize,
+    gw: usize,
+    out: &mut Vec<i32>,
+    f: impl Fn(&[u8]) -> i32,
+) {
+    let gh = img.height() / cell;
+    out.clear();
+    out.resize(gw * gh, 0);
+    for gy in 0..gh {
+        for dy in 0..cell {
+            let row = img.row(gy * cell + dy);
+            for gx in 0..gw {
+                let px = &row[gx * cell * 3..(gx + 1) * cell * 3];
+                out[gy * gw + gx] += px.chunks_exact(3).map(&f).sum::<i32>();
+            }
         }
     }
 }
