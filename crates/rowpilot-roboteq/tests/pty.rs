@@ -460,9 +460,12 @@ fn r19_soak() {
                 });
                 garbles += 1;
             }
+            // 10 % NAKs and 10 % lost replies: in the ~40 wheel-command lines of the phase the chance of
+            // no fault at all is 0.8^40 ≈ 1e-4 (at 5 % each it was 1.5 %, and a loaded machine sends fewer
+            // lines: a CI run once saw none).
             1 => live.host.with_model(|m| {
-                m.set_nak_rate(0.05);
-                m.set_drop_reply_rate(0.05);
+                m.set_nak_rate(0.10);
+                m.set_drop_reply_rate(0.10);
             }),
             2 => {
                 live.host.hang_up(Duration::from_millis(500));
