@@ -220,7 +220,6 @@ pub struct VpDetector {
     /// Parameters.
     pub config: VpConfig,
     grid: ExgGrid,
-    cells: Vec<Cell>,
     /// The plant cells by row, and merged 2×2 for the coarse search.
     fine: CellSet,
     coarse: CellSet,
@@ -330,7 +329,7 @@ impl VpDetector {
         out.resize(self.grid.width, self.grid.height);
         out.data.fill(0);
         let c = self.grid.cell.max(1) as f32;
-        for cell in &self.cells {
+        for cell in &self.fine.cells {
             let (gx, gy) = (((cell.x + 0.5) / c) as usize, ((cell.y + 0.5) / c) as usize);
             if gx < out.width && gy < out.height {
                 out.data[gy * out.width + gx] = 255;
@@ -355,12 +354,12 @@ impl VpDetector {
         let (w, h) = (img.width(), img.height());
         let cell = (w.min(h) / self.config.cells_across.max(1)).max(1);
         self.plant_cells(img, cell);
-        if self.cells.len() < 8 {
+        if self.fine.cells.len() < 8 {
             return;
         }
         let fr = Frame::new(w, h, self.config.bin_frac);
         self.table.prepare(&fr, &self.config);
-        let total: f32 = self.cells.iter().map(|c| c.w).sum();
+        let total: f32 = self.fine.cells.iter().map(|c| c.w).sum();
 
         // Coarse polar grid, then two local refinements.
         let cfg = self.config.clone();
@@ -447,12 +446,13 @@ impl VpDetector {
         self.plant_cells(img, cell);
         let fr = Frame::new(w, h, self.config.bin_frac);
         self.table.prepare(&fr, &self.config);
-        let total: f32 = self.cells.iter().map(|c| c.w).sum();
+        let total: f32 = self.fine.cells.iter().map(|c| c.w).sum();
         self.score(&fr, vp, total)
     }
 
     fn plant_cells(&mut self, img: RgbView<'_>, cell: usize) {
-        self.cells.clear();
+        self.fine.clear();
+        self.coarse.clear();
         let c = &self.config;
         // No split between plants and soil (a one-coloured image): nothing to detect.
         let Some(t) = self.grid.evidence(
@@ -463,8 +463,6 @@ impl VpDetector {
             c.dark_kernel_frac,
             c.dark_offset,
         ) else {
-            self.fine.clear();
-            self.coarse.clear();
             return;
         };
         let (gw, gh) = (self.grid.width, self.grid.height);
@@ -476,7 +474,7 @@ impl VpDetector {
             for gx in 0..gw {
                 let v = self.grid.data[gy * gw + gx];
                 if v > t {
-                    self.cells.push(Cell {
+                    self.fine.push(Cell {
                         x: (gx as f32 + 0.5) * c - 0.5,
                         y: (gy as f32 + 0.5) * c - 0.5,
                         w: ((v - t) as f32).min(self.config.max_weight),
@@ -486,22 +484,18 @@ impl VpDetector {
         }
         // Plants everywhere is no row structure either (and would make every bin a peak).
         let voting = (gh - gy0.min(gh)) * gw;
-        if self.cells.len() as f64 > self.config.max_cover * voting as f64 {
-            self.cells.clear();
+        if self.fine.cells.len() as f64 > self.config.max_cover * voting as f64 {
+            self.fine.clear();
         }
         self.group_cells(t, gy0, c);
     }
 
-    /// Fills the row-grouped sets: every plant cell, and 2×2 blocks of them (weights summed, x weighted, y at
+    /// Fills the coarse set: 2×2 blocks of the plant cells (weights summed, x weighted, y at
     /// the block centre) for the coarse grid, which needs a quarter of the work for the same picture.
     fn group_cells(&mut self, t: i32, gy0: usize, c: f32) {
-        self.fine.clear();
         self.coarse.clear();
-        if self.cells.is_empty() {
+        if self.fine.cells.is_empty() {
             return;
-        }
-        for &cell in &self.cells {
-            self.fine.push(cell);
         }
         let (gw, gh) = (self.grid.width, self.grid.height);
         let mut gy = gy0;
@@ -730,7 +724,7 @@ impl VpDetector {
         let band = (self.config.band_frac * spacing).max(2.0 * fr.bin);
         let (vx, vy) = (vp[0], vp[1]);
         let span = fr.bottom - vy;
-        let pts = self.cells.iter().filter_map(|c| {
+        let pts = self.fine.cells.iter().filter_map(|c| {
             let dy = c.y as f64 - vy;
             if dy <= 0.02 * span {
                 return None;
