@@ -22,6 +22,8 @@ pub struct SystemConfig {
     pub nav: rowpilot_control::NavConfig,
     /// The Roboteq MDC2230 driver (thesis 4.3–4.4, roboteq.md).
     pub roboteq: RoboteqSection,
+    /// The vision node (absent: the defaults for the field, `VisionConfig::for_field`).
+    pub vision: Option<rowpilot_nodes::nodes::VisionConfig>,
 }
 
 /// `[roboteq]`: the motor controller link. Defaults are roboteq.md §2.3's proposals.
@@ -243,13 +245,18 @@ impl Validate for SystemConfig {
 impl SystemConfig {
     /// Loads `path`, or the embedded default when `None`.
     pub fn load(path: Option<&std::path::Path>) -> Result<Self, rowpilot_config::ConfigError> {
-        match path {
-            Some(p) => rowpilot_config::load_validated(p),
+        let mut cfg: SystemConfig = match path {
+            Some(p) => rowpilot_config::load_validated(p)?,
             None => rowpilot_config::from_str_validated(
                 DEFAULT_TOML,
                 "<embedded sim-assets/config/rowpilot.toml>",
-            ),
+            )?,
+        };
+        if let Some(v) = cfg.vision.as_mut() {
+            let file = path.unwrap_or(std::path::Path::new("<embedded>"));
+            load_histogram(v, file, "vision.histogram")?;
         }
+        Ok(cfg)
     }
 
     /// The recorder options this configuration describes (validated before).
@@ -260,6 +267,33 @@ impl SystemConfig {
             flush_interval_ns: (self.recorder.flush_interval_s * 1e9) as u64,
         }
     }
+}
+
+/// Reads `v.histogram` (relative to `config_file`'s folder) into `v.histogram_data`; errors name the
+/// configuration file, the key and the histogram file.
+pub fn load_histogram(
+    v: &mut rowpilot_nodes::nodes::VisionConfig,
+    config_file: &std::path::Path,
+    key: &str,
+) -> Result<(), rowpilot_config::ConfigError> {
+    let Some(rel) = v.histogram.as_ref() else {
+        return Ok(());
+    };
+    let path = match config_file.parent() {
+        Some(dir) if rel.is_relative() => dir.join(rel),
+        _ => rel.clone(),
+    };
+    let rejected = |message: String| rowpilot_config::ConfigError::Rejected {
+        file: config_file.to_path_buf(),
+        key: key.into(),
+        message,
+    };
+    let text = std::fs::read_to_string(&path)
+        .map_err(|e| rejected(format!("cannot read {}: {e}", path.display())))?;
+    let h = rowpilot_vision::histogram::HsHistogram::from_text(&text)
+        .map_err(|e| rejected(format!("{}: {e}", path.display())))?;
+    v.histogram_data = Some(h);
+    Ok(())
 }
 
 #[cfg(test)]
@@ -307,6 +341,40 @@ mod tests {
         assert_eq!(
             SystemConfig::default().roboteq.driver_config(),
             rowpilot_roboteq::DriverConfig::default()
+        );
+    }
+
+    #[test]
+    fn a_vision_histogram_is_loaded_relative_to_the_file_and_errors_name_the_key() {
+        let dir = tempfile::tempdir().unwrap();
+        std::fs::copy(
+            concat!(
+                env!("CARGO_MANIFEST_DIR"),
+                "/../../sim-assets/vision/lab-tape.hist"
+            ),
+            dir.path().join("tape.hist"),
+        )
+        .unwrap();
+        let cfg = dir.path().join("robot.toml");
+        std::fs::write(
+            &cfg,
+            "[vision]\nhistogram = \"tape.hist\"\n[vision.vp]\nevidence = \"histogram\"\n",
+        )
+        .unwrap();
+        let c = SystemConfig::load(Some(&cfg)).unwrap();
+        let v = c.vision.unwrap();
+        assert_eq!(v.vp.evidence, rowpilot_vision::plants::Evidence::Histogram);
+        assert_eq!(v.histogram_data.unwrap().bins(), (30, 32));
+        std::fs::write(&cfg, "[vision]\nhistogram = \"none.hist\"\n").unwrap();
+        let e = SystemConfig::load(Some(&cfg)).unwrap_err();
+        assert_eq!(e.key(), Some("vision.histogram"), "{e}");
+        assert!(e.to_string().contains("none.hist"), "{e}");
+        std::fs::write(dir.path().join("bad.hist"), "rowpilot-hs-histogram v9\n").unwrap();
+        std::fs::write(&cfg, "[vision]\nhistogram = \"bad.hist\"\n").unwrap();
+        let e = SystemConfig::load(Some(&cfg)).unwrap_err();
+        assert!(
+            e.to_string().contains("bad.hist") && e.to_string().contains("v9"),
+            "{e}"
         );
     }
 }

@@ -107,6 +107,10 @@ pub fn run_config(
         return Err(format!("--max-sim-s must be > 0, got {}", args.max_sim_s).into());
     }
     rowpilot_sim::load_robot(&args.robot)?;
+    let vision = cfg
+        .vision
+        .clone()
+        .unwrap_or_else(|| rowpilot_nodes::nodes::VisionConfig::for_field(&field));
     Ok(rowpilot_nodes::RunConfig {
         robot: args.robot.clone(),
         field_name: field.name.clone(),
@@ -117,6 +121,7 @@ pub fn run_config(
         nav,
         rows_known: !args.rows_unknown,
         max_sim_s: args.max_sim_s,
+        vision,
         ..Default::default()
     })
 }

@@ -771,6 +771,7 @@ fn exp_8_3(quick: bool) -> Result<Experiment, RunError> {
         let ev = match evidence {
             Evidence::Exg => "ExG (plants)",
             Evidence::DarkRows => "dark rows (8.1)",
+            Evidence::Histogram => "histogram backprojection (5.4)",
         };
         table.rows.push(vec![
             robot.into(),

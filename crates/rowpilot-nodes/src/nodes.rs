@@ -60,6 +60,12 @@ pub struct VisionConfig {
     pub thesis: rowpilot_vision::thesis::ThesisConfig,
     /// Detections below this quality are reported as invalid.
     pub min_quality: f64,
+    /// The reference hue–saturation histogram file (`rowpilot hist`) for `evidence = "histogram"`, relative to
+    /// the configuration file. The loader reads it into [`VisionConfig::histogram_data`].
+    pub histogram: Option<std::path::PathBuf>,
+    /// The loaded histogram (not a key: filled from `histogram`, or by [`VisionConfig::for_field`]).
+    #[serde(skip)]
+    pub histogram_data: Option<rowpilot_vision::histogram::HsHistogram>,
 }
 
 impl Default for VisionConfig {
@@ -69,7 +75,31 @@ impl Default for VisionConfig {
             vp: VpConfig::default(),
             thesis: rowpilot_vision::thesis::ThesisConfig::default(),
             min_quality: 0.05,
+            histogram: None,
+            histogram_data: None,
         }
+    }
+}
+
+/// The reference histogram of the lab's red cordoning tape, made with
+/// `rowpilot hist` on a rendered lab frame (see sim-assets/vision/README.md).
+pub const LAB_TAPE_HISTOGRAM: &str = include_str!("../../../sim-assets/vision/lab-tape.hist");
+
+impl VisionConfig {
+    /// The vision configuration an operator would use on `field` when none is given: the defaults (ExG on
+    /// plants), except for a field of cordoning tape instead of plants (the lab, thesis chapter 7), which the
+    /// thesis followed by backprojecting a reference histogram of the tape (5.4): there the embedded
+    /// [`LAB_TAPE_HISTOGRAM`] with `evidence = "histogram"` for every detector.
+    pub fn for_field(field: &rowpilot_sim::FieldSpec) -> VisionConfig {
+        use rowpilot_vision::plants::Evidence;
+        let mut v = VisionConfig::default();
+        if field.bands.enabled {
+            v.vp.evidence = Evidence::Histogram;
+            v.thesis.evidence = Evidence::Histogram;
+            v.histogram_data =
+                rowpilot_vision::histogram::HsHistogram::from_text(LAB_TAPE_HISTOGRAM).ok();
+        }
+        v
     }
 }
 
@@ -91,15 +121,21 @@ impl VisionNode {
     pub fn new(config: VisionConfig, camera: PinholeCamera) -> Self {
         use rowpilot_vision::thesis::{ThesisDetector, ThesisMethod};
         let detector = match config.method {
-            VisionMethod::Ours => Detector::Ours(Box::new(VpDetector::new(config.vp.clone()))),
-            VisionMethod::Method1 => Detector::Thesis(Box::new(ThesisDetector::new(
-                ThesisMethod::Method1,
-                config.thesis.clone(),
-            ))),
-            VisionMethod::Method2 => Detector::Thesis(Box::new(ThesisDetector::new(
-                ThesisMethod::Method2,
-                config.thesis.clone(),
-            ))),
+            VisionMethod::Ours => {
+                let mut d = VpDetector::new(config.vp.clone());
+                d.set_histogram(config.histogram_data.as_ref());
+                Detector::Ours(Box::new(d))
+            }
+            VisionMethod::Method1 | VisionMethod::Method2 => {
+                let m = if config.method == VisionMethod::Method1 {
+                    ThesisMethod::Method1
+                } else {
+                    ThesisMethod::Method2
+                };
+                let mut d = ThesisDetector::new(m, config.thesis.clone());
+                d.set_histogram(config.histogram_data.as_ref());
+                Detector::Thesis(Box::new(d))
+            }
         };
         VisionNode {
             detector,

@@ -37,6 +37,15 @@ pub enum HistError {
     },
 }
 
+/// Entries of [`HsHistogram::rgb_lut`].
+pub const RGB_LUT_LEN: usize = 1 << 15;
+
+/// The [`HsHistogram::rgb_lut`] index of a colour.
+#[inline(always)]
+pub fn rgb_lut_index(r: u8, g: u8, b: u8) -> usize {
+    ((r as usize >> 3) << 10) | ((g as usize >> 3) << 5) | (b as usize >> 3)
+}
+
 /// A normalised 2-D hue–saturation histogram.
 #[derive(Clone, Debug, PartialEq)]
 pub struct HsHistogram {
@@ -110,6 +119,21 @@ impl HsHistogram {
                 *d = (self.value(h, s) * 255.0).round() as u8;
             }
         }
+    }
+
+    /// The histogram as a lookup table on RGB quantised to 5 bits per channel (32³ = 32 768 entries,
+    /// index `(r >> 3) << 10 | (g >> 3) << 5 | b >> 3`): 255 · value(H, S) of the cell's centre colour. Built
+    /// once when a histogram is loaded, it turns backprojection into one table read per pixel (no HSV
+    /// division in the loop); the quantisation moves hue by at most a few OpenCV units, below a bin width
+    /// for up to ~45 hue bins.
+    pub fn rgb_lut(&self) -> Vec<u8> {
+        let mut lut = vec![0u8; RGB_LUT_LEN];
+        for (i, v) in lut.iter_mut().enumerate() {
+            let c = |q: usize| ((q << 3) | 4) as u8;
+            let [h, s, _] = rgb_to_hsv(c(i >> 10), c((i >> 5) & 31), c(i & 31));
+            *v = (self.value(h, s) * 255.0).round() as u8;
+        }
+        lut
     }
 
     /// The versioned text form.

@@ -1,6 +1,8 @@
-//! Row evidence per square cell: the excess-green index with its Otsu threshold, or, for fields with no
-//! visible plants, the inverse adaptive mean threshold of eq. (8.1) on grey (thesis 8.3: the rows are the darker
-//! furrows between brighter ridges).
+//! Row evidence per square cell: the excess-green index with its Otsu threshold; the backprojection of a
+//! reference hue–saturation histogram (thesis 2.5, 5.4: the operator's histogram of what marks a row, e.g. the
+//! lab's red tape, chapter 7) with its Otsu threshold; or, for fields with no visible plants, the inverse
+//! adaptive mean threshold of eq. (8.1) on grey (thesis 8.3: the rows are the darker furrows between brighter
+//! ridges).
 //!
 //! Averaging over `cell × cell` pixels before thresholding suppresses JPEG and soil speckle and shrinks the work
 //! of everything downstream by cell²; rows are tens of pixels wide, so little is lost.
@@ -19,7 +21,14 @@ pub enum Evidence {
     /// Dark furrows (8.1, thesis 8.3): a cell whose grey mean is below the mean of a large box around it by
     /// more than the offset C_o. For fields with almost no plants.
     DarkRows,
+    /// Histogram backprojection (2.5, 5.4): cell mean of 255 · histogram(H, S) above its Otsu threshold (never
+    /// below [`MIN_PROBABILITY`]). Needs a reference histogram ([`ExgGrid::set_histogram`]); without one a
+    /// frame has no evidence.
+    Histogram,
 }
+
+/// Lowest backprojection threshold (of 255): a cell must be at least this likely to be a row.
+pub const MIN_PROBABILITY: i32 = 32;
 
 /// Mean ExG per cell (or the dark-row margin, see [`ExgGrid::compute_dark`]), reused between frames.
 #[derive(Clone, Debug, Default)]
@@ -35,6 +44,7 @@ pub struct ExgGrid {
     hist: Vec<u64>,
     grey: Vec<i32>,
     sums: Vec<i64>,
+    lut: Vec<u8>,
 }
 
 impl ExgGrid {
@@ -49,6 +59,35 @@ impl ExgGrid {
         for v in self.data.iter_mut() {
             *v /= n;
         }
+    }
+
+    /// The reference histogram for [`Evidence::Histogram`] (`None` removes it).
+    pub fn set_histogram(&mut self, hist: Option<&crate::histogram::HsHistogram>) {
+        self.lut = hist.map(|h| h.rgb_lut()).unwrap_or_default();
+    }
+
+    /// True when a reference histogram is set.
+    pub fn has_histogram(&self) -> bool {
+        self.lut.len() == crate::histogram::RGB_LUT_LEN
+    }
+
+    /// Cell means of the backprojection (0–255) through the histogram's lookup table; `false` if none is set.
+    pub fn compute_backprojection(&mut self, img: RgbView<'_>, cell: usize) -> bool {
+        use crate::histogram::rgb_lut_index;
+        if !self.has_histogram() {
+            return false;
+        }
+        let cell = cell.max(1);
+        self.resize(img, cell);
+        let lut = &self.lut;
+        cell_sums(img, cell, self.width, &mut self.data, |p| {
+            lut[rgb_lut_index(p[0], p[1], p[2])] as i32
+        });
+        let n = (cell * cell) as i32;
+        for v in self.data.iter_mut() {
+            *v /= n;
+        }
+        true
     }
 
     fn resize(&mut self, img: RgbView<'_>, cell: usize) {
@@ -99,7 +138,8 @@ impl ExgGrid {
     }
 
     /// The cells of `img` for `evidence` and the threshold above which a cell is a row: Otsu of the ExG
-    /// means (never below `min_exg`; `None` for a one-coloured image), or 0 for dark rows (8.1 already
+    /// means (never below `min_exg`; `None` for a one-coloured image), Otsu of the backprojection means (never
+    /// below [`MIN_PROBABILITY`]; `None` without a histogram), or 0 for dark rows (8.1 already
     /// subtracted the local mean and the offset). `dark_kernel_frac` is the box size as a fraction of the
     /// grid's shorter side.
     pub fn evidence(
@@ -115,6 +155,13 @@ impl ExgGrid {
             Evidence::Exg => {
                 self.compute(img, cell);
                 self.otsu_threshold(min_exg)
+            }
+            Evidence::Histogram => {
+                if !self.compute_backprojection(img, cell) {
+                    self.data.clear();
+                    return None;
+                }
+                self.otsu_threshold(MIN_PROBABILITY)
             }
             Evidence::DarkRows => {
                 let c = cell.max(1);
@@ -172,6 +219,74 @@ fn cell_sums(
 mod tests {
     use super::*;
     use proptest::prelude::*;
+
+    /// The lookup-table backprojection agrees with the exact HSV backprojection: the same cells light up.
+    #[test]
+    fn backprojection_cells_follow_the_exact_backprojection() {
+        use crate::histogram::HsHistogram;
+        // A reference: red tape pixels (hue ~ 0/179 with some spread, saturated).
+        let mut s = 7u64;
+        let mut rnd = move || {
+            s ^= s << 13;
+            s ^= s >> 7;
+            s ^= s << 17;
+            (s >> 40) as u8
+        };
+        let (w, h) = (64usize, 48usize);
+        let mut px = vec![0u8; w * h * 3];
+        for y in 0..h {
+            for x in 0..w {
+                let o = (y * w + x) * 3;
+                let tape = (x / 8) % 2 == 0;
+                let c = if tape {
+                    [180 + rnd() % 60, rnd() % 40, 20 + rnd() % 30]
+                } else {
+                    let g = 120 + rnd() % 60;
+                    [g, g, g - rnd() % 10]
+                };
+                px[o..o + 3].copy_from_slice(&c);
+            }
+        }
+        let img = RgbView::packed(&px, w, h).unwrap();
+        let mut mask = GrayImage::new(w, h);
+        for y in 0..h {
+            for x in 0..w {
+                mask.data[y * w + x] = if (x / 8) % 2 == 0 { 255 } else { 0 };
+            }
+        }
+        let hist = HsHistogram::from_masked(img, mask.view(), 30, 32).unwrap();
+        let mut exact = GrayImage::default();
+        hist.backproject(img, &mut exact);
+        let mut g = ExgGrid::default();
+        assert!(!g.compute_backprojection(img, 8), "no histogram set");
+        g.set_histogram(Some(&hist));
+        assert!(g.compute_backprojection(img, 8));
+        assert_eq!((g.width, g.height), (8, 6));
+        for gy in 0..6 {
+            for gx in 0..8 {
+                let mut acc = 0i32;
+                for y in gy * 8..gy * 8 + 8 {
+                    for x in gx * 8..gx * 8 + 8 {
+                        acc += exact.data[y * w + x] as i32;
+                    }
+                }
+                let want = acc / 64;
+                let got = g.data[gy * 8 + gx];
+                assert!((got - want).abs() <= 24, "cell {gx},{gy}: {got} vs {want}");
+                if gx % 2 == 0 {
+                    assert!(got > 64, "tape cell {gx},{gy}: {got}");
+                } else {
+                    assert_eq!(got, 0, "floor cell {gx},{gy}");
+                }
+            }
+        }
+        let t = g
+            .evidence(img, 8, Evidence::Histogram, 10, 0.3, 10.0)
+            .unwrap();
+        assert!(t >= MIN_PROBABILITY);
+        g.set_histogram(None);
+        assert_eq!(g.evidence(img, 8, Evidence::Histogram, 10, 0.3, 10.0), None);
+    }
 
     proptest! {
         /// The integral-image version of (8.1) on cells equals the definition, box by box.

@@ -55,7 +55,8 @@ pub struct ThesisConfig {
     pub rows: usize,
     /// Method 2's band half-width (fraction of the width).
     pub band: f64,
-    /// What marks a row: `exg` (green plants, default) or `dark_rows` (furrows, eq. 8.1, thesis 8.3).
+    /// What marks a row: `exg` (green plants, default), `histogram` (backprojection of the reference histogram
+    /// given to `set_histogram`, 2.5/5.4) or `dark_rows` (furrows, eq. 8.1, thesis 8.3).
     pub evidence: crate::plants::Evidence,
     /// Dark rows: the box of the adaptive mean, as a fraction of the shorter side.
     pub dark_kernel_frac: f64,
@@ -143,6 +144,12 @@ impl ThesisDetector {
     /// The closed mask of the last detection (cells).
     pub fn closed(&self) -> &GrayImage {
         &self.closed
+    }
+
+    /// The reference hue–saturation histogram for `evidence = "histogram"` (the thesis's backprojection, 5.4;
+    /// made with `rowpilot hist`). `None` removes it.
+    pub fn set_histogram(&mut self, hist: Option<&crate::histogram::HsHistogram>) {
+        self.grid.set_histogram(hist);
     }
 
     /// Detects the rows in `img`.

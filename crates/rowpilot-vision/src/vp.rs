@@ -92,7 +92,8 @@ pub struct VpConfig {
     pub coarse_refinements: usize,
     /// The coarse search tries every n-th row spacing only.
     pub coarse_spacing_stride: usize,
-    /// What marks a row: `exg` (green plants, default) or `dark_rows` (furrows, eq. 8.1, thesis 8.3).
+    /// What marks a row: `exg` (green plants, default), `histogram` (backprojection of the reference histogram
+    /// given to `set_histogram`, 2.5/5.4) or `dark_rows` (furrows, eq. 8.1, thesis 8.3).
     pub evidence: crate::plants::Evidence,
     /// Dark rows: the box of the adaptive mean, as a fraction of the shorter side.
     pub dark_kernel_frac: f64,
@@ -322,6 +323,12 @@ impl VpDetector {
             config,
             ..Default::default()
         }
+    }
+
+    /// The reference hue–saturation histogram for `evidence = "histogram"` (the thesis's backprojection, 5.4;
+    /// made with `rowpilot hist`). `None` removes it.
+    pub fn set_histogram(&mut self, hist: Option<&crate::histogram::HsHistogram>) {
+        self.grid.set_histogram(hist);
     }
 
     /// The plant mask of the last detection (cells above the threshold, before the top band is skipped).
