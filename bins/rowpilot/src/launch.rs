@@ -182,9 +182,13 @@ pub struct RobotArgs {
     /// Robot: dogmatix, asterix or a URDF (camera pose and wheel geometry).
     #[arg(long, default_value = "dogmatix")]
     pub robot: String,
-    /// Camera: a folder of images or an MCAP recording (V4L2 devices are not built yet).
+    /// Camera: a V4L2 device (/dev/video0), a video (.y4m, MJPEG .avi), a folder of images or an MCAP
+    /// recording.
     #[arg(long)]
     pub camera: PathBuf,
+    /// Camera capture settings (V4L2 devices).
+    #[command(flatten)]
+    pub capture: CaptureArgs,
     /// Motor controller serial port.
     #[arg(long)]
     pub port: PathBuf,
@@ -199,13 +203,53 @@ pub struct RobotArgs {
     pub deadman: Option<f64>,
 }
 
+/// V4L2 capture settings.
+#[derive(clap::Args, Debug, Clone)]
+pub struct CaptureArgs {
+    /// Frame size asked of a V4L2 camera, `WxH` (the driver may choose the nearest it has).
+    #[arg(long, default_value = "640x480")]
+    pub size: String,
+    /// Pixel format of a V4L2 camera: auto (YUYV, else MJPEG), yuyv or mjpeg.
+    #[arg(long, default_value = "auto")]
+    pub format: String,
+}
+
+impl CaptureArgs {
+    /// The capture configuration, at `fps`.
+    pub fn config(&self, fps: f64) -> Result<rowpilot_nodes::v4l2::CaptureConfig, String> {
+        use rowpilot_nodes::v4l2::{CaptureConfig, PixelFormat};
+        let (w, h) = self
+            .size
+            .split_once('x')
+            .and_then(|(w, h)| Some((w.parse::<u32>().ok()?, h.parse::<u32>().ok()?)))
+            .filter(|&(w, h)| (16..=8192).contains(&w) && (16..=8192).contains(&h))
+            .ok_or_else(|| format!("--size `{}`: expected WxH, e.g. 640x480", self.size))?;
+        let formats = match self.format.as_str() {
+            "auto" => vec![PixelFormat::Yuyv, PixelFormat::Mjpeg],
+            "yuyv" => vec![PixelFormat::Yuyv],
+            "mjpeg" => vec![PixelFormat::Mjpeg],
+            f => return Err(format!("--format `{f}`: expected auto, yuyv or mjpeg")),
+        };
+        Ok(CaptureConfig {
+            width: w,
+            height: h,
+            fps: fps.round().clamp(1.0, 200.0) as u32,
+            formats,
+            ..CaptureConfig::default()
+        })
+    }
+}
+
 /// `rowpilot camera-node`.
 #[derive(clap::Args, Debug)]
 pub struct CameraArgs {
-    /// A folder of images or an MCAP recording.
+    /// A V4L2 device (/dev/video0), a video (.y4m, MJPEG .avi), a folder of images or an MCAP recording.
     #[arg(long)]
     pub source: PathBuf,
-    /// Frame rate (Hz).
+    /// Capture settings (V4L2 devices).
+    #[command(flatten)]
+    pub capture: CaptureArgs,
+    /// Frame rate (Hz): the rate files are published at, and the rate asked of a camera.
     #[arg(long, default_value_t = 30.0)]
     pub rate: f64,
     /// Bus namespace (default: ROWPILOT_NS, then the configuration).
@@ -216,7 +260,8 @@ pub struct CameraArgs {
 /// `rowpilot camera-node`: until Ctrl-C.
 pub fn camera_node(a: &CameraArgs, cfg: &SystemConfig) -> Result<(), Box<dyn std::error::Error>> {
     install_signals();
-    let source = rowpilot_nodes::camera::FrameSource::open(&a.source)?;
+    let source =
+        rowpilot_nodes::camera::FrameSource::open_with(&a.source, &a.capture.config(a.rate)?)?;
     let bus = bus_config(
         &BusArgs {
             ns: a.ns.clone(),
@@ -234,8 +279,12 @@ pub fn robot(
     a: &RobotArgs,
     config_file: Option<&std::path::Path>,
 ) -> Result<(), Box<dyn std::error::Error>> {
-    // Fail early, in this process, on a bad camera source or robot.
-    rowpilot_nodes::camera::FrameSource::open(&a.camera)?;
+    // Fail early, in this process, on a bad camera source or robot (the camera is closed again before its
+    // node opens it).
+    drop(rowpilot_nodes::camera::FrameSource::open_with(
+        &a.camera,
+        &a.capture.config(a.rate)?,
+    )?);
     rowpilot_sim::load_robot(&a.robot)?;
     let ns =
         a.ns.clone()
@@ -284,6 +333,10 @@ pub fn robot(
             &a.camera.to_string_lossy(),
             "--rate",
             &a.rate.to_string(),
+            "--size",
+            &a.capture.size,
+            "--format",
+            &a.capture.format,
             "--ns",
             &ns,
         ]),

@@ -85,7 +85,8 @@ enum Command {
     Experiment(experiment::ExperimentArgs),
     /// The real robot: camera, motor (Roboteq), vision, filter and controller nodes until Ctrl-C.
     Robot(launch::RobotArgs),
-    /// A camera node: publish a folder of images or an MCAP recording's frames at a rate.
+    /// A camera node: publish a V4L2 camera's frames as they come, or a video's, an image folder's or an MCAP
+    /// recording's frames at a rate.
     CameraNode(launch::CameraArgs),
     /// The Roboteq MDC2230 motor controller: check the link, or drive the wheels briefly.
     #[command(subcommand)]

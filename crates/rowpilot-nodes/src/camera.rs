@@ -1,12 +1,18 @@
-//! Camera sources for the real-robot mode: a folder of images or the camera frames of an MCAP recording,
-//! published on the bus as the camera node (thesis 4.7, 5.7.1: the camera node feeds the vision node).
+//! Camera sources for the real-robot mode, published on the bus as the camera node (thesis 4.7, 5.7.1: the
+//! camera node feeds the vision node): a V4L2 camera (`/dev/video*`, YUYV or MJPEG, [`crate::v4l2`]), a video
+//! file (`.y4m`, MJPEG `.avi`, [`crate::video`]), a folder of images, or the camera frames of an MCAP recording.
 //!
-//! Frames are published at a fixed rate, stamped with CLOCK_MONOTONIC at publication (the same timeline as
-//! the motor node's odometry), as tightly packed RGB8. A V4L2 device (`/dev/video*`) is refused with a clear
-//! error: capture from a real camera is not built yet.
+//! A live camera paces itself: each frame is published when the driver delivers it, stamped with the driver's
+//! CLOCK_MONOTONIC timestamp. Files are published at a fixed rate (`--rate`), stamped with CLOCK_MONOTONIC at
+//! publication (the same timeline as the motor node's odometry), cycling at their end. Frames are tightly
+//! packed RGB8. When a camera fails (unplugged, stalled, a driver error) the node publishes nothing — the
+//! controller node then holds the robot at zero within its 300 ms staleness limit — and reopens the device
+//! with exponential backoff (0.1 s doubling to 2 s) until it streams again.
 
 use crate::nodes::rgb_frame_header;
 use crate::run::RunError;
+use crate::v4l2::{CaptureConfig, V4l2Camera};
+use crate::video::{AviReader, Y4mReader};
 use std::path::{Path, PathBuf};
 use std::time::Duration;
 
@@ -26,6 +32,30 @@ pub enum FrameSource {
         /// Next index.
         next: usize,
     },
+    /// A YUV4MPEG2 video.
+    Y4m(Y4mReader),
+    /// An MJPEG AVI video.
+    Avi(AviReader),
+    /// A V4L2 camera (`None` while it is being reopened after a failure).
+    Camera {
+        /// The device.
+        device: PathBuf,
+        /// What to ask it for.
+        config: CaptureConfig,
+        /// The open camera.
+        camera: Option<V4l2Camera>,
+    },
+}
+
+/// One frame's metadata from [`FrameSource::next_frame`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct FrameMeta {
+    /// Width.
+    pub width: u32,
+    /// Height.
+    pub height: u32,
+    /// The capture time (CLOCK_MONOTONIC, ns) for live cameras; `None` for files.
+    pub stamp_ns: Option<u64>,
 }
 
 fn err(m: String) -> RunError {
@@ -33,13 +63,40 @@ fn err(m: String) -> RunError {
 }
 
 impl FrameSource {
-    /// Open `spec`: a folder, an `.mcap` file, or (refused) a V4L2 device.
+    /// Open `spec` with the default capture settings (640×480, 30 Hz, YUYV then MJPEG).
     pub fn open(spec: &Path) -> Result<FrameSource, RunError> {
+        Self::open_with(spec, &CaptureConfig::default())
+    }
+
+    /// Open `spec`: a V4L2 device (`/dev/video*` or any character device), a `.y4m` or `.avi` video, a folder of
+    /// images, or an `.mcap` recording.
+    pub fn open_with(spec: &Path, capture: &CaptureConfig) -> Result<FrameSource, RunError> {
+        use std::os::unix::fs::FileTypeExt;
         let s = spec.to_string_lossy();
-        if s.starts_with("/dev/video") {
-            return Err(err(format!(
-                "{s}: V4L2 capture is not built yet; use a folder of images or an MCAP recording"
-            )));
+        let is_char_device = std::fs::metadata(spec).is_ok_and(|m| m.file_type().is_char_device());
+        if s.starts_with("/dev/video") || is_char_device {
+            let camera = V4l2Camera::open(spec, capture).map_err(|e| err(e.to_string()))?;
+            return Ok(FrameSource::Camera {
+                device: spec.to_path_buf(),
+                config: capture.clone(),
+                camera: Some(camera),
+            });
+        }
+        let ext = spec
+            .extension()
+            .and_then(|x| x.to_str())
+            .map(|x| x.to_ascii_lowercase())
+            .unwrap_or_default();
+        match ext.as_str() {
+            "y4m" => return Ok(FrameSource::Y4m(Y4mReader::open(spec).map_err(err)?)),
+            "avi" => return Ok(FrameSource::Avi(AviReader::open(spec).map_err(err)?)),
+            "mp4" | "mkv" | "mov" | "webm" | "h264" | "mjpeg" | "mjpg" => {
+                return Err(err(format!(
+                    "{s}: `.{ext}` videos are not read; convert with `ffmpeg -i {s} -c:v mjpeg -q:v 3 \
+                     out.avi` (or `-pix_fmt yuv420p out.y4m`)"
+                )));
+            }
+            _ => {}
         }
         if spec.is_dir() {
             let mut files: Vec<PathBuf> = std::fs::read_dir(spec)
@@ -90,25 +147,68 @@ impl FrameSource {
             return Ok(FrameSource::Mcap { frames, next: 0 });
         }
         Err(err(format!(
-            "{s}: not a folder of images, an .mcap recording or a /dev/video device"
+            "{s}: not a camera device, a .y4m or .avi video, a folder of images or an .mcap recording"
         )))
     }
 
-    /// Number of frames.
-    pub fn len(&self) -> usize {
+    /// True for a live camera (paced by the device, not by a rate).
+    pub fn is_live(&self) -> bool {
+        matches!(self, FrameSource::Camera { .. })
+    }
+
+    /// The next frame as RGB8 into `buf` (files cycle at their end). A live camera that fails returns the
+    /// error once and is reopened by later calls ([`FrameSource::reopen`]).
+    pub fn next_frame(&mut self, buf: &mut Vec<u8>) -> Result<FrameMeta, RunError> {
+        let file = |(width, height)| FrameMeta {
+            width,
+            height,
+            stamp_ns: None,
+        };
         match self {
-            FrameSource::Folder { files, .. } => files.len(),
-            FrameSource::Mcap { frames, .. } => frames.len(),
+            FrameSource::Y4m(r) => r.next_frame(buf).map(file).map_err(err),
+            FrameSource::Avi(r) => r.next_frame(buf).map(file).map_err(err),
+            FrameSource::Camera { device, camera, .. } => {
+                let Some(cam) = camera.as_mut() else {
+                    return Err(err(format!("{}: camera not open", device.display())));
+                };
+                match cam.next_frame(buf) {
+                    Ok(i) => Ok(FrameMeta {
+                        width: i.width,
+                        height: i.height,
+                        stamp_ns: Some(i.stamp_ns),
+                    }),
+                    Err(e @ crate::v4l2::V4l2Error::Frame { .. }) => Err(err(e.to_string())),
+                    Err(e) => {
+                        *camera = None; // close it; reopen() brings it back
+                        Err(err(e.to_string()))
+                    }
+                }
+            }
+            FrameSource::Folder { .. } | FrameSource::Mcap { .. } => {
+                self.next_stored(buf).map(file)
+            }
         }
     }
 
-    /// True if there are none.
-    pub fn is_empty(&self) -> bool {
-        self.len() == 0
+    /// For a live camera that was closed after a failure: try to open it again (Ok(true) when streaming).
+    pub fn reopen(&mut self) -> Result<bool, RunError> {
+        match self {
+            FrameSource::Camera {
+                device,
+                config,
+                camera,
+            } => {
+                if camera.is_none() {
+                    *camera =
+                        Some(V4l2Camera::open(device, config).map_err(|e| err(e.to_string()))?);
+                }
+                Ok(true)
+            }
+            _ => Ok(true),
+        }
     }
 
-    /// The next frame as RGB8 into `buf` (cycling through the source); returns (width, height).
-    pub fn next_frame(&mut self, buf: &mut Vec<u8>) -> Result<(u32, u32), RunError> {
+    fn next_stored(&mut self, buf: &mut Vec<u8>) -> Result<(u32, u32), RunError> {
         match self {
             FrameSource::Folder { files, next } => {
                 let p = &files[*next % files.len()];
@@ -127,12 +227,15 @@ impl FrameSource {
                 buf.extend_from_slice(px);
                 Ok((*w, *h))
             }
+            _ => Err(err("not a folder or a recording".into())),
         }
     }
 }
 
-/// The camera node: publish frames of `source` at `rate_hz` until `stop()` or the bus shuts down. Returns the
-/// number of frames published.
+/// The camera node: publish frames of `source` until `stop()` or the bus shuts down — files at `rate_hz`,
+/// a live camera as it delivers them. Returns the number of frames published. Errors of a live camera are
+/// reported on stderr and the camera is reopened (see the module docs); a file that cannot be read ends the
+/// node with its error.
 pub fn run_camera_node(
     mut source: FrameSource,
     rate_hz: f64,
@@ -150,30 +253,75 @@ pub fn run_camera_node(
         namespace: bus_config.namespace.clone(),
     })
     .map_err(RunError::from_bus)?;
+    let live = source.is_live();
     let mut buf = vec![];
-    let (w, h) = source.next_frame(&mut buf)?;
+    let mut meta = source.next_frame(&mut buf)?;
+    // Room for a frame of the first size; a larger frame later (a camera reopened at another size) is
+    // published by a publisher of the new size.
+    let mut capacity = (meta.width * meta.height * 3) as usize;
     let mut publisher = bus
-        .image_publisher(&CAMERA_IMAGE, (w * h * 3) as usize)
+        .image_publisher(&CAMERA_IMAGE, capacity)
         .map_err(RunError::from_bus)?;
     let period = Duration::from_secs_f64(1.0 / rate_hz);
     let mut next = crate::roboteq_node::monotonic_now();
     let mut seq = 0u64;
-    let mut dims = (w, h);
+    let mut backoff = Duration::from_millis(100);
+    let mut have = true;
     while !stop() && !bus.shutdown_requested() {
-        let now = crate::roboteq_node::monotonic_now();
-        if now < next {
-            std::thread::sleep((next - now).min(Duration::from_millis(20)));
-            continue;
+        if !have {
+            match source.next_frame(&mut buf) {
+                Ok(m) => {
+                    meta = m;
+                    have = true;
+                    backoff = Duration::from_millis(100);
+                }
+                Err(e) if live => {
+                    eprintln!("camera: {e}; reopening in {} ms", backoff.as_millis());
+                    sleep_unless(backoff, stop, &bus);
+                    backoff = (backoff * 2).min(Duration::from_secs(2));
+                    if let Err(e) = source.reopen() {
+                        eprintln!("camera: {e}");
+                    }
+                    continue;
+                }
+                Err(e) => return Err(e),
+            }
         }
-        next += period;
-        let header = rgb_frame_header(now.as_nanos() as u64, seq, dims.0, dims.1);
+        let now = crate::roboteq_node::monotonic_now();
+        if !live {
+            if now < next {
+                std::thread::sleep((next - now).min(Duration::from_millis(20)));
+                continue;
+            }
+            next += period;
+        }
+        let need = (meta.width * meta.height * 3) as usize;
+        if need > capacity || buf.len() < need {
+            if buf.len() < need {
+                have = false;
+                continue;
+            }
+            capacity = need;
+            publisher = bus
+                .image_publisher(&CAMERA_IMAGE, capacity)
+                .map_err(RunError::from_bus)?;
+        }
+        let stamp = meta.stamp_ns.unwrap_or(now.as_nanos() as u64);
+        let header = rgb_frame_header(stamp, seq, meta.width, meta.height);
         let mut loan = publisher.loan(header).map_err(RunError::from_bus)?;
         let px = loan.pixels_mut();
-        let n = px.len().min(buf.len());
+        let n = px.len().min(need);
         px[..n].copy_from_slice(&buf[..n]);
         loan.send().map_err(RunError::from_bus)?;
         seq += 1;
-        dims = source.next_frame(&mut buf)?;
+        have = false;
     }
     Ok(seq)
+}
+
+fn sleep_unless(d: Duration, stop: &dyn Fn() -> bool, bus: &rowpilot_bus::Bus<rowpilot_bus::Ipc>) {
+    let end = std::time::Instant::now() + d;
+    while std::time::Instant::now() < end && !stop() && !bus.shutdown_requested() {
+        std::thread::sleep(Duration::from_millis(10));
+    }
 }

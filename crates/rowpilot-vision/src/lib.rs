@@ -6,6 +6,7 @@
 //!
 //! * [`image`]: borrowed RGB8 / Gray8 views with strides, and owned planes.
 //! * [`color`]: RGB→HSV (OpenCV's 8-bit ranges, H in [0, 180)), excess green ExG = 2g − r − b and ExG − ExR.
+//! * [`pixfmt`]: camera pixel formats (YUYV 4:2:2, planar 4:2:0/4:2:2/4:4:4, BT.601) → RGB8.
 //! * [`threshold`]: fixed, Otsu, and the inverse adaptive mean threshold (eq. 8.1) on an integral image.
 //! * [`vp`]: rowpilot's own detector: every row is a line through one vanishing point; the vanishing point is
 //!   the one that makes the plants' bottom-row intercepts most concentrated; rows are the peaks of that
@@ -21,6 +22,7 @@ pub mod image;
 pub mod lines;
 pub mod morphology;
 pub mod mosaic;
+pub mod pixfmt;
 pub mod plants;
 pub mod thesis;
 pub mod threshold;
