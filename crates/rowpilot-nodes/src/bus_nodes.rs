@@ -125,7 +125,7 @@ pub fn run_node(
         NodeKind::Vision => {
             let images = b.image_subscriber(&CAMERA_IMAGE).map_err(e)?;
             let rows = b.publisher::<RowPose>(&ROW_POSE).map_err(e)?;
-            let mut node = VisionNode::new(config.vision.clone(), setup.camera);
+            let mut node = VisionNode::new(setup.vision.clone(), setup.camera);
             Box::new(move |_now| {
                 while let Some(img) = images.take()? {
                     let rp = node.process(img.header(), img.pixels());

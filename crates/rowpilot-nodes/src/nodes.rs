@@ -60,6 +60,17 @@ pub struct VisionConfig {
     pub thesis: rowpilot_vision::thesis::ThesisConfig,
     /// Detections below this quality are reported as invalid.
     pub min_quality: f64,
+    /// d_c of (5.7), the shortest row the detector reports (m on the ground): a centre row whose plant
+    /// evidence spans less (its end is in view) is no row update, so the end of the row is detected where
+    /// (5.7) expects it and the last short stubs do not steer the robot. `None`: the state machine's d_c.
+    pub min_row_length_m: Option<f64>,
+    /// The crop's row spacing on the ground (m), if known (the seeder's setting): our detector then looks for
+    /// combs of rows within a factor [`ROW_SPACING_TOLERANCE`] of it only, instead of any spacing from 8 % of
+    /// the image width to the whole width, so a few rows seen together are not taken for one wide row.
+    pub row_spacing_m: Option<f64>,
+    /// Our detector searches the vanishing point on the calibrated camera's horizon (flat ground) instead
+    /// of over the whole image plane (`VpDetector::set_horizon`).
+    pub horizon: bool,
     /// The reference hue–saturation histogram file (`rowpilot hist`) for `evidence = "histogram"`, relative to
     /// the configuration file. The loader reads it into [`VisionConfig::histogram_data`].
     pub histogram: Option<std::path::PathBuf>,
@@ -75,11 +86,18 @@ impl Default for VisionConfig {
             vp: VpConfig::default(),
             thesis: rowpilot_vision::thesis::ThesisConfig::default(),
             min_quality: 0.05,
+            min_row_length_m: None,
+            row_spacing_m: None,
+            horizon: true,
             histogram: None,
             histogram_data: None,
         }
     }
 }
+
+/// How far the row spacing of an image may differ from `row_spacing_m` (a factor, both ways): perspective
+/// and heading change the spacing at the bottom image row by far less.
+pub const ROW_SPACING_TOLERANCE: f64 = 1.5;
 
 /// The reference histogram of the lab's red cordoning tape, made with
 /// `rowpilot hist` on a rendered lab frame (see sim-assets/vision/README.md).
@@ -87,12 +105,15 @@ pub const LAB_TAPE_HISTOGRAM: &str = include_str!("../../../sim-assets/vision/la
 
 impl VisionConfig {
     /// The vision configuration an operator would use on `field` when none is given: the defaults (ExG on
-    /// plants), except for a field of cordoning tape instead of plants (the lab, thesis chapter 7), which the
+    /// plants) with the field's row spacing (what the seeder was set to), except for a field of cordoning tape instead of plants (the lab, thesis chapter 7), which the
     /// thesis followed by backprojecting a reference histogram of the tape (5.4): there the embedded
     /// [`LAB_TAPE_HISTOGRAM`] with `evidence = "histogram"` for every detector.
     pub fn for_field(field: &rowpilot_sim::FieldSpec) -> VisionConfig {
         use rowpilot_vision::plants::Evidence;
-        let mut v = VisionConfig::default();
+        let mut v = VisionConfig {
+            row_spacing_m: Some(field.row_spacing_m),
+            ..VisionConfig::default()
+        };
         if field.bands.enabled {
             v.vp.evidence = Evidence::Histogram;
             v.thesis.evidence = Evidence::Histogram;
@@ -114,6 +135,8 @@ pub struct VisionNode {
     camera: PinholeCamera,
     config: VisionConfig,
     detection: Detection,
+    /// Frame size the spacing window was last converted for.
+    spacing_for: (usize, usize),
 }
 
 impl VisionNode {
@@ -124,6 +147,9 @@ impl VisionNode {
             VisionMethod::Ours => {
                 let mut d = VpDetector::new(config.vp.clone());
                 d.set_histogram(config.histogram_data.as_ref());
+                if config.horizon {
+                    d.set_horizon(camera.horizon());
+                }
                 Detector::Ours(Box::new(d))
             }
             VisionMethod::Method1 | VisionMethod::Method2 => {
@@ -142,7 +168,37 @@ impl VisionNode {
             camera,
             config,
             detection: Detection::default(),
+            spacing_for: (0, 0),
         }
+    }
+
+    /// The row-spacing window of `row_spacing_m` as our detector's spacing fractions for `w × h` frames: the
+    /// comb's spacing is measured where the rows cross the bottom image row, so the ground spacing is scaled
+    /// by the pixels per metre across the ground seen at the bottom centre.
+    fn apply_spacing_window(&mut self, w: usize, h: usize) {
+        if self.spacing_for == (w, h) {
+            return;
+        }
+        self.spacing_for = (w, h);
+        let (Some(s), Detector::Ours(d)) = (self.config.row_spacing_m, &mut self.detector) else {
+            return;
+        };
+        let Some(g) = self
+            .camera
+            .pixel_to_ground([(w as f64 - 1.0) / 2.0, h as f64 - 1.0])
+        else {
+            return;
+        };
+        let (Some(a), Some(b)) = (
+            self.camera.project([g[0], g[1] + 0.5, 0.0]),
+            self.camera.project([g[0], g[1] - 0.5, 0.0]),
+        ) else {
+            return;
+        };
+        let px_per_m = (a[0] - b[0]).hypot(a[1] - b[1]);
+        let k = ROW_SPACING_TOLERANCE;
+        d.config.spacing_min_frac = s / k * px_per_m / w as f64;
+        d.config.spacing_max_frac = s * k * px_per_m / w as f64;
     }
 
     /// The last detection (image coordinates), for overlays.
@@ -173,6 +229,7 @@ impl VisionNode {
             self.detection = Detection::default();
             return out;
         };
+        self.apply_spacing_window(view.width(), view.height());
         match &mut self.detector {
             Detector::Ours(d) => d.detect_into(view, &mut self.detection),
             Detector::Thesis(d) => d.detect_into(view, &mut self.detection),
@@ -184,6 +241,20 @@ impl VisionNode {
         };
         if self.detection.quality < self.config.min_quality {
             return out;
+        }
+        if let (Some(min), Some([far, near])) =
+            (self.config.min_row_length_m, self.detection.center_extent)
+        {
+            let on_row = |y: f64| {
+                let t = (y - center.y1) / (center.y2 - center.y1);
+                self.camera
+                    .pixel_to_ground([center.x1 + t * (center.x2 - center.x1), y])
+            };
+            if let (Some(a), Some(b)) = (on_row(far), on_row(near))
+                && (a[0] - b[0]).hypot(a[1] - b[1]) < min
+            {
+                return out;
+            }
         }
         // Points along the centre row, mapped to the ground (a line in the image is a line on the ground).
         let mut pts = [[0.0f64; 2]; 5];

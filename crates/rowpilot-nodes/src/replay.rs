@@ -70,7 +70,7 @@ pub fn replay(mcap: &Path, config: &RunConfig) -> Result<ReplayReport, RunError>
             mcap.display()
         )));
     }
-    let mut vision = VisionNode::new(config.vision.clone(), setup.camera);
+    let mut vision = VisionNode::new(setup.vision.clone(), setup.camera);
     let mut filter = FilterNode::new(config.filter.clone());
     let g = setup.geometry;
     let mut controller = ControllerNode::new(setup.nav, config.limits, g.wheel_radius_m, g.track_m);

@@ -192,6 +192,14 @@ impl RunError {
     }
 }
 
+/// d_c of (5.7), the shortest visible row our detector reports on these cameras (m, as the detector measures
+/// the plant evidence along the row). Measured on rendered frames of both robots approaching a row's end
+/// (`cargo test --release -p rowpilot-nodes --test vision_node -- --ignored --nocapture`): with 0.7 m or more
+/// of the row in view its direction is within 0.4°, with 0.4–0.6 m it is 1.1–1.8° off, which steered the
+/// robots off the row's last metres; the detector's measure runs ~0.1 m short of the nominal view, so 0.5 m
+/// keeps the good frames and drops the bad. (The thesis's 0.3 m was its Hough minimum line length.)
+pub const MIN_ROW_LENGTH_M: f64 = 0.5;
+
 /// What every node derives from the run configuration, identically in every process: the robot model, the
 /// camera model, the contact geometry, and the state machine and odometry configured for them.
 #[derive(Clone, Debug)]
@@ -206,6 +214,8 @@ pub struct Setup {
     pub nav: NavConfig,
     /// Odometry configuration.
     pub odometry: OdometryConfig,
+    /// The vision node's configuration (d_c from the state machine unless given).
+    pub vision: VisionConfig,
 }
 
 impl Setup {
@@ -232,7 +242,8 @@ impl Setup {
                 .map(|g| g[0])
                 .unwrap_or(0.8)
                 .max(0.0);
-            nav.end_of_row = rowpilot_control::EndOfRowConfig::for_robot(&geometry, d_b, 0.3, 0.2);
+            nav.end_of_row =
+                rowpilot_control::EndOfRowConfig::for_robot(&geometry, d_b, MIN_ROW_LENGTH_M, 0.2);
             nav.rows = config.rows_known.then_some(config.field.beds);
         }
         nav.validate()
@@ -249,12 +260,17 @@ impl Setup {
         odometry
             .validate()
             .map_err(|e| RunError::Config(format!("odometry: {e}")))?;
+        let mut vision = config.vision.clone();
+        vision.min_row_length_m = vision
+            .min_row_length_m
+            .or(Some(nav.end_of_row.min_line_length_m));
         Ok(Setup {
             model,
             camera,
             geometry,
             nav,
             odometry,
+            vision,
         })
     }
 
@@ -306,7 +322,7 @@ pub fn run(
         (setup.camera, setup.geometry, setup.nav, setup.odometry);
     let use_gyro = odom_cfg.gyro_weight > 0.0;
 
-    let mut vision = VisionNode::new(config.vision.clone(), camera);
+    let mut vision = VisionNode::new(setup.vision.clone(), camera);
     let mut filter = FilterNode::new(config.filter.clone());
     let mut odometry = OdometryNode::new(odom_cfg);
     let mut controller = ControllerNode::new(

@@ -42,7 +42,7 @@ fn controller_to_wheels_through_the_emulated_roboteq() {
         },
         config.limits,
     );
-    let mut vision = VisionNode::new(config.vision.clone(), setup.camera);
+    let mut vision = VisionNode::new(setup.vision.clone(), setup.camera);
     let mut filter = FilterNode::new(config.filter.clone());
     let mut controller = ControllerNode::new(setup.nav, config.limits, g.wheel_radius_m, g.track_m);
     let sim_cpr = config.sim.sensors.counts_per_rev;

@@ -196,6 +196,17 @@ impl PinholeCamera {
         Homography(self.intrinsics.matrix() * m)
     }
 
+    /// The horizon: the image line `a·x + b·y + c = 0` (with a² + b² = 1) on which the vanishing points of all
+    /// ground directions lie (2.3.6): the images of (cos φ, sin φ, 0) at infinity, H·e₁ cos φ + H·e₂ sin φ, span
+    /// the line H·e₁ × H·e₂. Parallel rows on flat ground meet on it, wherever the robot points. `None` for a
+    /// camera looking straight down (no horizon).
+    pub fn horizon(&self) -> Option<[f64; 3]> {
+        let h = self.ground_homography().0;
+        let l = h.column(0).cross(&h.column(1));
+        let n = (l.x * l.x + l.y * l.y).sqrt();
+        (n > 1e-12 * l.norm()).then(|| [l.x / n, l.y / n, l.z / n])
+    }
+
     /// The ground point (x, y in `base_link`) seen at pixel `px`, `None` above the horizon.
     pub fn pixel_to_ground(&self, px: [f64; 2]) -> Option<[f64; 2]> {
         let h = self.ground_homography().0.try_inverse()?;
@@ -317,5 +328,43 @@ mod tests {
         assert!(cam.project([1.5, 0.5, 0.0]).unwrap()[0] < ahead[0]);
         // A pixel above the horizon has no ground point.
         assert!(cam.pixel_to_ground([319.5, -2000.0]).is_none());
+    }
+
+    /// Far points of ground lines in any direction project onto the horizon; with a pitched camera it is
+    /// horizontal at y = c_y − f·tan(pitch), and a rolled camera tilts it by the roll.
+    #[test]
+    fn ground_directions_vanish_on_the_horizon() {
+        use std::f64::consts::{FRAC_PI_2, FRAC_PI_4};
+        for roll in [0.0, 0.05] {
+            let body = pose3_from_xyz_rpy([0.5, 0.1, 1.0], [roll, FRAC_PI_4, 0.0]);
+            let optical = pose3_from_xyz_rpy([0.0; 3], [-FRAC_PI_2, 0.0, -FRAC_PI_2]);
+            let cam = PinholeCamera {
+                intrinsics: Intrinsics::from_hfov(640, 480, 56f64.to_radians()),
+                pose: body * optical,
+            };
+            let [a, b, c] = cam.horizon().unwrap();
+            assert!((a * a + b * b - 1.0).abs() < 1e-12);
+            for phi in [-0.5f64, -0.1, 0.0, 0.3] {
+                let (dx, dy) = (phi.cos(), phi.sin());
+                let far = cam.project([1.0 + 1e6 * dx, 1e6 * dy, 0.0]).unwrap();
+                assert!(
+                    (a * far[0] + b * far[1] + c).abs() < 0.05,
+                    "phi {phi}: {far:?}"
+                );
+            }
+            if roll == 0.0 {
+                let f = cam.intrinsics.fy;
+                let y = cam.intrinsics.cy - f * FRAC_PI_4.tan();
+                assert!(a.abs() < 1e-9 && (-c / b - y).abs() < 1e-6);
+            } else {
+                assert!((a / b).abs() > 0.04, "a rolled camera tilts the horizon");
+            }
+        }
+        // Straight down: no horizon.
+        let down = PinholeCamera {
+            intrinsics: Intrinsics::from_hfov(640, 480, 56f64.to_radians()),
+            pose: pose3_from_xyz_rpy([0.0, 0.0, 1.0], [std::f64::consts::PI, 0.0, 0.0]),
+        };
+        assert!(down.horizon().is_none());
     }
 }

@@ -170,6 +170,9 @@ pub struct Detection {
     pub vanishing_point: Option<[f64; 2]>,
     /// Detection quality in [0, 1] (concentration of the plants on the rows).
     pub quality: f64,
+    /// Image rows [far, near] between which the centre row has plant evidence (the nearest 90 % of its
+    /// cells; our detector only): how much of the row is really seen, e.g. when its end is in view.
+    pub center_extent: Option<[f64; 2]>,
 }
 
 #[derive(Clone, Copy, Debug, Default)]
@@ -230,6 +233,9 @@ pub struct VpDetector {
     gaps: Vec<f64>,
     /// cos/sin of 2π·x/s for every bin position x and spacing s (row-major by spacing), and the spacings.
     table: FourierTable,
+    /// The known horizon `a·x + b·y + c = 0` of a calibrated camera (see [`VpDetector::set_horizon`]).
+    horizon: Option<[f64; 3]>,
+    extent: Vec<f32>,
 }
 
 #[derive(Clone, Debug, Default)]
@@ -307,6 +313,7 @@ impl FourierTable {
     }
 }
 
+#[derive(Clone, Copy)]
 struct Frame {
     w: f64,
     h: f64,
@@ -329,6 +336,15 @@ impl VpDetector {
     /// made with `rowpilot hist`). `None` removes it.
     pub fn set_histogram(&mut self, hist: Option<&crate::histogram::HsHistogram>) {
         self.grid.set_histogram(hist);
+    }
+
+    /// The horizon of a calibrated camera over flat ground ([`crate::geometry::PinholeCamera::horizon`], in the
+    /// pixels of the images to come). Parallel ground rows meet on it, so V is searched along it (one angle)
+    /// instead of over the plane (angle and distance): a frame in which the rows are short — the end of a
+    /// row in view, a gap, seedlings — can no longer trade a wrong distance for a wrong angle. `None`
+    /// (an unknown camera, as for a folder of photos) searches the plane.
+    pub fn set_horizon(&mut self, horizon: Option<[f64; 3]>) {
+        self.horizon = horizon.filter(|l| l.iter().all(|v| v.is_finite()) && l[1].abs() > 1e-6);
     }
 
     /// The plant mask of the last detection (cells above the threshold, before the top band is skipped).
@@ -358,6 +374,7 @@ impl VpDetector {
         out.center = None;
         out.vanishing_point = None;
         out.quality = 0.0;
+        out.center_extent = None;
         let (w, h) = (img.width(), img.height());
         let cell = (w.min(h) / self.config.cells_across.max(1)).max(1);
         self.plant_cells(img, cell);
@@ -368,7 +385,112 @@ impl VpDetector {
         self.table.prepare(&fr, &self.config);
         let total: f32 = self.fine.cells.iter().map(|c| c.w).sum();
 
-        // Coarse polar grid, then two local refinements.
+        let cfg = self.config.clone();
+        let best = match self.horizon {
+            Some(l) => self.search_on_horizon(&fr, l, total),
+            None => self.search_plane(&fr, total),
+        };
+        let Some((score, vp)) = best else {
+            return;
+        };
+        self.score(&fr, vp, total);
+        match cfg.rows {
+            VpRows::Peaks => self.find_peaks(&fr),
+            VpRows::Comb => self.comb_rows(&fr),
+        }
+        if self.peaks.is_empty() {
+            return;
+        }
+        let spacing = median_gap(&self.peaks, &mut self.gaps).unwrap_or(fr.w / 6.0);
+        out.rows
+            .extend(self.peaks.iter().map(|&(xb, _)| row_segment(&fr, vp, xb)));
+
+        // Centre row: eligible rows reach the bottom quarter; closest bottom crossing to the centre.
+        let xc = (fr.w - 1.0) / 2.0;
+        let center_xb = self
+            .peaks
+            .iter()
+            .map(|&(xb, _)| xb)
+            .filter(|&xb| lowest_y(&fr, vp, xb) >= 0.75 * fr.h - 1.0)
+            .min_by(|a, b| (a - xc).abs().total_cmp(&(b - xc).abs()));
+        out.center = center_xb.map(|xb| {
+            let (refined, extent) = self.refine(&fr, vp, xb, spacing);
+            out.center_extent = extent;
+            if self.config.refine_center {
+                refined
+            } else {
+                row_segment(&fr, vp, xb)
+            }
+        });
+        out.vanishing_point = Some(vp);
+        out.quality = (score as f64).clamp(0.0, 1.0);
+    }
+
+    /// V on the horizon `l` at angle ψ from the vertical through the bottom centre (`None` if the ray from
+    /// the bottom centre does not meet the horizon above the image bottom).
+    fn vp_on_horizon(fr: &Frame, l: [f64; 3], psi: f64) -> Option<[f64; 2]> {
+        let (bx, by) = ((fr.w - 1.0) / 2.0, fr.bottom);
+        let (dx, dy) = (psi.sin(), -psi.cos());
+        let den = l[0] * dx + l[1] * dy;
+        if den.abs() < 1e-12 {
+            return None;
+        }
+        let r = -(l[0] * bx + l[1] * by + l[2]) / den;
+        (r > 1.0 && r.is_finite()).then(|| [bx + r * dx, by + r * dy])
+    }
+
+    /// The 1-D search along a known horizon: a coarse sweep of ψ (as many steps as the plane search's whole
+    /// grid has angles × distances / 4), then three local refinements.
+    fn search_on_horizon(
+        &mut self,
+        fr: &Frame,
+        l: [f64; 3],
+        total: f32,
+    ) -> Option<(f32, [f64; 2])> {
+        let cfg = self.config.clone();
+        let psi_max = cfg.psi_max_deg.to_radians();
+        let n = (cfg.psi_steps * cfg.r_steps / 4).max(9);
+        let dpsi = 2.0 * psi_max / (n - 1) as f64;
+        let mut best: Option<(f32, f64)> = None;
+        for i in 0..n {
+            let psi = -psi_max + i as f64 * dpsi;
+            let Some(vp) = Self::vp_on_horizon(fr, l, psi) else {
+                continue;
+            };
+            let s = self.score_set(fr, vp, total, true);
+            if best.is_none_or(|b| s > b.0) {
+                best = Some((s, psi));
+            }
+        }
+        let (mut score, mut psi) = best?;
+        let mut sp = dpsi;
+        for it in 0..3 {
+            sp /= 2.5;
+            let coarse = it < cfg.coarse_refinements;
+            if !coarse && (it == 0 || it == cfg.coarse_refinements) {
+                score = self.score_set(fr, Self::vp_on_horizon(fr, l, psi)?, total, false);
+            }
+            let p0 = psi;
+            for i in -2i32..=2 {
+                let p = p0 + i as f64 * sp;
+                if i == 0 || p.abs() > psi_max {
+                    continue;
+                }
+                let Some(vp) = Self::vp_on_horizon(fr, l, p) else {
+                    continue;
+                };
+                let s = self.score_set(fr, vp, total, coarse);
+                if s > score {
+                    (score, psi) = (s, p);
+                }
+            }
+        }
+        Some((score, Self::vp_on_horizon(fr, l, psi)?))
+    }
+
+    /// The search over the image plane: a coarse polar grid, then three local refinements.
+    fn search_plane(&mut self, fr: &Frame, total: f32) -> Option<(f32, [f64; 2])> {
+        let fr = *fr;
         let cfg = self.config.clone();
         let psi_max = cfg.psi_max_deg.to_radians();
         let dpsi = 2.0 * psi_max / (cfg.psi_steps.max(2) - 1) as f64;
@@ -414,36 +536,10 @@ impl VpDetector {
                 }
             }
         }
-        let vp = vp_of(&fr, best.1, best.2.exp());
-        self.score(&fr, vp, total);
-        match self.config.rows {
-            VpRows::Peaks => self.find_peaks(&fr),
-            VpRows::Comb => self.comb_rows(&fr),
+        if best.0 == f32::MIN {
+            return None;
         }
-        if self.peaks.is_empty() {
-            return;
-        }
-        let spacing = median_gap(&self.peaks, &mut self.gaps).unwrap_or(fr.w / 6.0);
-        out.rows
-            .extend(self.peaks.iter().map(|&(xb, _)| row_segment(&fr, vp, xb)));
-
-        // Centre row: eligible rows reach the bottom quarter; closest bottom crossing to the centre.
-        let xc = (fr.w - 1.0) / 2.0;
-        let center_xb = self
-            .peaks
-            .iter()
-            .map(|&(xb, _)| xb)
-            .filter(|&xb| lowest_y(&fr, vp, xb) >= 0.75 * fr.h - 1.0)
-            .min_by(|a, b| (a - xc).abs().total_cmp(&(b - xc).abs()));
-        out.center = center_xb.map(|xb| {
-            if self.config.refine_center {
-                self.refine(&fr, vp, xb, spacing)
-            } else {
-                row_segment(&fr, vp, xb)
-            }
-        });
-        out.vanishing_point = Some(vp);
-        out.quality = (best.0 as f64).clamp(0.0, 1.0);
+        Some((best.0, vp_of(&fr, best.1, best.2.exp())))
     }
 
     /// The score of a vanishing point for `img` (for diagnostics and tests).
@@ -726,24 +822,48 @@ impl VpDetector {
         }
     }
 
-    fn refine(&self, fr: &Frame, vp: [f64; 2], xb: f64, spacing: f64) -> Segment {
+    /// The centre row refined by a band fit, and the image-y extent [far, near] of the plant cells in the
+    /// band (the far end is the 10 % quantile by count, so a stray weed far up the band does not stretch it).
+    fn refine(
+        &mut self,
+        fr: &Frame,
+        vp: [f64; 2],
+        xb: f64,
+        spacing: f64,
+    ) -> (Segment, Option<[f64; 2]>) {
         let model = row_segment(fr, vp, xb);
         let band = (self.config.band_frac * spacing).max(2.0 * fr.bin);
         let (vx, vy) = (vp[0], vp[1]);
         let span = fr.bottom - vy;
-        let pts = self.fine.cells.iter().filter_map(|c| {
+        let in_band = |c: &Cell| {
             let dy = c.y as f64 - vy;
             if dy <= 0.02 * span {
-                return None;
+                return false;
             }
             let cxb = vx + (c.x as f64 - vx) * span / dy;
-            ((cxb - xb).abs() < band).then_some((c.x as f64, c.y as f64, c.w as f64))
+            (cxb - xb).abs() < band
+        };
+        self.extent.clear();
+        self.extent
+            .extend(self.fine.cells.iter().filter(|c| in_band(c)).map(|c| c.y));
+        let extent = (!self.extent.is_empty()).then(|| {
+            let k = self.extent.len() / 10;
+            let (_, far, _) = self.extent.select_nth_unstable_by(k, f32::total_cmp);
+            let far = *far as f64;
+            let near = self.extent.iter().copied().fold(f32::MIN, f32::max) as f64;
+            [far, near]
         });
+        let pts = self
+            .fine
+            .cells
+            .iter()
+            .filter(|c| in_band(c))
+            .map(|c| (c.x as f64, c.y as f64, c.w as f64));
         let Some((m, d)) = fit_tls(pts) else {
-            return model;
+            return (model, extent);
         };
         if d[1].abs() < 1e-6 {
-            return model;
+            return (model, extent);
         }
         let fitted = Segment {
             x1: m[0] - d[0] / d[1] * m[1],
@@ -756,9 +876,9 @@ impl VpDetector {
             .x_at(fr.bottom)
             .map_or(f64::INFINITY, |x| (x - xb).abs());
         if diff <= self.config.max_refine_deg && shift <= band {
-            fitted
+            (fitted, extent)
         } else {
-            model
+            (model, extent)
         }
     }
 }

@@ -211,3 +211,49 @@ fn furrows_without_plants_need_the_dark_rows_evidence() {
         "Method 2 bottom intercept {xb2}"
     );
 }
+
+/// The end of the rows in view: plants only below `y_end`. With the camera's horizon known, V is searched on
+/// it (and lands on it), the centre row keeps its direction, and the detection says how far up the row's
+/// plants reach.
+#[test]
+fn rows_ending_in_view_with_the_horizon_known() {
+    let (w, h) = (640usize, 480usize);
+    let vp = [300.0, -290.0];
+    let y_end = 330.0;
+    let mut img = field(w, h, vp, &[150.0, 320.0, 490.0], 0, 0, 11);
+    for y in 0..y_end as usize - 6 {
+        for x in 0..w {
+            let o = (y * w + x) * 3;
+            img[o..o + 3].copy_from_slice(&[120, 105, 90]);
+        }
+    }
+    let view = RgbView::packed(&img, w, h).unwrap();
+    let mut det = VpDetector::new(VpConfig::default());
+    // A horizon tilted by a tiny roll through the true V: V must come out on it.
+    let (a, b) = (0.002f64, 1.0f64);
+    let n = a.hypot(b);
+    let horizon = [a / n, b / n, -(a * vp[0] + b * vp[1]) / n];
+    det.set_horizon(Some(horizon));
+    let d = det.detect(view);
+    let v = d.vanishing_point.expect("V");
+    assert!(
+        (horizon[0] * v[0] + horizon[1] * v[1] + horizon[2]).abs() < 1e-6,
+        "V {v:?} is not on the horizon"
+    );
+    let c = d.center.expect("centre row");
+    let truth = rowpilot_vision::Segment {
+        x1: 320.0,
+        y1: h as f64 - 1.0,
+        x2: vp[0],
+        y2: vp[1],
+    };
+    let dtheta = (c.angle_to_vertical_deg() - truth.angle_to_vertical_deg()).abs();
+    assert!(dtheta < 0.5, "angle off by {dtheta}°");
+    assert!((c.x_at(h as f64 - 1.0).unwrap() - 320.0).abs() < 3.0);
+    let [far, near] = d.center_extent.expect("extent");
+    assert!((far - y_end).abs() < 25.0, "far end {far} vs {y_end}");
+    assert!(near > 0.9 * h as f64, "near end {near}");
+    // Nonsense horizons are ignored (the plane search runs).
+    det.set_horizon(Some([f64::NAN, 1.0, 0.0]));
+    assert!(det.detect(view).center.is_some());
+}

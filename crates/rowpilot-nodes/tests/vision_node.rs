@@ -1,0 +1,135 @@
+//! The vision node on rendered frames of the simulated robots, against ground truth: the row in base_link,
+//! the three rows of a bed with the field's row spacing, no row update once less than d_c of the row is in
+//! view (5.7), and the lab's tape through the reference histogram.
+
+use rowpilot_core::Pose2;
+use rowpilot_nodes::nodes::{VisionConfig, VisionNode, rgb_frame_header};
+use rowpilot_nodes::run::{RunConfig, Setup};
+use rowpilot_sim::{FieldSpec, Sim};
+
+struct Bench {
+    setup: Setup,
+    config: RunConfig,
+}
+
+impl Bench {
+    fn new(robot: &str, field: &str, vision: Option<VisionConfig>) -> Bench {
+        let spec = FieldSpec::preset(field).unwrap();
+        let config = RunConfig {
+            robot: robot.into(),
+            field_name: field.into(),
+            vision: vision.unwrap_or_else(|| VisionConfig::for_field(&spec)),
+            field: spec,
+            seed: 1,
+            ..Default::default()
+        };
+        Bench {
+            setup: Setup::new(&config).unwrap(),
+            config,
+        }
+    }
+
+    /// The row the vision node reports at `pose` (world): (valid, error of the row's lateral offset in
+    /// base_link against ground truth (m), error of its direction (rad, folded to ±π/2), rows seen).
+    fn see(&self, pose: Pose2) -> (bool, f64, f64, u32) {
+        let mut sim = Sim::with_options(
+            self.setup.model.clone(),
+            &self.config.field,
+            self.config.seed,
+            self.config.sim.clone(),
+            Some(pose),
+        )
+        .unwrap();
+        let mut img = sim.image_buffer();
+        sim.render(&mut img);
+        let (w, h) = sim.image_size();
+        let mut node = VisionNode::new(self.setup.vision.clone(), self.setup.camera);
+        let rp = node.process(&rgb_frame_header(1, 0, w as u32, h as u32), &img);
+        // Lateral offset of the row line at the robot: distance along the line's normal.
+        let (s, c) = rp.yaw_rad.sin_cos();
+        let lateral = -rp.x_m * s + rp.y_m * c;
+        let mut yaw = rp.yaw_rad;
+        while yaw > std::f64::consts::FRAC_PI_2 {
+            yaw -= std::f64::consts::PI;
+        }
+        while yaw <= -std::f64::consts::FRAC_PI_2 {
+            yaw += std::f64::consts::PI;
+        }
+        let t = sim.truth();
+        let (e_lat, e_yaw) = (lateral + t.lateral_m, yaw + t.heading_rad);
+        eprintln!(
+            "{pose:?}: valid {} lateral error {e_lat:+.4} m, angle error {e_yaw:+.4} rad, rows {}",
+            rp.valid, rp.rows_seen
+        );
+        (rp.valid == 1, e_lat, e_yaw, rp.rows_seen)
+    }
+}
+
+#[test]
+fn the_row_in_base_link_matches_ground_truth_for_both_robots() {
+    for robot in ["dogmatix", "asterix"] {
+        let b = Bench::new(robot, "carrot", None);
+        for (dy, yaw) in [(0.0, 0.0), (0.03, 0.04), (-0.04, -0.03)] {
+            let (valid, lat, ang, rows) = b.see(Pose2::new(4.0, dy, yaw));
+            assert!(valid, "{robot}: no row at dy {dy}");
+            assert!(lat.abs() < 0.02, "{robot}: lateral error {lat}");
+            assert!(ang.abs() < 0.01, "{robot}: angle error {ang}");
+            assert!(
+                rows >= 3,
+                "{robot}: the bed's three rows (and the next beds'), saw {rows}"
+            );
+        }
+    }
+}
+
+#[test]
+fn no_row_update_once_less_than_d_c_of_the_row_is_in_view() {
+    for robot in ["dogmatix", "asterix"] {
+        let b = Bench::new(robot, "carrot", None);
+        let d_b = b.setup.nav.end_of_row.axle_to_image_m;
+        let d_c = b.setup.nav.end_of_row.min_line_length_m;
+        let end = b.config.field.row_length_m;
+        // With d_c + 0.2 m of the row in view it is a good row update; with d_c − 0.2 m it is none.
+        let (valid, lat, ang, _) = b.see(Pose2::new(end - d_b - d_c - 0.2, 0.0, 0.0));
+        assert!(
+            valid && lat.abs() < 0.01 && ang.abs() < 0.01,
+            "{robot}: {lat} {ang}"
+        );
+        let (valid, ..) = b.see(Pose2::new(end - d_b - d_c + 0.2, 0.0, 0.0));
+        assert!(
+            !valid,
+            "{robot}: a row update from the last {} m",
+            d_c - 0.2
+        );
+    }
+}
+
+#[test]
+fn the_lab_tape_is_followed_through_the_reference_histogram() {
+    let b = Bench::new("dogmatix", "lab", None);
+    let (valid, lat, ang, _) = b.see(Pose2::new(2.0, 0.02, 0.03));
+    assert!(valid && lat.abs() < 0.01 && ang.abs() < 0.01, "{lat} {ang}");
+    // Without the histogram (ExG on grey floor and red/white tape) there is no row.
+    let plain = Bench::new("dogmatix", "lab", Some(VisionConfig::default()));
+    assert!(!plain.see(Pose2::new(2.0, 0.02, 0.03)).0);
+}
+
+/// The measurement behind `MIN_ROW_LENGTH_M` (run with `--ignored --nocapture`): the row's errors as less
+/// and less of it is in view. Ignored (it prints, it does not assert).
+#[test]
+#[ignore]
+fn print_errors_against_visible_length() {
+    for robot in ["dogmatix", "asterix"] {
+        let b = Bench::new(robot, "carrot", None);
+        let d_b = b.setup.nav.end_of_row.axle_to_image_m;
+        let end = b.config.field.row_length_m;
+        for vis in [
+            3.0, 2.0, 1.5, 1.2, 1.0, 0.9, 0.8, 0.7, 0.6, 0.5, 0.4, 0.3, 0.2,
+        ] {
+            for y in [0.0, 0.02] {
+                eprint!("{robot} visible {vis} ");
+                b.see(Pose2::new(end - d_b - vis, y, 0.0));
+            }
+        }
+    }
+}
