@@ -436,7 +436,7 @@ impl VpDetector {
             return None;
         }
         let r = -(l[0] * bx + l[1] * by + l[2]) / den;
-        (r > 1.0 && r.is_finite()).then(|| [bx + r * dx, by + r * dy])
+        (r > 1.0 && r.is_finite()).then_some([bx + r * dx, by + r * dy])
     }
 
     /// The 1-D search along a known horizon: a coarse sweep of ψ (as many steps as the plane search's whole
