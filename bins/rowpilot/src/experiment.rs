@@ -148,6 +148,14 @@ fn write_experiment(e: &Experiment, dir: &Path) -> Result<String, String> {
     for s in &e.series {
         write_csv(s, &dir.join(format!("{}.csv", s.name)))?;
     }
+    for (rel, bytes) in &e.files {
+        let path = dir.join(rel);
+        if let Some(parent) = path.parent() {
+            std::fs::create_dir_all(parent)
+                .map_err(|err| format!("{}: {err}", parent.display()))?;
+        }
+        std::fs::write(&path, bytes).map_err(|err| format!("{}: {err}", path.display()))?;
+    }
     for p in &e.plots {
         let ss: Vec<&Series> = p.series.iter().filter_map(|&i| e.series.get(i)).collect();
         xy_plot(&ss, p, &dir.join(format!("{}.png", p.name)))?;

@@ -2,8 +2,10 @@
 fn main() {
     let a: Vec<String> = std::env::args().collect();
     let field_name = a.get(1).cloned().unwrap_or_else(|| "carrot".into());
+    let field = rowpilot_sim::FieldSpec::from_name_or_path(&field_name).unwrap();
     let config = rowpilot_nodes::RunConfig {
-        field: rowpilot_sim::FieldSpec::from_name_or_path(&field_name).unwrap(),
+        vision: rowpilot_nodes::nodes::VisionConfig::for_field(&field),
+        field,
         field_name,
         robot: a.get(2).cloned().unwrap_or_else(|| "dogmatix".into()),
         seed: a.get(3).and_then(|s| s.parse().ok()).unwrap_or(1),

@@ -13,6 +13,9 @@
 //! - `6.5` the full field with the 4-state machine, both robots.
 //! - `8.3` the field without visible plants: dark furrows by the inverse adaptive threshold (8.1).
 //! - `fig8` the paper's figure eight: every controller, slow and fast motor dynamics (paper Fig. 8).
+//! - `sim-vs-real` the detector on rendered frames of every preset, scored like the real CRDLD images
+//!   (success@(5°, 20 px) of the centre row on 512 × 512 frames, no camera knowledge), with CRDLD-format label
+//!   images so `tests/bench/sim_vs_real.py` scores them with the CRDLD evaluator itself, next to CRDLD.
 
 use crate::nodes::{VisionConfig, VisionMethod};
 use crate::run::{Report, RunConfig, RunError, Sample, run};
@@ -23,7 +26,16 @@ use rowpilot_estimation::RowFilterConfig;
 use rowpilot_sim::{FieldSpec, Sim, SimOptions, WheelCommand, load_robot};
 
 /// Every experiment, in order.
-pub const ALL: &[&str] = &["6.1", "6.2", "6.3", "6.4", "6.5", "8.3", "fig8"];
+pub const ALL: &[&str] = &[
+    "6.1",
+    "6.2",
+    "6.3",
+    "6.4",
+    "6.5",
+    "8.3",
+    "fig8",
+    "sim-vs-real",
+];
 
 /// A table of the report.
 #[derive(Clone, Debug, Default)]
@@ -81,6 +93,8 @@ pub struct Experiment {
     pub runs: Vec<(String, FieldSpec, Report)>,
     /// Notes (what is compared, what differs from the thesis).
     pub notes: Vec<String>,
+    /// Other files to write: path relative to the experiment's folder, and the bytes.
+    pub files: Vec<(String, Vec<u8>)>,
 }
 
 fn f(v: f64, digits: usize) -> String {
@@ -97,6 +111,7 @@ pub fn run_experiment(name: &str, quick: bool) -> Result<Experiment, RunError> {
         "6.5" => exp_6_5(quick),
         "8.3" => exp_8_3(quick),
         "fig8" => Ok(exp_fig8(quick)),
+        "sim-vs-real" => exp_sim_vs_real(quick),
         other => Err(RunError::Config(format!(
             "unknown experiment `{other}` (known: {}, all)",
             ALL.join(", ")
@@ -524,7 +539,7 @@ fn exp_rows(kalman: bool, quick: bool) -> Result<Experiment, RunError> {
             field: field.clone(),
             vision: VisionConfig {
                 method,
-                ..VisionConfig::default()
+                ..VisionConfig::for_field(&field)
             },
             filter,
             max_sim_s: if quick { 60.0 } else { 150.0 },
@@ -655,6 +670,7 @@ fn exp_6_5(quick: bool) -> Result<Experiment, RunError> {
             robot: robot.into(),
             field_name: field.name.clone(),
             field: field.clone(),
+            vision: VisionConfig::for_field(&field),
             rows_known: false,
             ..RunConfig::default()
         };
@@ -749,7 +765,7 @@ fn exp_8_3(quick: bool) -> Result<Experiment, RunError> {
     for (robot, label, method, evidence) in runs {
         let mut vision = VisionConfig {
             method,
-            ..VisionConfig::default()
+            ..VisionConfig::for_field(&field)
         };
         vision.vp.evidence = evidence;
         vision.thesis.evidence = evidence;
@@ -862,4 +878,250 @@ fn exp_fig8(quick: bool) -> Experiment {
         ],
         ..Default::default()
     }
+}
+
+/// A line x = a·y + b in image pixels (the CRDLD evaluator's form).
+#[derive(Clone, Copy, Debug)]
+struct XofY {
+    a: f64,
+    b: f64,
+    y_lowest: f64,
+}
+
+impl XofY {
+    fn theta_deg(&self) -> f64 {
+        self.a.atan().to_degrees()
+    }
+    fn x(&self, y: f64) -> f64 {
+        self.a * y + self.b
+    }
+}
+
+/// The CRDLD evaluator's centre row: among lines whose lowest point is in the bottom quarter, the one
+/// crossing the bottom image row closest to the centre.
+fn crdld_center(lines: &[XofY], w: f64, h: f64) -> Option<XofY> {
+    let (bottom, xc) = (h - 1.0, (w - 1.0) / 2.0);
+    lines
+        .iter()
+        .filter(|l| l.y_lowest >= 0.75 * h - 1.0)
+        .min_by(|p, q| {
+            (p.x(bottom) - xc)
+                .abs()
+                .total_cmp(&(q.x(bottom) - xc).abs())
+        })
+        .copied()
+}
+
+fn exp_sim_vs_real(quick: bool) -> Result<Experiment, RunError> {
+    use rowpilot_sim::render::{CameraSpec, camera_model};
+    use rowpilot_vision::{RgbView, VpDetector};
+    let n = if quick { 6 } else { 60 };
+    let (w, h) = (512usize, 512usize);
+    let mut e = Experiment {
+        name: "sim-vs-real".into(),
+        title:
+            "Sim versus real: the detector on rendered frames, scored like the real CRDLD images"
+                .into(),
+        ..Default::default()
+    };
+    let mut table = Table {
+        title: format!(
+            "Centre row on {n} rendered 512 × 512 frames per preset (Dogmatix's camera, random poses along \
+             the beds: ±8 cm, ±6°), our detector without camera knowledge as on CRDLD"
+        ),
+        columns: [
+            "images",
+            "success@(5°,20px) %",
+            "missed %",
+            "median Δθ (°)",
+            "median Δx bottom (px)",
+            "p90 Δθ (°)",
+            "p90 Δx bottom (px)",
+        ]
+        .map(String::from)
+        .to_vec(),
+        rows: vec![],
+    };
+    let mut all_errors = Series {
+        name: "errors".into(),
+        columns: ["preset", "frame", "found", "d_theta_deg", "d_bottom_px"]
+            .map(String::from)
+            .to_vec(),
+        data: vec![],
+    };
+    let robot = load_robot("dogmatix").map_err(sim_err)?;
+    let link = robot
+        .link_pose("camera_link")
+        .ok_or_else(|| RunError::Config("dogmatix has no camera_link".into()))?;
+    let options = SimOptions {
+        camera: CameraSpec {
+            width: w,
+            height: h,
+            ..CameraSpec::default()
+        },
+        ..SimOptions::default()
+    };
+    let camera = camera_model(&options.camera, &link);
+    for (pi, preset) in rowpilot_sim::field::PRESETS.iter().enumerate() {
+        let spec = FieldSpec::preset(preset).map_err(sim_err)?;
+        let vision = VisionConfig::for_field(&spec);
+        let mut det = VpDetector::new(vision.vp.clone());
+        det.set_histogram(vision.histogram_data.as_ref());
+        let track = robot.geometry().track_m;
+        let field = rowpilot_sim::Field::generate(&spec, 1, track);
+        let beds: Vec<_> = field.followed_rows().cloned().collect();
+        let mut rng = 0x9E37_79B9_7F4A_7C15u64 ^ (pi as u64 + 1);
+        let mut uniform = move || {
+            rng ^= rng << 13;
+            rng ^= rng >> 7;
+            rng ^= rng << 17;
+            (rng >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let (mut ok, mut missed) = (0usize, 0usize);
+        let (mut dths, mut dxs) = (vec![], vec![]);
+        for k in 0..n {
+            let row = &beds[(uniform() * beds.len() as f64) as usize % beds.len()];
+            let x = row.x0 + 0.5 + uniform() * (row.x1 - row.x0 - 3.5).max(0.5);
+            let pose = Pose2::new(
+                x,
+                row.y_at(x) + (uniform() - 0.5) * 0.16,
+                row.heading_at(x) + (uniform() - 0.5) * 0.21,
+            );
+            let mut sim = Sim::with_options(robot.clone(), &spec, 1, options.clone(), Some(pose))
+                .map_err(sim_err)?;
+            let mut img = sim.image_buffer();
+            sim.render(&mut img);
+            // Ground truth: every row's centre line, projected; fitted x = a·y + b like the evaluator.
+            let (sy, cy) = pose.yaw.sin_cos();
+            let mut label = vec![0u8; w * h * 3];
+            let mut gt = vec![];
+            for r in &field.rows {
+                let mut pts = vec![];
+                let mut xs = r.x0.max(x - 1.0);
+                while xs <= r.x1.min(x + 25.0) {
+                    let (dx, dy) = (xs - pose.x, r.y_at(xs) - pose.y);
+                    let b = [cy * dx + sy * dy, -sy * dx + cy * dy, 0.0];
+                    if let Some(p) = camera.project(b)
+                        && (0.0..w as f64).contains(&p[0])
+                        && (0.0..h as f64).contains(&p[1])
+                    {
+                        pts.push(p);
+                    }
+                    xs += 0.02;
+                }
+                let (y_lo, y_hi) = pts
+                    .iter()
+                    .fold((f64::MAX, f64::MIN), |(a, b), p| (a.min(p[1]), b.max(p[1])));
+                if pts.len() < 2 || y_hi - y_lo < 12.0 {
+                    continue;
+                }
+                for p in pts.windows(2) {
+                    rowpilot_vision::draw::line(
+                        &mut label,
+                        w,
+                        h,
+                        [p[0][0], p[0][1], p[1][0], p[1][1]],
+                        [255; 3],
+                        6,
+                    );
+                }
+                if let Some((a, b)) =
+                    rowpilot_vision::lines::fit_x_of_y(pts.iter().map(|p| (p[0], p[1], 1.0)))
+                {
+                    gt.push(XofY {
+                        a,
+                        b,
+                        y_lowest: y_hi,
+                    });
+                }
+            }
+            let d = det
+                .detect(RgbView::packed(&img, w, h).map_err(|e| RunError::Config(e.to_string()))?);
+            let pred = d.center.and_then(|c| {
+                let a = (c.x2 - c.x1) / (c.y2 - c.y1);
+                a.is_finite().then(|| XofY {
+                    a,
+                    b: c.x1 - a * c.y1,
+                    y_lowest: c.y1.max(c.y2),
+                })
+            });
+            let truth = crdld_center(&gt, w as f64, h as f64);
+            let bottom = h as f64 - 1.0;
+            let (found, dth, dx) = match (pred, truth) {
+                (Some(p), Some(t)) => (
+                    1.0,
+                    (p.theta_deg() - t.theta_deg()).abs(),
+                    (p.x(bottom) - t.x(bottom)).abs(),
+                ),
+                _ => (0.0, f64::NAN, f64::NAN),
+            };
+            if found == 0.0 {
+                missed += 1;
+            } else {
+                dths.push(dth);
+                dxs.push(dx);
+                if dth <= 5.0 && dx <= 20.0 {
+                    ok += 1;
+                }
+            }
+            all_errors
+                .data
+                .push(vec![pi as f64, k as f64, found, dth, dx]);
+            // CRDLD layout: images/N.png, label/N.png, pred/N.json.
+            let png = |px: &[u8]| -> Result<Vec<u8>, RunError> {
+                let mut out = vec![];
+                image::codecs::png::PngEncoder::new(&mut out)
+                    .write_image(px, w as u32, h as u32, image::ExtendedColorType::Rgb8)
+                    .map_err(|e| RunError::Config(format!("png: {e}")))?;
+                Ok(out)
+            };
+            use image::ImageEncoder;
+            e.files
+                .push((format!("{preset}/images/{k}.png"), png(&img)?));
+            e.files
+                .push((format!("{preset}/label/{k}.png"), png(&label)?));
+            let seg = |s: &rowpilot_vision::Segment| serde_json::json!(s.to_array());
+            let json = serde_json::json!({
+                "rows": d.rows.iter().map(seg).collect::<Vec<_>>(),
+                "center": d.center.as_ref().map(seg),
+                "width": w,
+                "height": h,
+            });
+            e.files.push((
+                format!("{preset}/pred/{k}.json"),
+                json.to_string().into_bytes(),
+            ));
+        }
+        let q = |v: &mut Vec<f64>, p: f64| {
+            if v.is_empty() {
+                return f64::NAN;
+            }
+            v.sort_by(f64::total_cmp);
+            v[((v.len() - 1) as f64 * p).round() as usize]
+        };
+        table.rows.push(vec![
+            preset.to_string(),
+            n.to_string(),
+            f(100.0 * ok as f64 / n as f64, 1),
+            f(100.0 * missed as f64 / n as f64, 1),
+            f(q(&mut dths, 0.5), 2),
+            f(q(&mut dxs, 0.5), 1),
+            f(q(&mut dths, 0.9), 2),
+            f(q(&mut dxs, 0.9), 1),
+        ]);
+    }
+    table.columns.insert(0, "preset".into());
+    e.tables.push(table);
+    e.series.push(all_errors);
+    e.notes.push(
+        "The same detector and configuration as `rowpilot detect` on CRDLD (no horizon, no row spacing: an \
+         unknown camera), except the lab's reference histogram. On the real CRDLD images it scores 53.1 % \
+         success@(5°,20px) (`tests/bench/crdld.sh`); `python3 tests/bench/sim_vs_real.py DIR` scores these \
+         frames with the CRDLD evaluator itself and prints both side by side. A preset far above the real \
+         score is easier than real fields: the gap is the simulator's realism deficit, in the same metric. \
+         The table's own scoring fits the projected row points; the evaluator traces the label images, so \
+         on curved rows the two differ by a few frames."
+            .into(),
+    );
+    Ok(e)
 }
