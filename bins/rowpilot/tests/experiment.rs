@@ -39,7 +39,16 @@ fn every_experiment_runs_and_reproduces_the_thesis() {
         .unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let index = std::fs::read_to_string(dir.path().join("README.md")).unwrap();
-    for sub in ["6_1", "6_2", "6_3", "6_4", "6_5", "8_3", "fig8"] {
+    for sub in [
+        "6_1",
+        "6_2",
+        "6_3",
+        "6_4",
+        "6_5",
+        "8_3",
+        "fig8",
+        "sim-vs-real",
+    ] {
         let d = dir.path().join(sub);
         let report = std::fs::read_to_string(d.join("report.md")).unwrap();
         assert!(index.contains(&format!("{sub}/report.md")));
@@ -95,6 +104,26 @@ fn every_experiment_runs_and_reproduces_the_thesis() {
         .expect("an Asterix Method 2 row");
     assert_eq!(m2[4], "yes", "{m2:?}");
     assert!(num(&m2[6]) < 2.0, "{m2:?}");
+    // Sim versus real: every preset's frames, ground-truth labels and predictions in CRDLD's layout, and
+    // our detector finds the centre row of rendered carrot and lab frames.
+    let svr = dir.path().join("sim-vs-real");
+    for preset in ["carrot", "lab", "tiny", "weedy", "curved", "furrows"] {
+        for (sub, ext) in [("images", "png"), ("label", "png"), ("pred", "json")] {
+            assert!(
+                svr.join(format!("{preset}/{sub}/0.{ext}")).exists(),
+                "{preset}/{sub}"
+            );
+        }
+    }
+    let pred: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(svr.join("carrot/pred/0.json")).unwrap())
+            .unwrap();
+    assert_eq!(pred["width"], 512);
+    let rsv = std::fs::read_to_string(svr.join("report.md")).unwrap();
+    for preset in ["carrot", "lab"] {
+        let r = &rows(&rsv, preset)[0];
+        assert!(num(&r[2]) >= 66.0, "{preset}: success {r:?}");
+    }
     let r8 = std::fs::read_to_string(dir.path().join("fig8/report.md")).unwrap();
     let kin = &rows(&r8, "kinematic")[0];
     let ada = &rows(&r8, "adaptive dynamic")[0];

@@ -471,17 +471,17 @@ impl AviReader {
 }
 
 #[cfg(test)]
-pub(crate) mod tests {
+mod tests {
     use super::*;
 
-    pub(crate) fn test_rgb(w: u32, h: u32, t: u32) -> image::RgbImage {
+    fn test_rgb(w: u32, h: u32, t: u32) -> image::RgbImage {
         image::RgbImage::from_fn(w, h, |x, y| {
             let g = if (x + t * 4) % 32 < 6 { 200 } else { 60 };
             image::Rgb([(x * 3 + y) as u8 / 2, g, (y * 2) as u8 / 3])
         })
     }
 
-    pub(crate) fn jpeg(img: &image::RgbImage) -> Vec<u8> {
+    fn jpeg(img: &image::RgbImage) -> Vec<u8> {
         let mut out = vec![];
         image::codecs::jpeg::JpegEncoder::new_with_quality(&mut out, 92)
             .encode_image(img)
@@ -489,47 +489,19 @@ pub(crate) mod tests {
         out
     }
 
-    /// Remove every DHT segment (as MJPEG cameras send frames).
-    fn strip_dht(data: &[u8]) -> Vec<u8> {
-        let mut out = data[..2].to_vec();
-        let mut i = 2;
-        loop {
-            let m = data[i + 1];
-            if m == 0xda {
-                out.extend_from_slice(&data[i..]);
-                return out;
-            }
-            let len = u16::from_be_bytes([data[i + 2], data[i + 3]]) as usize;
-            if m != 0xc4 {
-                out.extend_from_slice(&data[i..i + 2 + len]);
-            }
-            i += 2 + len;
-        }
-    }
-
     #[test]
-    fn mjpeg_without_huffman_tables_decodes_like_the_full_jpeg() {
-        let img = test_rgb(64, 48, 0);
-        let full = jpeg(&img);
-        let bare = strip_dht(&full);
-        assert!(
-            bare.len() < full.len() - 400,
-            "the encoder wrote standard tables"
+    fn where_the_tables_go() {
+        let full = jpeg(&test_rgb(16, 16, 0));
+        assert_eq!(missing_dht_at(&full), None, "the encoder writes tables");
+        assert_eq!(missing_dht_at(b"\xff\xd8\xff\xda\x00\x02"), Some(2));
+        assert_eq!(
+            missing_dht_at(b"\xff\xd8\xff\xe0\x00\x04ab\xff\xda\x00\x02"),
+            Some(8)
         );
-        assert_eq!(missing_dht_at(&full), None);
-        assert!(missing_dht_at(&bare).is_some());
-        let (mut a, mut b) = (vec![], vec![]);
-        assert_eq!(decode_mjpeg(&full, &mut a).unwrap(), (64, 48));
-        assert_eq!(decode_mjpeg(&bare, &mut b).unwrap(), (64, 48));
-        assert_eq!(a, b);
-        // And the decoded picture is the encoded one (JPEG loss only).
-        let err: f64 = a
-            .iter()
-            .zip(img.as_raw())
-            .map(|(&x, &y)| (x as f64 - y as f64).abs())
-            .sum::<f64>()
-            / a.len() as f64;
-        assert!(err < 4.0, "mean abs error {err}");
+        assert_eq!(missing_dht_at(b"not a jpeg"), None);
+        // The standard segment holds 12 + 12 + 162 + 162 symbols.
+        let dht = standard_dht();
+        assert_eq!(dht.len(), 4 + 4 * 17 + 12 + 12 + 162 + 162);
     }
 
     #[test]

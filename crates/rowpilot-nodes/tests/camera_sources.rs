@@ -174,6 +174,18 @@ fn mjpeg_avi_frames_decode_with_and_without_huffman_tables() {
     for (g, want) in got.iter().zip(&pics) {
         assert!(mean_abs_diff(g, want.as_raw()) < 6.0);
     }
+    // Without its tables a frame decodes exactly like the same JPEG with them (the Annex K tables).
+    let mut full = vec![];
+    image::codecs::jpeg::JpegEncoder::new_with_quality(&mut full, 90)
+        .encode_image(&pics[0])
+        .unwrap();
+    assert!(
+        jpegs[0].len() < full.len() - 400,
+        "the encoder wrote standard tables"
+    );
+    let mut with_tables = vec![];
+    rowpilot_nodes::video::decode_mjpeg(&full, &mut with_tables).unwrap();
+    assert_eq!(got[0], with_tables);
     let r = rowpilot_nodes::video::AviReader::open(&p).unwrap();
     assert_eq!(r.len(), 3);
     assert!((r.fps.unwrap() - 30.0).abs() < 0.01);
