@@ -85,6 +85,10 @@ def main():
     print(f"{'thesis pipeline':<18}{total_cv:>11.3f}{total_ours:>13.3f}{total_cv / total_ours:>9.2f}x")
     print(f"{'rowpilot ours':<18}{'':>11}{ours['ours_total']:>13.3f}{total_cv / ours['ours_total']:>9.2f}x"
           "  (our whole detector against OpenCV's thesis pipeline)")
+    if "hsv_backproject_lut" in ours:
+        lut = ours["hsv_backproject_lut"]
+        print(f"{'backproject, LUT':<18}{cvm['hsv_backproject']:>11.3f}{lut:>13.3f}{cvm['hsv_backproject'] / lut:>9.2f}x"
+              "  (RGB 6-bit lookup table, approximate: not in the pipeline total)")
 
 
 if __name__ == "__main__":

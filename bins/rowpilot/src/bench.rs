@@ -39,6 +39,7 @@ fn median(v: &mut [f64]) -> f64 {
 pub fn run(a: &BenchArgs) -> Result<(), Box<dyn std::error::Error>> {
     let runs = a.runs.max(1);
     let h = Homography(Matrix3::from_row_slice(&WARP));
+    let mut bp_lut = GrayImage::default();
     let (mut warped, mut bp, mut bin, mut closed) = (
         Vec::new(),
         GrayImage::default(),
@@ -57,7 +58,7 @@ pub fn run(a: &BenchArgs) -> Result<(), Box<dyn std::error::Error>> {
         max_gap: 10.0,
         seed: 1,
     };
-    let mut times: [Vec<f64>; 6] = Default::default();
+    let mut times: [Vec<f64>; 7] = Default::default();
     for f in &a.frames {
         let img = image::open(f)
             .map_err(|e| format!("{}: {e}", f.display()))?
@@ -77,7 +78,9 @@ pub fn run(a: &BenchArgs) -> Result<(), Box<dyn std::error::Error>> {
             };
             HsHistogram::from_masked(view, all.view(), 30, 32).expect("non-empty")
         });
-        let mut per: [Vec<f64>; 6] = Default::default();
+        // Its RGB lookup table, built once like the histogram itself.
+        let lut = hist.lut();
+        let mut per: [Vec<f64>; 7] = Default::default();
         for k in 0..=runs {
             let t0 = Instant::now();
             rowpilot_vision::warp::warp_rgb(view, &h, 640, 480, &mut warped);
@@ -85,10 +88,7 @@ pub fn run(a: &BenchArgs) -> Result<(), Box<dyn std::error::Error>> {
             let wv = RgbView::packed(&warped, 640, 480)?;
             hist.backproject(wv, &mut bp);
             let t2 = Instant::now();
-            let mut hg = [0u64; 256];
-            for &v in &bp.data {
-                hg[v as usize] += 1;
-            }
+            let hg = rowpilot_vision::threshold::histogram(bp.view());
             let t = otsu(&hg).unwrap_or(127) as u8;
             fixed(bp.view(), t, &mut bin);
             let t3 = Instant::now();
@@ -98,8 +98,18 @@ pub fn run(a: &BenchArgs) -> Result<(), Box<dyn std::error::Error>> {
             let t5 = Instant::now();
             std::hint::black_box(vp.detect(view));
             let t6 = Instant::now();
+            lut.backproject(wv, &mut bp_lut);
+            let t7 = Instant::now();
             if k > 0 {
-                for (i, (a, b)) in [(t0, t1), (t1, t2), (t2, t3), (t3, t4), (t4, t5), (t5, t6)]
+                for (i, (a, b)) in [
+                    (t0, t1),
+                    (t1, t2),
+                    (t2, t3),
+                    (t3, t4),
+                    (t4, t5),
+                    (t5, t6),
+                    (t6, t7),
+                ]
                     .iter()
                     .enumerate()
                 {
@@ -107,7 +117,7 @@ pub fn run(a: &BenchArgs) -> Result<(), Box<dyn std::error::Error>> {
                 }
             }
         }
-        for i in 0..6 {
+        for i in 0..7 {
             times[i].push(median(&mut per[i]));
         }
     }
@@ -119,6 +129,7 @@ pub fn run(a: &BenchArgs) -> Result<(), Box<dyn std::error::Error>> {
         "close",
         "hough_p",
         "ours_total",
+        "hsv_backproject_lut",
     ];
     let obj: serde_json::Map<String, serde_json::Value> = names
         .iter()

@@ -51,6 +51,30 @@ pub fn fixed(img: GrayView<'_>, t: u8, out: &mut GrayImage) {
     }
 }
 
+/// The 256-bin histogram of a grey image (four interleaved sub-histograms, so consecutive equal pixels do not
+/// wait on each other's increment), for [`otsu`].
+pub fn histogram(img: GrayView<'_>) -> [u64; 256] {
+    let mut h = [[0u32; 256]; 4];
+    for y in 0..img.height() {
+        let row = img.row(y);
+        let mut q = row.chunks_exact(4);
+        for c in &mut q {
+            h[0][c[0] as usize] += 1;
+            h[1][c[1] as usize] += 1;
+            h[2][c[2] as usize] += 1;
+            h[3][c[3] as usize] += 1;
+        }
+        for &v in q.remainder() {
+            h[0][v as usize] += 1;
+        }
+    }
+    let mut out = [0u64; 256];
+    for (i, o) in out.iter_mut().enumerate() {
+        *o = h.iter().map(|s| s[i] as u64).sum();
+    }
+    out
+}
+
 /// A summed-area table with one row and column of zeros in front.
 #[derive(Clone, Debug, Default)]
 pub struct IntegralImage {
@@ -153,6 +177,21 @@ mod tests {
     }
 
     proptest! {
+        #[test]
+        fn histogram_counts_every_pixel(w in 1usize..40, h in 1usize..20, pad in 0usize..5, seed: u64) {
+            let stride = w + pad;
+            let mut s = seed | 1;
+            let data: Vec<u8> = (0..stride * h).map(|_| { s ^= s << 13; s ^= s >> 7; s ^= s << 17; (s >> 50) as u8 }).collect();
+            let img = GrayView::new(&data, w, h, stride).unwrap();
+            let mut want = [0u64; 256];
+            for y in 0..h {
+                for &v in &data[y * stride..y * stride + w] {
+                    want[v as usize] += 1;
+                }
+            }
+            prop_assert_eq!(histogram(img), want);
+        }
+
         #[test]
         fn otsu_equals_brute_force(hist in proptest::collection::vec(0u64..1000, 2..64)) {
             prop_assert_eq!(otsu(&hist), brute_otsu(&hist));
