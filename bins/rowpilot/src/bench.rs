@@ -110,8 +110,8 @@ pub fn run(a: &BenchArgs) -> Result<(), Box<dyn std::error::Error>> {
                     (t5, t6),
                     (t6, t7),
                 ]
-                    .iter()
-                    .enumerate()
+                .iter()
+                .enumerate()
                 {
                     per[i].push((*b - *a).as_secs_f64() * 1e3);
                 }

@@ -157,11 +157,7 @@ impl HsHistogram {
             const S: usize = 8 - LUT_BITS;
             const M: usize = (1 << LUT_BITS) - 1;
             let c = |q: usize| ((q << S) | (1 << (S - 1))) as u8;
-            let [h, s, _] = rgb_to_hsv(
-                c(i >> (2 * LUT_BITS)),
-                c((i >> LUT_BITS) & M),
-                c(i & M),
-            );
+            let [h, s, _] = rgb_to_hsv(c(i >> (2 * LUT_BITS)), c((i >> LUT_BITS) & M), c(i & M));
             *v = (self.value(h, s) * 255.0).round() as u8;
         }
         lut
@@ -297,7 +293,9 @@ mod tests {
         let px: Vec<u8> = (0..w * h * 3).map(|_| rnd()).collect();
         let img = RgbView::packed(&px, w, h).unwrap();
         let mask = GrayImage {
-            data: (0..w * h).map(|i| if i % 3 == 0 { 255 } else { 0 }).collect(),
+            data: (0..w * h)
+                .map(|i| if i % 3 == 0 { 255 } else { 0 })
+                .collect(),
             width: w,
             height: h,
         };
@@ -307,12 +305,26 @@ mod tests {
         hist.lut().backproject(img, &mut b);
         assert_eq!((b.width, b.height), (w, h));
         let differ = a.data.iter().zip(&b.data).filter(|(x, y)| x != y).count();
-        let far = a.data.iter().zip(&b.data).filter(|(x, y)| (**x as i32 - **y as i32).abs() > 64).count();
+        let far = a
+            .data
+            .iter()
+            .zip(&b.data)
+            .filter(|(x, y)| (**x as i32 - **y as i32).abs() > 64)
+            .count();
         // Measured on this worst case (uniformly random colours, a spiky histogram of 2 000 random pixels in
         // 960 bins): 20 % of pixels land in a neighbouring bin, 6 % with a value more than 64 apart.
         assert!(differ * 4 < w * h, "{differ} of {} pixels differ", w * h);
-        assert!(far * 12 < w * h, "{far} of {} pixels differ by more than 64", w * h);
-        let mean: f64 = a.data.iter().zip(&b.data).map(|(&x, &y)| (x as f64 - y as f64).abs()).sum::<f64>()
+        assert!(
+            far * 12 < w * h,
+            "{far} of {} pixels differ by more than 64",
+            w * h
+        );
+        let mean: f64 = a
+            .data
+            .iter()
+            .zip(&b.data)
+            .map(|(&x, &y)| (x as f64 - y as f64).abs())
+            .sum::<f64>()
             / (w * h) as f64;
         assert!(mean < 16.0, "mean difference {mean}");
     }

@@ -173,7 +173,12 @@ impl Morphology {
         while 2 * p <= k {
             // pre[i] = op(pad[i], pad[i + p]) for the items that have a partner; pad ← pre.
             let n = (len - p) * lane;
-            combine(op, &self.pad[..n], &self.pad[p * lane..p * lane + n], &mut self.pre[..n]);
+            combine(
+                op,
+                &self.pad[..n],
+                &self.pad[p * lane..p * lane + n],
+                &mut self.pre[..n],
+            );
             std::mem::swap(&mut self.pad, &mut self.pre);
             p *= 2;
         }
