@@ -299,17 +299,26 @@ fn robot_mode_drives_through_the_emulator() {
         "wheels left at zero"
     );
 
-    let o = Command::new(ROWPILOT)
-        .args([
-            "robot",
-            "--camera",
-            "/dev/video0",
-            "--port",
-            link.to_str().unwrap(),
-        ])
-        .output()
-        .unwrap();
-    let err = String::from_utf8_lossy(&o.stderr);
-    assert_eq!(o.status.code(), Some(1), "{err}");
-    assert!(err.contains("V4L2 capture is not built yet"), "{err}");
+    // Cameras that are not there or are not cameras: clear errors before anything starts.
+    for (camera, says) in [
+        (
+            "/dev/video-rowpilot-none",
+            "camera: /dev/video-rowpilot-none: open:",
+        ),
+        ("/dev/null", "camera: /dev/null: not a V4L2 device"),
+    ] {
+        let o = Command::new(ROWPILOT)
+            .args([
+                "robot",
+                "--camera",
+                camera,
+                "--port",
+                link.to_str().unwrap(),
+            ])
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(1), "{err}");
+        assert!(err.contains(says), "{err}");
+    }
 }

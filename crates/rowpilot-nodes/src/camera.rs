@@ -59,7 +59,7 @@ pub struct FrameMeta {
 }
 
 fn err(m: String) -> RunError {
-    RunError::Config(m)
+    RunError::Camera(m)
 }
 
 impl FrameSource {
@@ -244,7 +244,7 @@ pub fn run_camera_node(
 ) -> Result<u64, RunError> {
     use rowpilot_msgs::topics::CAMERA_IMAGE;
     if !(rate_hz.is_finite() && rate_hz > 0.0 && rate_hz <= 200.0) {
-        return Err(err(format!(
+        return Err(RunError::Config(format!(
             "camera rate {rate_hz} Hz: must be in (0, 200]"
         )));
     }

@@ -183,6 +183,9 @@ pub enum RunError {
     /// The bus (multi-process runs).
     #[error("bus: {0}")]
     Bus(String),
+    /// A camera source (device, video, folder, recording).
+    #[error("camera: {0}")]
+    Camera(String),
 }
 
 impl RunError {
