@@ -156,6 +156,11 @@ impl FrameSource {
         matches!(self, FrameSource::Camera { .. })
     }
 
+    /// True unless this is a live camera that was closed after a failure.
+    pub fn is_open(&self) -> bool {
+        !matches!(self, FrameSource::Camera { camera: None, .. })
+    }
+
     /// The next frame as RGB8 into `buf` (files cycle at their end). A live camera that fails returns the
     /// error once and is reopened by later calls ([`FrameSource::reopen`]).
     pub fn next_frame(&mut self, buf: &mut Vec<u8>) -> Result<FrameMeta, RunError> {
@@ -267,6 +272,7 @@ pub fn run_camera_node(
     let mut seq = 0u64;
     let mut backoff = Duration::from_millis(100);
     let mut have = true;
+    let mut bad_frames = 0u64;
     while !stop() && !bus.shutdown_requested() {
         if !have {
             match source.next_frame(&mut buf) {
@@ -274,6 +280,16 @@ pub fn run_camera_node(
                     meta = m;
                     have = true;
                     backoff = Duration::from_millis(100);
+                    bad_frames = 0;
+                }
+                Err(e) if live && source.is_open() => {
+                    // One bad frame (a corrupt MJPEG, a buffer the driver flagged): skip it, report the
+                    // first of a run.
+                    if bad_frames == 0 {
+                        eprintln!("camera: {e}; skipping bad frames");
+                    }
+                    bad_frames += 1;
+                    continue;
                 }
                 Err(e) if live => {
                     eprintln!("camera: {e}; reopening in {} ms", backoff.as_millis());
