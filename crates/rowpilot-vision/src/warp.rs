@@ -8,8 +8,14 @@
 use crate::geometry::Homography;
 use crate::image::RgbView;
 
+/// Fractional bits of the bilinear weights (255 · 2²² fits an i32).
+const BITS: i32 = 11;
+const ONE: i32 = 1 << BITS;
+const HALF: i32 = 1 << (2 * BITS - 1);
+
 /// Warps `src` into a packed RGB8 `out` of `out_w × out_h`, with `dst_to_src` mapping output pixels to input
-/// pixels.
+/// pixels. One division per pixel (the projective map is evaluated incrementally along each row), integer
+/// bilinear interpolation with 11-bit weights.
 pub fn warp_rgb(
     src: RgbView<'_>,
     dst_to_src: &Homography,
@@ -28,27 +34,24 @@ pub fn warp_rgb(
             m[(1, 1)] * y as f64 + m[(1, 2)],
             m[(2, 1)] * y as f64 + m[(2, 2)],
         );
-        for x in 0..out_w {
+        let orow = &mut out[y * out_w * 3..(y + 1) * out_w * 3];
+        for o in orow.chunks_exact_mut(3) {
             if pw.abs() > 1e-12 {
-                let (u, v) = (px / pw, py / pw);
+                let inv = 1.0 / pw;
+                let (u, v) = (px * inv, py * inv);
                 if u >= 0.0 && v >= 0.0 && u <= sw - 1.0 && v <= sh - 1.0 {
-                    let (x0, y0) = (u.floor() as usize, v.floor() as usize);
-                    let (x1, y1) = (
-                        (x0 + 1).min(src.width() - 1),
-                        (y0 + 1).min(src.height() - 1),
-                    );
-                    let (fx, fy) = (u - x0 as f64, v - y0 as f64);
-                    let (a, b, c, d) = (
-                        src.pixel(x0, y0),
-                        src.pixel(x1, y0),
-                        src.pixel(x0, y1),
-                        src.pixel(x1, y1),
-                    );
-                    let o = (y * out_w + x) * 3;
+                    // Fixed-point bilinear: 11-bit weights, one rounding at the end.
+                    let (x0, y0) = (u as usize, v as usize);
+                    let x1 = (x0 + 1).min(src.width() - 1);
+                    let y1 = (y0 + 1).min(src.height() - 1);
+                    let fx = ((u - x0 as f64) * ONE as f64) as i32;
+                    let fy = ((v - y0 as f64) * ONE as f64) as i32;
+                    let (r0, r1) = (src.row(y0), src.row(y1));
+                    let (i0, i1) = (x0 * 3, x1 * 3);
                     for ch in 0..3 {
-                        let top = a[ch] as f64 * (1.0 - fx) + b[ch] as f64 * fx;
-                        let bot = c[ch] as f64 * (1.0 - fx) + d[ch] as f64 * fx;
-                        out[o + ch] = (top * (1.0 - fy) + bot * fy).round() as u8;
+                        let top = r0[i0 + ch] as i32 * (ONE - fx) + r0[i1 + ch] as i32 * fx;
+                        let bot = r1[i0 + ch] as i32 * (ONE - fx) + r1[i1 + ch] as i32 * fx;
+                        o[ch] = ((top * (ONE - fy) + bot * fy + HALF) >> (2 * BITS)) as u8;
                     }
                 }
             }
