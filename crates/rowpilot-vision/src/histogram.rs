@@ -56,6 +56,12 @@ pub fn rgb_lut_index(r: u8, g: u8, b: u8) -> usize {
 pub struct HsLut(Vec<u8>);
 
 impl HsLut {
+    /// The backprojection (0–255) of one colour.
+    #[inline(always)]
+    pub fn get(&self, r: u8, g: u8, b: u8) -> u8 {
+        self.0[rgb_lut_index(r, g, b)]
+    }
+
     /// `out(x, y) = lut[rgb(x, y)]`, 0–255.
     pub fn backproject(&self, img: RgbView<'_>, out: &mut GrayImage) {
         let w = img.width();
@@ -63,7 +69,7 @@ impl HsLut {
         for y in 0..img.height() {
             let o = &mut out.data[y * w..(y + 1) * w];
             for (d, p) in o.iter_mut().zip(img.row(y).chunks_exact(3)) {
-                *d = self.0[rgb_lut_index(p[0], p[1], p[2])];
+                *d = self.get(p[0], p[1], p[2]);
             }
         }
     }

@@ -44,7 +44,7 @@ pub struct ExgGrid {
     hist: Vec<u64>,
     grey: Vec<i32>,
     sums: Vec<i64>,
-    lut: Vec<u8>,
+    lut: Option<crate::histogram::HsLut>,
 }
 
 impl ExgGrid {
@@ -63,25 +63,23 @@ impl ExgGrid {
 
     /// The reference histogram for [`Evidence::Histogram`] (`None` removes it).
     pub fn set_histogram(&mut self, hist: Option<&crate::histogram::HsHistogram>) {
-        self.lut = hist.map(|h| h.rgb_lut()).unwrap_or_default();
+        self.lut = hist.map(|h| h.lut());
     }
 
     /// True when a reference histogram is set.
     pub fn has_histogram(&self) -> bool {
-        self.lut.len() == crate::histogram::RGB_LUT_LEN
+        self.lut.is_some()
     }
 
     /// Cell means of the backprojection (0–255) through the histogram's lookup table; `false` if none is set.
     pub fn compute_backprojection(&mut self, img: RgbView<'_>, cell: usize) -> bool {
-        use crate::histogram::rgb_lut_index;
-        if !self.has_histogram() {
-            return false;
-        }
         let cell = cell.max(1);
         self.resize(img, cell);
-        let lut = &self.lut;
+        let Some(lut) = &self.lut else {
+            return false;
+        };
         cell_sums(img, cell, self.width, &mut self.data, |p| {
-            lut[rgb_lut_index(p[0], p[1], p[2])] as i32
+            lut.get(p[0], p[1], p[2]) as i32
         });
         let n = (cell * cell) as i32;
         for v in self.data.iter_mut() {

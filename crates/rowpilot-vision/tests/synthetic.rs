@@ -187,13 +187,7 @@ fn furrows_without_plants_need_the_dark_rows_evidence() {
     let c = d.center.expect("the middle furrow is found");
     let xb = c.x_at(h as f64 - 1.0).unwrap();
     assert!((xb - 320.0).abs() < 6.0, "bottom intercept {xb}");
-    let truth = rowpilot_vision::Segment {
-        x1: 320.0,
-        y1: h as f64 - 1.0,
-        x2: vp[0],
-        y2: vp[1],
-    };
-    let dtheta = (c.angle_to_vertical_deg() - truth.angle_to_vertical_deg()).abs();
+    let dtheta = angle_error(&c, 320.0, h, vp);
     assert!(dtheta < 2.0, "angle off by {dtheta}°");
     // Method 2 with the same evidence finds it too.
     let mut m2 = rowpilot_vision::ThesisDetector::new(
@@ -210,6 +204,17 @@ fn furrows_without_plants_need_the_dark_rows_evidence() {
         (xb2 - 320.0).abs() < 15.0,
         "Method 2 bottom intercept {xb2}"
     );
+}
+
+/// Angle (°) between `c` and the true row from (xb, bottom) to `vp`.
+fn angle_error(c: &rowpilot_vision::Segment, xb: f64, h: usize, vp: [f64; 2]) -> f64 {
+    let truth = rowpilot_vision::Segment {
+        x1: xb,
+        y1: h as f64 - 1.0,
+        x2: vp[0],
+        y2: vp[1],
+    };
+    (c.angle_to_vertical_deg() - truth.angle_to_vertical_deg()).abs()
 }
 
 /// The end of the rows in view: plants only below `y_end`. With the camera's horizon known, V is searched on
@@ -241,13 +246,7 @@ fn rows_ending_in_view_with_the_horizon_known() {
         "V {v:?} is not on the horizon"
     );
     let c = d.center.expect("centre row");
-    let truth = rowpilot_vision::Segment {
-        x1: 320.0,
-        y1: h as f64 - 1.0,
-        x2: vp[0],
-        y2: vp[1],
-    };
-    let dtheta = (c.angle_to_vertical_deg() - truth.angle_to_vertical_deg()).abs();
+    let dtheta = angle_error(&c, 320.0, h, vp);
     assert!(dtheta < 0.5, "angle off by {dtheta}°");
     assert!((c.x_at(h as f64 - 1.0).unwrap() - 320.0).abs() < 3.0);
     let [far, near] = d.center_extent.expect("extent");
