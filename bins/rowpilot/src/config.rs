@@ -238,6 +238,17 @@ impl Validate for SystemConfig {
             .map_err(|e| ("odometry".to_string(), e))?;
         self.nav.validate().map_err(|e| ("nav".to_string(), e))?;
         self.roboteq.check()?;
+        if let Some(v) = &self.vision {
+            let positive = |key: &str, x: Option<f64>, zero_ok: bool| match x {
+                Some(x) if !(x.is_finite() && (x > 0.0 || (zero_ok && x == 0.0))) => Err((
+                    format!("vision.{key}"),
+                    format!("must be a finite length in metres > 0, got {x}"),
+                )),
+                _ => Ok(()),
+            };
+            positive("row_spacing_m", v.row_spacing_m, false)?;
+            positive("min_row_length_m", v.min_row_length_m, true)?;
+        }
         Ok(())
     }
 }
@@ -376,5 +387,8 @@ mod tests {
             e.to_string().contains("bad.hist") && e.to_string().contains("v9"),
             "{e}"
         );
+        std::fs::write(&cfg, "[vision]\nrow_spacing_m = -0.2\n").unwrap();
+        let e = SystemConfig::load(Some(&cfg)).unwrap_err();
+        assert_eq!(e.key(), Some("vision.row_spacing_m"), "{e}");
     }
 }
