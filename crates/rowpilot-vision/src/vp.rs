@@ -87,11 +87,17 @@ pub struct VpConfig {
     pub rows: VpRows,
     /// Refine the centre row by a total-least-squares fit in a band around it.
     pub refine_center: bool,
+    /// Move the centre row's bottom crossing to the weighted median of the plant cells near it
+    /// (`center_median`, before any band fit).
+    pub center_median: bool,
     /// How many of the three local refinements of V still use the merged 2×2 cells of the coarse grid search
     /// (the rest use every cell).
     pub coarse_refinements: usize,
     /// The coarse search tries every n-th row spacing only.
     pub coarse_spacing_stride: usize,
+    /// The plane search refines V from this many local maxima of the coarse grid (best first) and keeps the
+    /// best; one start can be caught by a false maximum (weeds, a headland edge).
+    pub starts: usize,
     /// What marks a row: `exg` (green plants, default), `histogram` (backprojection of the reference histogram
     /// given to `set_histogram`, 2.5/5.4) or `dark_rows` (furrows, eq. 8.1, thesis 8.3).
     pub evidence: crate::plants::Evidence,
@@ -150,8 +156,10 @@ impl Default for VpConfig {
             spacing_steps: 40,
             rows: VpRows::Comb,
             refine_center: true,
+            center_median: false,
             coarse_refinements: 2,
             coarse_spacing_stride: 1,
+            starts: 1,
             evidence: crate::plants::Evidence::Exg,
             dark_kernel_frac: 0.3,
             dark_offset: 10.0,
@@ -236,6 +244,10 @@ pub struct VpDetector {
     /// The known horizon `a·x + b·y + c = 0` of a calibrated camera (see [`VpDetector::set_horizon`]).
     horizon: Option<[f64; 3]>,
     extent: Vec<f32>,
+    /// Coarse grid scores and the start points of the refinement (score, ψ, ln r).
+    grid_scores: Vec<f32>,
+    median_buf: Vec<(f32, f32)>,
+    starts: Vec<(f32, f64, f64)>,
 }
 
 #[derive(Clone, Debug, Default)]
@@ -413,7 +425,17 @@ impl VpDetector {
             .map(|&(xb, _)| xb)
             .filter(|&xb| lowest_y(&fr, vp, xb) >= 0.75 * fr.h - 1.0)
             .min_by(|a, b| (a - xc).abs().total_cmp(&(b - xc).abs()));
-        out.center = center_xb.map(|xb| {
+        out.center = center_xb.map(|xb0| {
+            let xb = if self.config.center_median {
+                let xb = self.center_median(&fr, vp, xb0, spacing);
+                // The row list carries the same centre row.
+                if let Some(k) = self.peaks.iter().position(|p| p.0 == xb0) {
+                    out.rows[k] = row_segment(&fr, vp, xb);
+                }
+                xb
+            } else {
+                xb0
+            };
             let (refined, extent) = self.refine(&fr, vp, xb, spacing);
             out.center_extent = extent;
             if self.config.refine_center {
@@ -488,7 +510,8 @@ impl VpDetector {
         Some((score, Self::vp_on_horizon(fr, l, psi)?))
     }
 
-    /// The search over the image plane: a coarse polar grid, then three local refinements.
+    /// The search over the image plane: a coarse polar grid, then three local refinements from each of the
+    /// `starts` best separated grid points (the best refined one wins).
     fn search_plane(&mut self, fr: &Frame, total: f32) -> Option<(f32, [f64; 2])> {
         let fr = *fr;
         let cfg = self.config.clone();
@@ -496,50 +519,110 @@ impl VpDetector {
         let dpsi = 2.0 * psi_max / (cfg.psi_steps.max(2) - 1) as f64;
         let (lr0, lr1) = ((cfg.r_min * fr.h).ln(), (cfg.r_max * fr.h).ln());
         let dlr = (lr1 - lr0) / (cfg.r_steps.max(2) - 1) as f64;
-        let mut best = (f32::MIN, 0.0, lr1);
         let vy_max = cfg.vp_max_y * fr.h;
-        for i in 0..cfg.psi_steps {
+        let (np, nr) = (cfg.psi_steps, cfg.r_steps);
+        self.grid_scores.clear();
+        self.grid_scores.resize(np * nr, f32::MIN);
+        for i in 0..np {
             let psi = -psi_max + i as f64 * dpsi;
-            for j in 0..cfg.r_steps {
+            for j in 0..nr {
                 let lr = lr0 + j as f64 * dlr;
                 let vp = vp_of(&fr, psi, lr.exp());
                 if vp[1] > vy_max {
                     continue;
                 }
-                let s = self.score_set(&fr, vp, total, true);
+                self.grid_scores[i * nr + j] = self.score_set(&fr, vp, total, true);
+            }
+        }
+        // Start points: the grid's local maxima (8-neighbourhood), best first.
+        self.starts.clear();
+        for i in 0..np {
+            for j in 0..nr {
+                let s = self.grid_scores[i * nr + j];
+                if s == f32::MIN {
+                    continue;
+                }
+                let mut is_max = true;
+                for di in -1i64..=1 {
+                    for dj in -1i64..=1 {
+                        let (a, b) = (i as i64 + di, j as i64 + dj);
+                        if (di, dj) == (0, 0) || a < 0 || b < 0 || a >= np as i64 || b >= nr as i64 {
+                            continue;
+                        }
+                        let o = self.grid_scores[a as usize * nr + b as usize];
+                        // Ties: the first in grid order is the maximum.
+                        if o > s || (o == s && (a as usize * nr + (b as usize)) < i * nr + j) {
+                            is_max = false;
+                        }
+                    }
+                }
+                if is_max {
+                    self.starts.push((s, -psi_max + i as f64 * dpsi, lr0 + j as f64 * dlr));
+                }
+            }
+        }
+        self.starts
+            .sort_by(|a, b| b.0.total_cmp(&a.0).then(a.1.total_cmp(&b.1)));
+        self.starts.truncate(cfg.starts.max(1));
+        // Every start is refined on the coarse cells; the best of them on the fine cells goes on alone.
+        let mut winner: Option<(f32, f64, f64, f64, f64)> = None;
+        for k in 0..self.starts.len() {
+            let mut best = self.starts[k];
+            let (mut sp, mut sr) = (dpsi, dlr);
+            for it in 0..3 {
+                if it == cfg.coarse_refinements {
+                    break;
+                }
+                sp /= 2.5;
+                sr /= 2.5;
+                best = self.refine_plane(&fr, total, best, sp, sr, true);
+            }
+            let fine = self.score_set(&fr, vp_of(&fr, best.1, best.2.exp()), total, false);
+            if winner.is_none_or(|w| fine > w.0) {
+                winner = Some((fine, best.1, best.2, sp, sr));
+            }
+        }
+        let (score, psi, lr, mut sp, mut sr) = winner?;
+        let mut best = (score, psi, lr);
+        for _ in cfg.coarse_refinements.min(3)..3 {
+            sp /= 2.5;
+            sr /= 2.5;
+            best = self.refine_plane(&fr, total, best, sp, sr, false);
+        }
+        let (s, psi, lr) = best;
+        Some((s, vp_of(&fr, psi, lr.exp())))
+    }
+
+    /// One local refinement of V: the 5 × 5 grid of steps `sp` (ψ) and `sr` (ln r) around `best`.
+    fn refine_plane(
+        &mut self,
+        fr: &Frame,
+        total: f32,
+        mut best: (f32, f64, f64),
+        sp: f64,
+        sr: f64,
+        coarse: bool,
+    ) -> (f32, f64, f64) {
+        let psi_max = self.config.psi_max_deg.to_radians();
+        let vy_max = self.config.vp_max_y * fr.h;
+        let (_, p0, r0) = best;
+        for i in -2i32..=2 {
+            for j in -2i32..=2 {
+                if (i, j) == (0, 0) {
+                    continue;
+                }
+                let (psi, lr) = (p0 + i as f64 * sp, r0 + j as f64 * sr);
+                let vp = vp_of(fr, psi, lr.exp());
+                if vp[1] > vy_max || psi.abs() > psi_max {
+                    continue;
+                }
+                let s = self.score_set(fr, vp, total, coarse);
                 if s > best.0 {
                     best = (s, psi, lr);
                 }
             }
         }
-        let (mut sp, mut sr) = (dpsi, dlr);
-        for it in 0..3 {
-            sp /= 2.5;
-            sr /= 2.5;
-            let coarse = it < cfg.coarse_refinements;
-            if !coarse && (it == 0 || it == cfg.coarse_refinements) {
-                // From here on the fine cells: re-score the best so far on them.
-                best.0 = self.score_set(&fr, vp_of(&fr, best.1, best.2.exp()), total, false);
-            }
-            let (_, p0, r0) = best;
-            for i in -2i32..=2 {
-                for j in -2i32..=2 {
-                    let (psi, lr) = (p0 + i as f64 * sp, r0 + j as f64 * sr);
-                    let vp = vp_of(&fr, psi, lr.exp());
-                    if vp[1] > vy_max || psi.abs() > psi_max {
-                        continue;
-                    }
-                    let s = self.score_set(&fr, vp, total, coarse);
-                    if s > best.0 {
-                        best = (s, psi, lr);
-                    }
-                }
-            }
-        }
-        if best.0 == f32::MIN {
-            return None;
-        }
-        Some((best.0, vp_of(&fr, best.1, best.2.exp())))
+        best
     }
 
     /// The score of a vanishing point for `img` (for diagnostics and tests).
@@ -820,6 +903,46 @@ impl VpDetector {
             let xb = fr.xmin + (i as f64 + off.clamp(-0.5, 0.5) as f64) * fr.bin;
             self.peaks.push((xb, v));
         }
+    }
+
+    /// The centre row's bottom crossing moved to the weighted median of the plant cells' crossings near it
+    /// (within a third of a spacing, then ×0.6 per step down to 20/512 of the width, three steps). A median
+    /// of the cells, not of the far-weighted histogram: the far cells' crossings scatter most, and a big
+    /// leaf or a weed to one side moves a centroid more than a median.
+    fn center_median(&mut self, fr: &Frame, vp: [f64; 2], xb0: f64, spacing: f64) -> f64 {
+        let (vx, vy) = (vp[0], vp[1]);
+        let span = fr.bottom - vy;
+        let min_reach = 20.0 / 512.0 * fr.w;
+        let mut reach = (spacing / 3.0).max(min_reach);
+        let mut xb = xb0;
+        for _ in 0..3 {
+            self.median_buf.clear();
+            for c in &self.fine.cells {
+                let dy = c.y as f64 - vy;
+                if dy <= 0.02 * span {
+                    continue;
+                }
+                let cxb = vx + (c.x as f64 - vx) * span / dy;
+                if (cxb - xb).abs() <= reach {
+                    self.median_buf.push((cxb as f32, c.w));
+                }
+            }
+            if self.median_buf.is_empty() {
+                break;
+            }
+            self.median_buf.sort_unstable_by(|a, b| a.0.total_cmp(&b.0));
+            let half = 0.5 * self.median_buf.iter().map(|p| p.1).sum::<f32>();
+            let mut acc = 0.0f32;
+            for &(x, w) in &self.median_buf {
+                acc += w;
+                if acc >= half {
+                    xb = x as f64;
+                    break;
+                }
+            }
+            reach = (reach * 0.6).max(min_reach);
+        }
+        xb
     }
 
     /// The centre row refined by a band fit, and the image-y extent [far, near] of the plant cells in the
