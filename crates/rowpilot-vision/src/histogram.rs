@@ -81,9 +81,38 @@ pub struct HsHistogram {
     h_bins: usize,
     s_bins: usize,
     data: Vec<f32>,
+    /// 255 · value(H, S) for every 8-bit (H, S): backprojection is one read per pixel after the HSV.
+    table: HsTable,
+}
+
+/// The (H, S) → u8 table of a histogram (180 × 256 bytes), derived from its bins.
+#[derive(Clone, PartialEq)]
+struct HsTable(Vec<u8>);
+
+impl std::fmt::Debug for HsTable {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "HsTable(180 × 256)")
+    }
 }
 
 impl HsHistogram {
+    fn new(h_bins: usize, s_bins: usize, data: Vec<f32>) -> Self {
+        let mut hist = HsHistogram {
+            h_bins,
+            s_bins,
+            data,
+            table: HsTable(Vec::new()),
+        };
+        let mut table = Vec::with_capacity(180 * 256);
+        for h in 0..180u32 {
+            for s in 0..256u32 {
+                table.push((hist.value(h as u8, s as u8) * 255.0).round() as u8);
+            }
+        }
+        hist.table = HsTable(table);
+        hist
+    }
+
     /// Bin counts (hue, saturation).
     pub fn bins(&self) -> (usize, usize) {
         (self.h_bins, self.s_bins)
@@ -131,21 +160,23 @@ impl HsHistogram {
         if max == 0 {
             return Err(HistError::Empty);
         }
-        Ok(HsHistogram {
+        Ok(HsHistogram::new(
             h_bins,
             s_bins,
-            data: counts.iter().map(|&c| c as f32 / max as f32).collect(),
-        })
+            counts.iter().map(|&c| c as f32 / max as f32).collect(),
+        ))
     }
 
-    /// Backprojection: `out(x, y) = 255 · value(H, S)`.
+    /// Backprojection: `out(x, y) = 255 · value(H, S)`, exact (OpenCV's HSV, then the histogram's (H, S)
+    /// table): no division and no float per pixel.
     pub fn backproject(&self, img: RgbView<'_>, out: &mut GrayImage) {
         out.resize(img.width(), img.height());
+        let table = &self.table.0[..180 * 256];
         for y in 0..img.height() {
             let o = &mut out.data[y * img.width()..(y + 1) * img.width()];
             for (d, p) in o.iter_mut().zip(img.row(y).chunks_exact(3)) {
                 let [h, s, _] = rgb_to_hsv(p[0], p[1], p[2]);
-                *d = (self.value(h, s) * 255.0).round() as u8;
+                *d = table[(h as usize) << 8 | s as usize];
             }
         }
     }
@@ -236,11 +267,7 @@ impl HsHistogram {
         if data.len() != h_bins * s_bins {
             return Err(err(h_bins + 3, "missing rows"));
         }
-        Ok(HsHistogram {
-            h_bins,
-            s_bins,
-            data,
-        })
+        Ok(HsHistogram::new(h_bins, s_bins, data))
     }
 }
 

@@ -13,6 +13,9 @@
 //! ⌈log₂ k⌉ + 1 passes of `out[i] = op(a[i], b[i])` over whole rows, which the compiler turns into SIMD, instead
 //! of van Herk's sequential prefix scans: for 5 × 5 about 10× faster.
 //!
+//! Windows of at most 8 are cheaper still taken directly (k − 1 whole-row operations per pixel, read straight
+//! from the source, no padding).
+//!
 //! Closing (dilate, then erode) fills the gaps between the leaves of one plant, which is what the thesis uses it
 //! for before the Hough transform (5.4).
 
@@ -37,6 +40,44 @@ enum Op {
 
 /// Windows up to this size use doubling (see the module docs), larger ones van Herk / Gil–Werman.
 const DOUBLING_MAX_K: usize = 32;
+
+/// Windows up to this size are taken directly: k − 1 whole-row `op`s per pixel straight from the source, no
+/// padding and no intermediate buffers (for the thesis's 5 × 5 closing, 4 + 4 vector operations per pixel).
+const DIRECT_MAX_K: usize = 8;
+
+/// `acc[i] = op(acc[i], b[i])` over the common length, vectorised.
+#[inline]
+fn accumulate(op: Op, acc: &mut [u8], b: &[u8]) {
+    match op {
+        Op::Max => acc.iter_mut().zip(b).for_each(|(a, &x)| *a = (*a).max(x)),
+        Op::Min => acc.iter_mut().zip(b).for_each(|(a, &x)| *a = (*a).min(x)),
+    }
+}
+
+/// Running op of window `k` ≤ [`DIRECT_MAX_K`] (anchor `k / 2`) along one row, straight from `src`.
+fn row_direct(src: &[u8], k: usize, op: Op, dst: &mut [u8]) {
+    let w = src.len();
+    let r = k / 2;
+    // Interior outputs i in [r, w − (k − 1 − r)): every shift j of the window is a whole slice.
+    if w >= k {
+        let n = w - k + 1;
+        let inner = &mut dst[r..r + n];
+        inner.copy_from_slice(&src[..n]);
+        for j in 1..k {
+            accumulate(op, inner, &src[j..j + n]);
+        }
+    }
+    // The borders, where the window leaves the row (outside pixels are neutral).
+    let interior = if w >= k { r..w - (k - 1 - r) } else { 0..0 };
+    for i in (0..w).filter(|i| !interior.contains(i)) {
+        let lo = i.saturating_sub(r);
+        let hi = (i + k - r).min(w);
+        dst[i] = src[lo..hi]
+            .iter()
+            .copied()
+            .fold(op.neutral(), |a, b| op.apply(a, b));
+    }
+}
 
 /// `out[i] = op(a[i], b[i])` over the common length, written so that it vectorises.
 #[inline]
@@ -229,7 +270,11 @@ impl Morphology {
         }
         let mut tmp = std::mem::take(&mut self.tmp);
         tmp.resize(w, h);
-        if kw > 1 && kw <= DOUBLING_MAX_K {
+        if kw > 1 && kw <= DIRECT_MAX_K {
+            for y in 0..h {
+                row_direct(src.row(y), kw, op, &mut tmp.data[y * w..(y + 1) * w]);
+            }
+        } else if kw > 1 && kw <= DOUBLING_MAX_K {
             self.rows_doubling(src, kw, op, &mut tmp.data);
         } else {
             let mut line = std::mem::take(&mut self.line);
@@ -246,7 +291,19 @@ impl Morphology {
             self.line = line;
         }
         out.resize(w, h);
-        if kh > 1 && kh <= DOUBLING_MAX_K {
+        if kh > 1 && kh <= DIRECT_MAX_K {
+            // Output row y = op over source rows y − r .. y − r + k (those inside the image).
+            let r = kh / 2;
+            for y in 0..h {
+                let lo = y.saturating_sub(r);
+                let hi = (y + kh - r).min(h);
+                let dst = &mut out.data[y * w..(y + 1) * w];
+                dst.copy_from_slice(&tmp.data[lo * w..(lo + 1) * w]);
+                for j in lo + 1..hi {
+                    accumulate(op, dst, &tmp.data[j * w..(j + 1) * w]);
+                }
+            }
+        } else if kh > 1 && kh <= DOUBLING_MAX_K {
             self.run_doubling(&tmp.data, w, kh, op, &mut out.data);
         } else {
             self.run_columns(&tmp, kh, op, out);

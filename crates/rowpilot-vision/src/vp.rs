@@ -149,17 +149,17 @@ impl Default for VpConfig {
             band_frac: 0.3,
             max_refine_deg: 4.0,
             score: VpScore::Periodicity,
-            far_weight_power: 0.5,
+            far_weight_power: 1.0,
             far_weight_cap: 5.0,
             spacing_min_frac: 40.0 / 512.0,
             spacing_max_frac: 500.0 / 512.0,
             spacing_steps: 40,
             rows: VpRows::Comb,
-            refine_center: true,
-            center_median: false,
+            refine_center: false,
+            center_median: true,
             coarse_refinements: 2,
             coarse_spacing_stride: 1,
-            starts: 1,
+            starts: 5,
             evidence: crate::plants::Evidence::Exg,
             dark_kernel_frac: 0.3,
             dark_offset: 10.0,
@@ -546,7 +546,8 @@ impl VpDetector {
                 for di in -1i64..=1 {
                     for dj in -1i64..=1 {
                         let (a, b) = (i as i64 + di, j as i64 + dj);
-                        if (di, dj) == (0, 0) || a < 0 || b < 0 || a >= np as i64 || b >= nr as i64 {
+                        if (di, dj) == (0, 0) || a < 0 || b < 0 || a >= np as i64 || b >= nr as i64
+                        {
                             continue;
                         }
                         let o = self.grid_scores[a as usize * nr + b as usize];
@@ -557,7 +558,8 @@ impl VpDetector {
                     }
                 }
                 if is_max {
-                    self.starts.push((s, -psi_max + i as f64 * dpsi, lr0 + j as f64 * dlr));
+                    self.starts
+                        .push((s, -psi_max + i as f64 * dpsi, lr0 + j as f64 * dlr));
                 }
             }
         }
