@@ -67,6 +67,11 @@ impl Default for HoughConfig {
 pub struct Hough {
     cos: Vec<f64>,
     sin: Vec<f64>,
+    /// cos θ / Δρ and sin θ / Δρ in f32, and the offset that makes ρ-bins non-negative and rounds by
+    /// truncation: bin = ⌊x·c + y·s + nρ/2 + ½⌋ (one multiply-add and one conversion per vote).
+    cos_r: Vec<f32>,
+    sin_r: Vec<f32>,
+    rho_off: f32,
     acc: Vec<u32>,
     nrho: usize,
     mask: Vec<u8>,
@@ -85,15 +90,36 @@ impl Hough {
                 .collect();
         }
         let diag = ((w * w + h * h) as f64).sqrt();
-        self.nrho = (2.0 * diag / cfg.rho_res.max(1e-3)).ceil() as usize + 3;
+        let res = cfg.rho_res.max(1e-3);
+        self.nrho = (2.0 * diag / res).ceil() as usize + 3;
+        self.cos_r.clear();
+        self.cos_r.extend(self.cos.iter().map(|c| (c / res) as f32));
+        self.sin_r.clear();
+        self.sin_r.extend(self.sin.iter().map(|s| (s / res) as f32));
+        self.rho_off = (self.nrho / 2) as f32 + 0.5;
         self.acc.clear();
         self.acc.resize(nt * self.nrho, 0);
     }
 
+    /// Adds `delta` to the accumulator cell of (x, y) at every θ; returns the θ of the largest cell after
+    /// the update and its count.
     #[inline]
-    fn rho_bin(&self, x: f64, y: f64, t: usize, res: f64) -> usize {
-        let r = x * self.cos[t] + y * self.sin[t];
-        ((r / res).round() as isize + (self.nrho / 2) as isize) as usize
+    fn vote(&mut self, x: u32, y: u32, delta: i32) -> (usize, u32) {
+        let (xf, yf) = (x as f32, y as f32);
+        let nr = self.nrho;
+        let (mut best_t, mut best_v) = (0usize, 0u32);
+        let n = self.cos_r.len();
+        let (c, s) = (&self.cos_r[..n], &self.sin_r[..n]);
+        for t in 0..n {
+            let r = (xf * c[t] + yf * s[t] + self.rho_off) as usize;
+            let a = &mut self.acc[t * nr + r];
+            *a = a.wrapping_add_signed(delta);
+            if *a > best_v {
+                best_v = *a;
+                best_t = t;
+            }
+        }
+        (best_t, best_v)
     }
 
     /// Standard Hough: lines of `mask` (non-zero pixels), strongest first, into `out`.
@@ -105,10 +131,7 @@ impl Hough {
         for y in 0..h {
             for (x, &v) in mask.row(y).iter().enumerate() {
                 if v != 0 {
-                    for t in 0..nt {
-                        let r = self.rho_bin(x as f64, y as f64, t, cfg.rho_res);
-                        self.acc[t * self.nrho + r] += 1;
-                    }
+                    self.vote(x as u32, y as u32, 1);
                 }
             }
         }
@@ -169,8 +192,6 @@ impl Hough {
         out.clear();
         let (w, h) = (mask.width(), mask.height());
         self.prepare(w, h, cfg);
-        let nt = self.cos.len();
-        let nr = self.nrho;
         self.mask.clear();
         self.mask.resize(w * h, 0);
         self.points.clear();
@@ -198,31 +219,21 @@ impl Hough {
                 continue;
             }
             self.mask[idx] = 2;
-            let (mut best_t, mut best_v) = (0usize, 0u32);
-            for t in 0..nt {
-                let r = self.rho_bin(px as f64, py as f64, t, cfg.rho_res);
-                let a = &mut self.acc[t * nr + r];
-                *a += 1;
-                if *a > best_v {
-                    best_v = *a;
-                    best_t = t;
-                }
-            }
+            let (best_t, best_v) = self.vote(px, py, 1);
             if best_v < cfg.threshold.max(1) {
                 continue;
             }
-            // Follow the line (direction perpendicular to the normal) both ways from the pixel.
-            let (dx, dy) = (-self.sin[best_t], self.cos[best_t]);
-            let mut ends = [(px as f64, py as f64); 2];
-            for (e, sign) in [(0usize, -1.0f64), (1, 1.0)] {
+            // Follow the line (direction perpendicular to the normal) both ways from the pixel, one pixel
+            // along the major axis per step, the minor coordinate in 16.16 fixed point (as OpenCV does).
+            let walk = Walk::new(-self.sin[best_t], self.cos[best_t]);
+            let mut ends = [(px, py); 2];
+            for (e, sign) in [(0usize, -1i64), (1, 1)] {
                 let mut gap = 0.0;
-                let mut step = 1.0;
+                let mut k = 1i64;
                 loop {
-                    let (x, y) = (px as f64 + sign * step * dx, py as f64 + sign * step * dy);
-                    let (xi, yi) = (x.round(), y.round());
-                    if xi < 0.0 || yi < 0.0 || xi >= w as f64 || yi >= h as f64 {
+                    let Some((xi, yi)) = walk.at(px, py, sign * k, w, h) else {
                         break;
-                    }
+                    };
                     if self.mask[yi as usize * w + xi as usize] != 0 {
                         ends[e] = (xi, yi);
                         gap = 0.0;
@@ -232,25 +243,25 @@ impl Hough {
                             break;
                         }
                     }
-                    step += 1.0;
+                    k += 1;
                 }
             }
-            let len = (ends[1].0 - ends[0].0).hypot(ends[1].1 - ends[0].1);
-            // Remove the segment's pixels; withdraw the votes of those that voted.
-            let n = len.ceil() as usize;
-            for i in 0..=n {
-                let f = if n == 0 { 0.0 } else { i as f64 / n as f64 };
-                let x = (ends[0].0 + f * (ends[1].0 - ends[0].0)).round() as usize;
-                let y = (ends[0].1 + f * (ends[1].1 - ends[0].1)).round() as usize;
-                let id = y * w + x;
+            let (e0, e1) = (ends[0], ends[1]);
+            let len = (e1.0 as f64 - e0.0 as f64).hypot(e1.1 as f64 - e0.1 as f64);
+            // Remove the segment's pixels (the same walk from one end to the other); withdraw the votes of
+            // those that voted.
+            let steps = walk.steps_between(px, py, e0, e1);
+            for k in steps.0..=steps.1 {
+                let Some((x, y)) = walk.at(px, py, k, w, h) else {
+                    continue;
+                };
+                let id = y as usize * w + x as usize;
                 if self.mask[id] == 2 {
-                    for t in 0..nt {
-                        let r = self.rho_bin(x as f64, y as f64, t, cfg.rho_res);
-                        self.acc[t * nr + r] -= 1;
-                    }
+                    self.vote(x, y, -1);
                 }
                 self.mask[id] = 0;
             }
+            let ends = [(e0.0 as f64, e0.1 as f64), (e1.0 as f64, e1.1 as f64)];
             if len >= cfg.min_length {
                 out.push(HoughSegment {
                     segment: Segment {
@@ -264,6 +275,48 @@ impl Hough {
             }
         }
         out.sort_by_key(|l| std::cmp::Reverse(l.votes));
+    }
+}
+
+/// Pixel walk along a direction: one pixel per step on the major axis, the minor coordinate in 16.16 fixed
+/// point, rounded.
+#[derive(Clone, Copy)]
+struct Walk {
+    x_major: bool,
+    /// Step of the major coordinate (±1) and of the minor one (16.16).
+    major: i64,
+    minor: i64,
+}
+
+impl Walk {
+    fn new(dx: f64, dy: f64) -> Self {
+        let x_major = dx.abs() >= dy.abs();
+        let (a, b) = if x_major { (dx, dy) } else { (dy, dx) };
+        Walk {
+            x_major,
+            major: if a < 0.0 { -1 } else { 1 },
+            minor: (b / a.abs() * 65536.0).round() as i64,
+        }
+    }
+
+    /// The pixel `k` steps from (x, y), if inside the `w × h` image.
+    #[inline]
+    fn at(&self, x: u32, y: u32, k: i64, w: usize, h: usize) -> Option<(u32, u32)> {
+        let (m0, n0) = if self.x_major { (x, y) } else { (y, x) };
+        let m = m0 as i64 + k * self.major;
+        let n = ((n0 as i64) << 16) + (1 << 15) + k * self.minor;
+        let n = n >> 16;
+        let (xi, yi) = if self.x_major { (m, n) } else { (n, m) };
+        (xi >= 0 && yi >= 0 && (xi as usize) < w && (yi as usize) < h)
+            .then_some((xi as u32, yi as u32))
+    }
+
+    /// The step indices (from (x, y)) of the two ends found by [`Walk::at`].
+    fn steps_between(&self, x: u32, y: u32, e0: (u32, u32), e1: (u32, u32)) -> (i64, i64) {
+        let m0 = if self.x_major { x } else { y } as i64;
+        let k = |e: (u32, u32)| (if self.x_major { e.0 } else { e.1 } as i64 - m0) * self.major;
+        let (a, b) = (k(e0), k(e1));
+        (a.min(b), a.max(b))
     }
 }
 

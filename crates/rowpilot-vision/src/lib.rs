@@ -24,6 +24,7 @@ pub mod morphology;
 pub mod mosaic;
 pub mod pixfmt;
 pub mod plants;
+mod simd;
 pub mod thesis;
 pub mod threshold;
 pub mod vp;

@@ -32,7 +32,7 @@ pub struct Morphology {
     tmp2: GrayImage,
 }
 
-#[derive(Clone, Copy)]
+#[derive(Clone, Copy, Debug)]
 enum Op {
     Max,
     Min,
@@ -46,7 +46,7 @@ const DOUBLING_MAX_K: usize = 32;
 const DIRECT_MAX_K: usize = 8;
 
 /// `acc[i] = op(acc[i], b[i])` over the common length, vectorised.
-#[inline]
+#[inline(always)]
 fn accumulate(op: Op, acc: &mut [u8], b: &[u8]) {
     match op {
         Op::Max => acc.iter_mut().zip(b).for_each(|(a, &x)| *a = (*a).max(x)),
@@ -54,7 +54,101 @@ fn accumulate(op: Op, acc: &mut [u8], b: &[u8]) {
     }
 }
 
+/// Running op of window `k` ≤ [`DIRECT_MAX_K`] (anchor `k / 2`) along every row of the `w`-wide image
+/// `src` into `dst`.
+fn rows_direct(src: GrayView<'_>, k: usize, op: Op, dst: &mut [u8]) {
+    crate::simd::dispatch_avx2!(rows_direct_impl, (src: GrayView<'_>, k: usize, op: Op, dst: &mut [u8]))
+}
+
+#[inline(always)]
+fn rows_direct_impl(src: GrayView<'_>, k: usize, op: Op, dst: &mut [u8]) {
+    let w = src.width();
+    for y in 0..src.height() {
+        row_direct(src.row(y), k, op, &mut dst[y * w..(y + 1) * w]);
+    }
+}
+
+/// Output row y = op over the rows y − r .. y − r + k of `src` that are inside the image (`w` wide).
+fn columns_direct(src: &[u8], w: usize, k: usize, op: Op, dst: &mut [u8]) {
+    crate::simd::dispatch_avx2!(columns_direct_impl, (src: &[u8], w: usize, k: usize, op: Op, dst: &mut [u8]))
+}
+
+#[inline(always)]
+fn columns_direct_impl(src: &[u8], w: usize, k: usize, op: Op, dst: &mut [u8]) {
+    let h = src.len() / w.max(1);
+    let r = k / 2;
+    for y in 0..h {
+        let lo = y.saturating_sub(r);
+        let hi = (y + k - r).min(h);
+        let d = &mut dst[y * w..(y + 1) * w];
+        // 32 columns at a time in registers: hi − lo loads, one store.
+        let rows = &src[lo * w..hi * w];
+        let x = match hi - lo {
+            1 => 0,
+            2 => column_chunks_k::<2>(op, rows, w, d),
+            3 => column_chunks_k::<3>(op, rows, w, d),
+            4 => column_chunks_k::<4>(op, rows, w, d),
+            5 => column_chunks_k::<5>(op, rows, w, d),
+            6 => column_chunks_k::<6>(op, rows, w, d),
+            7 => column_chunks_k::<7>(op, rows, w, d),
+            _ => column_chunks_k::<8>(op, rows, w, d),
+        };
+        d[x..].copy_from_slice(&src[lo * w + x..lo * w + w]);
+        for j in lo + 1..hi {
+            accumulate(op, &mut d[x..], &src[j * w + x..j * w + w]);
+        }
+    }
+}
+
+/// `dst[i] = op(src[i .. i + K])` for whole chunks of i < n; returns where the chunks stop.
+#[inline(always)]
+fn chunks_k<const K: usize>(op: Op, src: &[u8], dst: &mut [u8], n: usize) -> usize {
+    let mut i = 0;
+    while i + LANES <= n {
+        let mut m: [u8; LANES] = src[i..i + LANES].try_into().expect("32 bytes");
+        for j in 1..K {
+            let s: &[u8; LANES] = src[i + j..i + j + LANES].try_into().expect("32 bytes");
+            fold(op, &mut m, s);
+        }
+        dst[i..i + LANES].copy_from_slice(&m);
+        i += LANES;
+    }
+    i
+}
+
+/// `dst[x] = op over the K rows of `rows` (row j at `rows[j * w..]`) for whole chunks; returns where the
+/// chunks stop.
+#[inline(always)]
+fn column_chunks_k<const K: usize>(op: Op, rows: &[u8], w: usize, dst: &mut [u8]) -> usize {
+    let mut x = 0;
+    while x + LANES <= w {
+        let mut m: [u8; LANES] = rows[x..x + LANES].try_into().expect("32 bytes");
+        for j in 1..K {
+            let s: &[u8; LANES] = rows[j * w + x..j * w + x + LANES]
+                .try_into()
+                .expect("32 bytes");
+            fold(op, &mut m, s);
+        }
+        dst[x..x + LANES].copy_from_slice(&m);
+        x += LANES;
+    }
+    x
+}
+
+/// Bytes per register-blocked chunk (one AVX2 register).
+const LANES: usize = 32;
+
+/// `m[i] = op(m[i], s[i])` on one chunk.
+#[inline(always)]
+fn fold(op: Op, m: &mut [u8; LANES], s: &[u8; LANES]) {
+    match op {
+        Op::Max => m.iter_mut().zip(s).for_each(|(a, &b)| *a = (*a).max(b)),
+        Op::Min => m.iter_mut().zip(s).for_each(|(a, &b)| *a = (*a).min(b)),
+    }
+}
+
 /// Running op of window `k` ≤ [`DIRECT_MAX_K`] (anchor `k / 2`) along one row, straight from `src`.
+#[inline(always)]
 fn row_direct(src: &[u8], k: usize, op: Op, dst: &mut [u8]) {
     let w = src.len();
     let r = k / 2;
@@ -62,9 +156,19 @@ fn row_direct(src: &[u8], k: usize, op: Op, dst: &mut [u8]) {
     if w >= k {
         let n = w - k + 1;
         let inner = &mut dst[r..r + n];
-        inner.copy_from_slice(&src[..n]);
+        // 32 outputs at a time in registers: k shifted loads, one store.
+        let i = match k {
+            2 => chunks_k::<2>(op, src, inner, n),
+            3 => chunks_k::<3>(op, src, inner, n),
+            4 => chunks_k::<4>(op, src, inner, n),
+            5 => chunks_k::<5>(op, src, inner, n),
+            6 => chunks_k::<6>(op, src, inner, n),
+            7 => chunks_k::<7>(op, src, inner, n),
+            _ => chunks_k::<8>(op, src, inner, n),
+        };
+        inner[i..].copy_from_slice(&src[i..n]);
         for j in 1..k {
-            accumulate(op, inner, &src[j..j + n]);
+            accumulate(op, &mut inner[i..], &src[i + j..j + n]);
         }
     }
     // The borders, where the window leaves the row (outside pixels are neutral).
@@ -271,9 +375,7 @@ impl Morphology {
         let mut tmp = std::mem::take(&mut self.tmp);
         tmp.resize(w, h);
         if kw > 1 && kw <= DIRECT_MAX_K {
-            for y in 0..h {
-                row_direct(src.row(y), kw, op, &mut tmp.data[y * w..(y + 1) * w]);
-            }
+            rows_direct(src, kw, op, &mut tmp.data);
         } else if kw > 1 && kw <= DOUBLING_MAX_K {
             self.rows_doubling(src, kw, op, &mut tmp.data);
         } else {
@@ -292,17 +394,7 @@ impl Morphology {
         }
         out.resize(w, h);
         if kh > 1 && kh <= DIRECT_MAX_K {
-            // Output row y = op over source rows y − r .. y − r + k (those inside the image).
-            let r = kh / 2;
-            for y in 0..h {
-                let lo = y.saturating_sub(r);
-                let hi = (y + kh - r).min(h);
-                let dst = &mut out.data[y * w..(y + 1) * w];
-                dst.copy_from_slice(&tmp.data[lo * w..(lo + 1) * w]);
-                for j in lo + 1..hi {
-                    accumulate(op, dst, &tmp.data[j * w..(j + 1) * w]);
-                }
-            }
+            columns_direct(&tmp.data, w, kh, op, &mut out.data);
         } else if kh > 1 && kh <= DOUBLING_MAX_K {
             self.run_doubling(&tmp.data, w, kh, op, &mut out.data);
         } else {
@@ -363,7 +455,7 @@ mod tests {
 
     proptest! {
         #[test]
-        fn equals_the_naive_reference(w in 1usize..24, h in 1usize..24, kw in 1usize..40, kh in 1usize..40,
+        fn equals_the_naive_reference(w in 1usize..80, h in 1usize..40, kw in 1usize..40, kh in 1usize..40,
                                       seed in 0u64..10_000) {
             let data: Vec<u8> = (0..w * h).map(|i| ((i as u64 * 2_654_435_761 + seed * 97) % 256) as u8).collect();
             let v = GrayView::new(&data, w, h, w).unwrap();

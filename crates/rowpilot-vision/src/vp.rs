@@ -98,6 +98,8 @@ pub struct VpConfig {
     /// The plane search refines V from this many local maxima of the coarse grid (best first) and keeps the
     /// best; one start can be caught by a false maximum (weeds, a headland edge).
     pub starts: usize,
+    /// The coarse search's cells are blocks of `coarse_block` × `coarse_block` plant cells.
+    pub coarse_block: usize,
     /// What marks a row: `exg` (green plants, default), `histogram` (backprojection of the reference histogram
     /// given to `set_histogram`, 2.5/5.4) or `dark_rows` (furrows, eq. 8.1, thesis 8.3).
     pub evidence: crate::plants::Evidence,
@@ -160,6 +162,7 @@ impl Default for VpConfig {
             coarse_refinements: 2,
             coarse_spacing_stride: 1,
             starts: 5,
+            coarse_block: 3,
             evidence: crate::plants::Evidence::Exg,
             dark_kernel_frac: 0.3,
             dark_offset: 10.0,
@@ -295,34 +298,59 @@ impl FourierTable {
 
     /// The strongest component of `hist` over bins `lo..hi`: (|Z|, spacing index, phase).
     fn strongest(&self, hist: &[f32], lo: usize, hi: usize, stride: usize) -> (f32, usize, f32) {
-        let n = hist.len();
-        let mut best = (0.0f32, 0usize, 0.0f32);
-        for k in (0..self.spacing.len()).step_by(stride.max(1)) {
-            let c = &self.cos[k * n + lo..k * n + hi];
-            let sn = &self.sin[k * n + lo..k * n + hi];
-            let h = &hist[lo..hi];
-            // Eight independent partial sums so the compiler can keep them in vector registers.
-            let (mut re8, mut im8) = ([0.0f32; 8], [0.0f32; 8]);
-            let (hc, cc, sc) = (h.chunks_exact(8), c.chunks_exact(8), sn.chunks_exact(8));
-            let (hr, cr, sr) = (hc.remainder(), cc.remainder(), sc.remainder());
-            for ((h8, c8), s8) in hc.zip(cc).zip(sc) {
-                for l in 0..8 {
-                    re8[l] += h8[l] * c8[l];
-                    im8[l] += h8[l] * s8[l];
-                }
-            }
-            let (mut re, mut im) = (re8.iter().sum::<f32>(), im8.iter().sum::<f32>());
-            for i in 0..hr.len() {
-                re += hr[i] * cr[i];
-                im += hr[i] * sr[i];
-            }
-            let z2 = re * re + im * im;
-            if z2 > best.0 {
-                best = (z2, k, im.atan2(re));
+        strongest(&self.cos, &self.sin, hist, lo, hi, stride)
+    }
+}
+
+/// [`FourierTable::strongest`] on the tables (`cos`, `sin`: one row of `hist.len()` per spacing).
+fn strongest(
+    cos: &[f32],
+    sin: &[f32],
+    hist: &[f32],
+    lo: usize,
+    hi: usize,
+    stride: usize,
+) -> (f32, usize, f32) {
+    crate::simd::dispatch_avx2!(strongest_impl, (cos: &[f32], sin: &[f32], hist: &[f32], lo: usize, hi: usize, stride: usize) -> (f32, usize, f32))
+}
+
+#[inline(always)]
+fn strongest_impl(
+    cos: &[f32],
+    sin: &[f32],
+    hist: &[f32],
+    lo: usize,
+    hi: usize,
+    stride: usize,
+) -> (f32, usize, f32) {
+    let n = hist.len();
+    let spacings = if n == 0 { 0 } else { cos.len() / n };
+    let mut best = (0.0f32, 0usize, 0.0f32);
+    for k in (0..spacings).step_by(stride.max(1)) {
+        let c = &cos[k * n + lo..k * n + hi];
+        let sn = &sin[k * n + lo..k * n + hi];
+        let h = &hist[lo..hi];
+        // Eight independent partial sums so the compiler can keep them in vector registers.
+        let (mut re8, mut im8) = ([0.0f32; 8], [0.0f32; 8]);
+        let (hc, cc, sc) = (h.chunks_exact(8), c.chunks_exact(8), sn.chunks_exact(8));
+        let (hr, cr, sr) = (hc.remainder(), cc.remainder(), sc.remainder());
+        for ((h8, c8), s8) in hc.zip(cc).zip(sc) {
+            for l in 0..8 {
+                re8[l] += h8[l] * c8[l];
+                im8[l] += h8[l] * s8[l];
             }
         }
-        (best.0.sqrt(), best.1, best.2)
+        let (mut re, mut im) = (re8.iter().sum::<f32>(), im8.iter().sum::<f32>());
+        for i in 0..hr.len() {
+            re += hr[i] * cr[i];
+            im += hr[i] * sr[i];
+        }
+        let z2 = re * re + im * im;
+        if z2 > best.0 {
+            best = (z2, k, im.atan2(re));
+        }
     }
+    (best.0.sqrt(), best.1, best.2)
 }
 
 #[derive(Clone, Copy)]
@@ -678,26 +706,29 @@ impl VpDetector {
         self.group_cells(t, gy0, c);
     }
 
-    /// Fills the coarse set: 2×2 blocks of the plant cells (weights summed, x weighted, y at
-    /// the block centre) for the coarse grid, which needs a quarter of the work for the same picture.
+    /// Fills the coarse set: m × m blocks of the plant cells (m = `coarse_block`; weights summed, x weighted,
+    /// y at the block centre) for the coarse grid, which needs 1/m² of the work for the same picture.
     fn group_cells(&mut self, t: i32, gy0: usize, c: f32) {
         self.coarse.clear();
         if self.fine.cells.is_empty() {
             return;
         }
+        let m = self.config.coarse_block.max(1);
         let (gw, gh) = (self.grid.width, self.grid.height);
         let mut gy = gy0;
-        while gy + 1 < gh {
-            let y = (gy as f32 + 1.0) * c - 0.5;
+        while gy + m <= gh {
+            let y = (gy as f32 + m as f32 / 2.0) * c - 0.5;
             let mut gx = 0;
-            while gx + 1 < gw {
+            while gx + m <= gw {
                 let (mut sw, mut sx) = (0.0f32, 0.0f32);
-                for (dx, dy) in [(0, 0), (1, 0), (0, 1), (1, 1)] {
-                    let v = self.grid.data[(gy + dy) * gw + gx + dx];
-                    if v > t {
-                        let w = ((v - t) as f32).min(self.config.max_weight);
-                        sw += w;
-                        sx += w * ((gx + dx) as f32 + 0.5);
+                for dy in 0..m {
+                    for dx in 0..m {
+                        let v = self.grid.data[(gy + dy) * gw + gx + dx];
+                        if v > t {
+                            let w = ((v - t) as f32).min(self.config.max_weight);
+                            sw += w;
+                            sx += w * ((gx + dx) as f32 + 0.5);
+                        }
                     }
                 }
                 if sw > 0.0 {
@@ -707,9 +738,9 @@ impl VpDetector {
                         w: sw,
                     });
                 }
-                gx += 2;
+                gx += m;
             }
-            gy += 2;
+            gy += m;
         }
     }
 
