@@ -325,7 +325,8 @@ fn strongest_impl(
 ) -> (f32, usize, f32) {
     let n = hist.len();
     let spacings = if n == 0 { 0 } else { cos.len() / n };
-    let mut best = (0.0f32, 0usize, 0.0f32);
+    // (|Z|², spacing index, Re Z, Im Z): the phase is taken once, at the end.
+    let mut best = (0.0f32, 0usize, 0.0f32, 0.0f32);
     for k in (0..spacings).step_by(stride.max(1)) {
         let c = &cos[k * n + lo..k * n + hi];
         let sn = &sin[k * n + lo..k * n + hi];
@@ -347,10 +348,10 @@ fn strongest_impl(
         }
         let z2 = re * re + im * im;
         if z2 > best.0 {
-            best = (z2, k, im.atan2(re));
+            best = (z2, k, re, im);
         }
     }
-    (best.0.sqrt(), best.1, best.2)
+    (best.0.sqrt(), best.1, best.3.atan2(best.2))
 }
 
 #[derive(Clone, Copy)]
@@ -947,26 +948,35 @@ impl VpDetector {
         let span = fr.bottom - vy;
         let min_reach = 20.0 / 512.0 * fr.w;
         let mut reach = (spacing / 3.0).max(min_reach);
+        // The three windows lie within 3 reaches of the start (each step moves the centre by at most the
+        // window's reach, which never grows): collect and sort those cells once.
+        self.median_buf.clear();
+        for c in &self.fine.cells {
+            let dy = c.y as f64 - vy;
+            if dy <= 0.02 * span {
+                continue;
+            }
+            let cxb = vx + (c.x as f64 - vx) * span / dy;
+            if (cxb - xb0).abs() <= 3.0 * reach {
+                self.median_buf.push((cxb as f32, c.w));
+            }
+        }
+        self.median_buf.sort_unstable_by(|a, b| a.0.total_cmp(&b.0));
         let mut xb = xb0;
         for _ in 0..3 {
-            self.median_buf.clear();
-            for c in &self.fine.cells {
-                let dy = c.y as f64 - vy;
-                if dy <= 0.02 * span {
-                    continue;
-                }
-                let cxb = vx + (c.x as f64 - vx) * span / dy;
-                if (cxb - xb).abs() <= reach {
-                    self.median_buf.push((cxb as f32, c.w));
-                }
-            }
-            if self.median_buf.is_empty() {
+            let lo = self
+                .median_buf
+                .partition_point(|p| (p.0 as f64) < xb - reach);
+            let hi = self
+                .median_buf
+                .partition_point(|p| (p.0 as f64) <= xb + reach);
+            let win = &self.median_buf[lo..hi];
+            if win.is_empty() {
                 break;
             }
-            self.median_buf.sort_unstable_by(|a, b| a.0.total_cmp(&b.0));
-            let half = 0.5 * self.median_buf.iter().map(|p| p.1).sum::<f32>();
+            let half = 0.5 * win.iter().map(|p| p.1).sum::<f32>();
             let mut acc = 0.0f32;
-            for &(x, w) in &self.median_buf {
+            for &(x, w) in win {
                 acc += w;
                 if acc >= half {
                     xb = x as f64;
