@@ -159,7 +159,7 @@ impl Default for VpConfig {
             rows: VpRows::Comb,
             refine_center: false,
             center_median: true,
-            coarse_refinements: 2,
+            coarse_refinements: 1,
             coarse_spacing_stride: 1,
             starts: 5,
             coarse_block: 3,
