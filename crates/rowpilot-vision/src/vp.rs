@@ -417,7 +417,7 @@ impl VpDetector {
         out.quality = 0.0;
         out.center_extent = None;
         let (w, h) = (img.width(), img.height());
-        let cell = (w.min(h) / self.config.cells_across.max(1)).max(1);
+        let cell = cell_size(w, h, self.config.cells_across);
         self.plant_cells(img, cell);
         if self.fine.cells.len() < 8 {
             return;
@@ -606,7 +606,7 @@ impl VpDetector {
                 }
                 sp /= 2.5;
                 sr /= 2.5;
-                best = self.refine_plane(&fr, total, best, sp, sr, true);
+                best = self.refine_plane(&fr, total, best, sp, sr, true, 2);
             }
             let fine = self.score_set(&fr, vp_of(&fr, best.1, best.2.exp()), total, false);
             if winner.is_none_or(|w| fine > w.0) {
@@ -618,13 +618,14 @@ impl VpDetector {
         for _ in cfg.coarse_refinements.min(3)..3 {
             sp /= 2.5;
             sr /= 2.5;
-            best = self.refine_plane(&fr, total, best, sp, sr, false);
+            best = self.refine_plane(&fr, total, best, sp, sr, false, 2);
         }
         let (s, psi, lr) = best;
         Some((s, vp_of(&fr, psi, lr.exp())))
     }
 
-    /// One local refinement of V: the 5 × 5 grid of steps `sp` (ψ) and `sr` (ln r) around `best`.
+    /// One local refinement of V: the (2n + 1)² grid of steps `sp` (ψ) and `sr` (ln r) around `best`.
+    #[allow(clippy::too_many_arguments)]
     fn refine_plane(
         &mut self,
         fr: &Frame,
@@ -633,12 +634,13 @@ impl VpDetector {
         sp: f64,
         sr: f64,
         coarse: bool,
+        n: i32,
     ) -> (f32, f64, f64) {
         let psi_max = self.config.psi_max_deg.to_radians();
         let vy_max = self.config.vp_max_y * fr.h;
         let (_, p0, r0) = best;
-        for i in -2i32..=2 {
-            for j in -2i32..=2 {
+        for i in -n..=n {
+            for j in -n..=n {
                 if (i, j) == (0, 0) {
                     continue;
                 }
@@ -659,7 +661,7 @@ impl VpDetector {
     /// The score of a vanishing point for `img` (for diagnostics and tests).
     pub fn score_at(&mut self, img: RgbView<'_>, vp: [f64; 2]) -> f32 {
         let (w, h) = (img.width(), img.height());
-        let cell = (w.min(h) / self.config.cells_across.max(1)).max(1);
+        let cell = cell_size(w, h, self.config.cells_across);
         self.plant_cells(img, cell);
         let fr = Frame::new(w, h, self.config.bin_frac);
         self.table.prepare(&fr, &self.config);
@@ -1062,6 +1064,12 @@ impl Frame {
             nbins: (3.0 * w as f64 / bin).ceil() as usize + 1,
         }
     }
+}
+
+/// The cell side in pixels: the shorter image side over `cells_across`, rounded (a 640 × 480 frame gets 4 px
+/// cells like a 512 × 512 one, not 3).
+fn cell_size(w: usize, h: usize, cells_across: usize) -> usize {
+    ((w.min(h) as f64 / cells_across.max(1) as f64).round() as usize).max(1)
 }
 
 fn vp_of(fr: &Frame, psi: f64, r: f64) -> [f64; 2] {
