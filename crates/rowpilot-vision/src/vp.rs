@@ -100,6 +100,8 @@ pub struct VpConfig {
     pub starts: usize,
     /// The coarse search's cells are blocks of `coarse_block` × `coarse_block` plant cells.
     pub coarse_block: usize,
+    /// The coarse search's intercept histogram has bins this many times wider (half the Fourier work at 2).
+    pub coarse_bin_factor: usize,
     /// What marks a row: `exg` (green plants, default), `histogram` (backprojection of the reference histogram
     /// given to `set_histogram`, 2.5/5.4) or `dark_rows` (furrows, eq. 8.1, thesis 8.3).
     pub evidence: crate::plants::Evidence,
@@ -155,7 +157,7 @@ impl Default for VpConfig {
             far_weight_cap: 5.0,
             spacing_min_frac: 40.0 / 512.0,
             spacing_max_frac: 500.0 / 512.0,
-            spacing_steps: 40,
+            spacing_steps: 30,
             rows: VpRows::Comb,
             refine_center: false,
             center_median: true,
@@ -163,6 +165,7 @@ impl Default for VpConfig {
             coarse_spacing_stride: 1,
             starts: 5,
             coarse_block: 3,
+            coarse_bin_factor: 2,
             evidence: crate::plants::Evidence::Exg,
             dark_kernel_frac: 0.3,
             dark_offset: 10.0,
@@ -244,12 +247,14 @@ pub struct VpDetector {
     gaps: Vec<f64>,
     /// cos/sin of 2π·x/s for every bin position x and spacing s (row-major by spacing), and the spacings.
     table: FourierTable,
+    /// The same for the coarse search's wider bins (`coarse_bin_factor`).
+    coarse_table: FourierTable,
     /// The known horizon `a·x + b·y + c = 0` of a calibrated camera (see [`VpDetector::set_horizon`]).
     horizon: Option<[f64; 3]>,
     extent: Vec<f32>,
     /// Coarse grid scores and the start points of the refinement (score, ψ, ln r).
     grid_scores: Vec<f32>,
-    median_buf: Vec<(f32, f32)>,
+    median_hist: Vec<f32>,
     starts: Vec<(f32, f64, f64)>,
 }
 
@@ -424,6 +429,8 @@ impl VpDetector {
         }
         let fr = Frame::new(w, h, self.config.bin_frac);
         self.table.prepare(&fr, &self.config);
+        self.coarse_table
+            .prepare(&fr.coarser(self.config.coarse_bin_factor), &self.config);
         let total: f32 = self.fine.cells.iter().map(|c| c.w).sum();
 
         let cfg = self.config.clone();
@@ -665,6 +672,8 @@ impl VpDetector {
         self.plant_cells(img, cell);
         let fr = Frame::new(w, h, self.config.bin_frac);
         self.table.prepare(&fr, &self.config);
+        self.coarse_table
+            .prepare(&fr.coarser(self.config.coarse_bin_factor), &self.config);
         let total: f32 = self.fine.cells.iter().map(|c| c.w).sum();
         self.score(&fr, vp, total)
     }
@@ -754,6 +763,13 @@ impl VpDetector {
     }
 
     fn score_set(&mut self, fr: &Frame, vp: [f64; 2], total: f32, coarse: bool) -> f32 {
+        let frc;
+        let fr = if coarse && self.config.coarse_bin_factor > 1 {
+            frc = fr.coarser(self.config.coarse_bin_factor);
+            &frc
+        } else {
+            fr
+        };
         self.hist.clear();
         self.hist.resize(fr.nbins, 0.0);
         let (vx, vy) = (vp[0] as f32, vp[1] as f32);
@@ -809,7 +825,12 @@ impl VpDetector {
                 } else {
                     1
                 };
-                self.table.strongest(&self.hist, lo, hi, stride).0 / total
+                let table = if coarse && self.config.coarse_bin_factor > 1 {
+                    &self.coarse_table
+                } else {
+                    &self.table
+                };
+                table.strongest(&self.hist, lo, hi, stride).0 / total
             }
             VpScore::Concentration => self.concentration(fr, total),
         }
@@ -951,39 +972,42 @@ impl VpDetector {
         let min_reach = 20.0 / 512.0 * fr.w;
         let mut reach = (spacing / 3.0).max(min_reach);
         // The three windows lie within 3 reaches of the start (each step moves the centre by at most the
-        // window's reach, which never grows): collect and sort those cells once.
-        self.median_buf.clear();
+        // window's reach, which never grows): their cells' crossings go into a histogram of half-pixel bins
+        // once, and each window's weighted median is read off its cumulative sum (no sorting).
+        const BIN: f64 = 0.5;
+        let x0 = xb0 - 3.0 * reach;
+        let nb = (6.0 * reach / BIN).ceil() as usize + 1;
+        self.median_hist.clear();
+        self.median_hist.resize(nb, 0.0);
         for c in &self.fine.cells {
             let dy = c.y as f64 - vy;
             if dy <= 0.02 * span {
                 continue;
             }
             let cxb = vx + (c.x as f64 - vx) * span / dy;
-            if (cxb - xb0).abs() <= 3.0 * reach {
-                self.median_buf.push((cxb as f32, c.w));
+            let b = ((cxb - x0) / BIN).floor();
+            if b >= 0.0 && (b as usize) < nb {
+                self.median_hist[b as usize] += c.w;
             }
         }
-        self.median_buf.sort_unstable_by(|a, b| a.0.total_cmp(&b.0));
         let mut xb = xb0;
         for _ in 0..3 {
-            let lo = self
-                .median_buf
-                .partition_point(|p| (p.0 as f64) < xb - reach);
-            let hi = self
-                .median_buf
-                .partition_point(|p| (p.0 as f64) <= xb + reach);
-            let win = &self.median_buf[lo..hi];
-            if win.is_empty() {
+            let lo = (((xb - reach - x0) / BIN).ceil().max(0.0) as usize).min(nb);
+            let hi = (((xb + reach - x0) / BIN).floor() as usize + 1).clamp(lo, nb);
+            let win = &self.median_hist[lo..hi];
+            let total: f32 = win.iter().sum();
+            if total <= 0.0 {
                 break;
             }
-            let half = 0.5 * win.iter().map(|p| p.1).sum::<f32>();
-            let mut acc = 0.0f32;
-            for &(x, w) in win {
-                acc += w;
-                if acc >= half {
-                    xb = x as f64;
+            let (half, mut acc) = (0.5 * total, 0.0f32);
+            for (i, &h) in win.iter().enumerate() {
+                if h > 0.0 && acc + h >= half {
+                    // Linear within the bin.
+                    let f = ((half - acc) / h) as f64;
+                    xb = x0 + ((lo + i) as f64 + f) * BIN;
                     break;
                 }
+                acc += h;
             }
             reach = (reach * 0.6).max(min_reach);
         }
@@ -1052,6 +1076,16 @@ impl VpDetector {
 }
 
 impl Frame {
+    /// The same frame with bins `factor` times wider (the coarse search's histogram).
+    fn coarser(&self, factor: usize) -> Frame {
+        let bin = self.bin * factor.max(1) as f64;
+        Frame {
+            bin,
+            nbins: (3.0 * self.w / bin).ceil() as usize + 1,
+            ..*self
+        }
+    }
+
     /// The intercept histogram covers x_b in [−w, 2w) in bins of `bin_frac · w`.
     fn new(w: usize, h: usize, bin_frac: f64) -> Self {
         let bin = (w as f64 * bin_frac).max(1.0);
