@@ -230,10 +230,7 @@ impl Hough {
             for (e, sign) in [(0usize, -1i64), (1, 1)] {
                 let mut gap = 0.0;
                 let mut k = 1i64;
-                loop {
-                    let Some((xi, yi)) = walk.at(px, py, sign * k, w, h) else {
-                        break;
-                    };
+                while let Some((xi, yi)) = walk.at(px, py, sign * k, w, h) {
                     if self.mask[yi as usize * w + xi as usize] != 0 {
                         ends[e] = (xi, yi);
                         gap = 0.0;

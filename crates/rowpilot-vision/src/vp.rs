@@ -329,7 +329,7 @@ fn strongest_impl(
     stride: usize,
 ) -> (f32, usize, f32) {
     let n = hist.len();
-    let spacings = if n == 0 { 0 } else { cos.len() / n };
+    let spacings = cos.len().checked_div(n).unwrap_or(0);
     // (|Z|², spacing index, Re Z, Im Z): the phase is taken once, at the end.
     let mut best = (0.0f32, 0usize, 0.0f32, 0.0f32);
     for k in (0..spacings).step_by(stride.max(1)) {
