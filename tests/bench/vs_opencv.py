@@ -4,7 +4,8 @@
 Usage: python3 tests/bench/vs_opencv.py FRAME... [--runs N] [--rowpilot target/release/rowpilot]
 Needs numpy and opencv-python-headless (measurement tooling only; the product has no OpenCV).
 
-Each frame is resized to 640x480 (nearest). OpenCV stages: warpPerspective (the same homography as
+Each frame is resized to 640x480 (nearest). OpenCV and rowpilot alternate --rounds times (default 3); each
+stage's best round counts, for both alike (the machine's speed drifts). OpenCV stages: warpPerspective (the same homography as
 `rowpilot bench-vision`, output -> input), cvtColor BGR->HSV + calcBackProject of a 30x32 H-S histogram of the
 frame's excess-green pixels, Otsu threshold, 5x5 morphological close, HoughLinesP (rho 1, theta 1 deg,
 threshold 50, minLineLength 50, maxLineGap 10). Median of N runs per frame, mean over frames, ms.
@@ -59,11 +60,12 @@ def main():
     ap.add_argument("frames", nargs="+")
     ap.add_argument("--runs", type=int, default=20)
     ap.add_argument("--rowpilot", default="target/release/rowpilot")
+    ap.add_argument("--rounds", type=int, default=3,
+                    help="alternate OpenCV and rowpilot this many times; each stage's best round counts")
     a = ap.parse_args()
     cv2.setNumThreads(1)
     with tempfile.TemporaryDirectory() as d:
-        paths = []
-        cv = []
+        paths, frames = [], []
         for i, f in enumerate(a.frames):
             bgr = cv2.imread(f)
             if bgr is None:
@@ -72,11 +74,18 @@ def main():
             p = Path(d) / f"{i}.png"
             cv2.imwrite(str(p), bgr)
             paths.append(str(p))
-            cv.append(opencv_stages(bgr, a.runs))
-        out = subprocess.run([a.rowpilot, "bench-vision", "--runs", str(a.runs), *paths],
-                             check=True, capture_output=True, text=True).stdout
-    ours = json.loads(out)
-    cvm = {k: float(np.mean([c[k] for c in cv])) for k in cv[0]}
+            frames.append(bgr)
+        # A shared machine's speed drifts over seconds: alternate the two, and keep for each stage the best of
+        # the rounds (each a mean over frames of medians over runs) for both sides alike.
+        cv_rounds, our_rounds = [], []
+        for _ in range(max(1, a.rounds)):
+            cv = [opencv_stages(bgr, a.runs) for bgr in frames]
+            cv_rounds.append({k: float(np.mean([c[k] for c in cv])) for k in cv[0]})
+            out = subprocess.run([a.rowpilot, "bench-vision", "--runs", str(a.runs), *paths],
+                                 check=True, capture_output=True, text=True).stdout
+            our_rounds.append(json.loads(out))
+    cvm = {k: min(r[k] for r in cv_rounds) for k in cv_rounds[0]}
+    ours = {k: min(r[k] for r in our_rounds) for k in our_rounds[0]}
     print(f"{'stage':<18}{'OpenCV ms':>11}{'rowpilot ms':>13}{'speed-up':>10}")
     for k in cvm:
         print(f"{k:<18}{cvm[k]:>11.3f}{ours[k]:>13.3f}{cvm[k] / ours[k]:>9.2f}x")

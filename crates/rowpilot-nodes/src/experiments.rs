@@ -1115,8 +1115,8 @@ fn exp_sim_vs_real(quick: bool) -> Result<Experiment, RunError> {
     e.series.push(all_errors);
     e.notes.push(
         "The same detector and configuration as `rowpilot detect` on CRDLD (no horizon, no row spacing: an \
-         unknown camera), except the lab's reference histogram. On the real CRDLD images it scores 53.1 % \
-         success@(5°,20px) (`tests/bench/crdld.sh`); `python3 tests/bench/sim_vs_real.py DIR` scores these \
+         unknown camera), except the lab's reference histogram. Its score on the real CRDLD images is \
+         measured by `tests/bench/crdld.sh` (the README has it); `python3 tests/bench/sim_vs_real.py DIR` scores these \
          frames with the CRDLD evaluator itself and prints both side by side. A preset far above the real \
          score is easier than real fields: the gap is the simulator's realism deficit, in the same metric. \
          The table's own scoring fits the projected row points; the evaluator traces the label images, so \

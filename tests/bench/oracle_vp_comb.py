@@ -1,0 +1,136 @@
+#!/usr/bin/env python3
+"""Diagnostic: our detector's second stage (comb teeth, centre row by the weighted median of its cells) with the
+vanishing point taken from the labels, on upright (|row angle| <= 15 deg) and rotated CRDLD crops.
+
+It separates the two sources of error of `--method ours`: if the true V gives X %, the rest of the gap to 100 %
+is the second stage, and the gap between X and the detector's own score is the V search.
+
+    python3 tests/bench/oracle_vp_comb.py    (numpy + opencv-python-headless; the data in ../shared)
+
+A numpy re-implementation, close to vp.rs but not identical (ExG on 4x4 cells, Otsu, 8 px bins, 40 spacings).
+"""
+import collections
+import glob
+import json
+import math
+import os
+import subprocess
+import sys
+import tempfile
+
+import cv2
+import numpy as np
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+DATA = os.path.join(HERE, "../../../shared/data/crdld-train")
+EVAL = os.path.join(HERE, "../../../shared/bench/crdld_eval.py")
+
+
+def true_vp(rows):
+    lines = [np.cross([x1, y1, 1.0], [x2, y2, 1.0]) for x1, y1, x2, y2 in (r[:4] for r in rows)
+             if math.hypot(x2 - x1, y2 - y1) >= 80]
+    if len(lines) < 2:
+        return None
+    a = np.array(lines)
+    a /= np.linalg.norm(a[:, :2], axis=1)[:, None]
+    v = np.linalg.svd(a)[2][-1]
+    return (v[0] / v[2], v[1] / v[2]) if abs(v[2]) > 1e-9 else None
+
+
+def plant_cells(path):
+    im = cv2.imread(path).astype(np.int32)
+    b, g, r = im[:, :, 0], im[:, :, 1], im[:, :, 2]
+    c = (2 * g - r - b).reshape(128, 4, 128, 4).mean(axis=(1, 3))
+    t, _ = cv2.threshold(np.clip(c, 0, 255).astype(np.uint8), 0, 255, cv2.THRESH_BINARY + cv2.THRESH_OTSU)
+    t = max(t, 10)
+    ys, xs = np.nonzero(c > t)
+    x, y, w = xs * 4 + 1.5, ys * 4 + 1.5, np.minimum(c[ys, xs] - t, 10)
+    k = y >= 0.1 * 512
+    return x[k], y[k], w[k]
+
+
+def x_at(seg, y):
+    x1, y1, x2, y2 = seg[:4]
+    return x1 + (x2 - x1) * (y - y1) / (y2 - y1)
+
+
+def angle(x1, y1, x2, y2):
+    if y2 < y1:
+        x1, y1, x2, y2 = x2, y2, x1, y1
+    return math.degrees(math.atan2(x2 - x1, y2 - y1))
+
+
+def eligible(vx, vy, xb):
+    """The evaluator's rule: the row's lowest point in the image is in the bottom quarter."""
+    if 0 <= xb <= 511:
+        return True
+    xe = 0 if xb < 0 else 511
+    return vy + (xe - vx) * (511 - vy) / (xb - vx) >= 383
+
+
+def second_stage(x, y, w, vx, vy):
+    k = y - vy > 0.02 * (511 - vy)
+    x, y, w = x[k], y[k], w[k]
+    t = (511 - vy) / (y - vy)
+    xb = vx + (x - vx) * t
+    edges = np.arange(-1024, 1536 + 8, 8)
+    h, _ = np.histogram(xb, bins=edges, weights=w * np.minimum(t, 5))
+    xc = edges[:-1] + 4
+    best = (0, 0, 0)
+    for s in np.exp(np.linspace(np.log(40), np.log(500), 40)):
+        z = (h * np.exp(2j * np.pi * xc / s)).sum()
+        if abs(z) > best[0]:
+            best = (abs(z), s, np.angle(z))
+    _, s, ph = best
+    u0 = ph * s / (2 * np.pi)
+    teeth = []
+    for j in range(int(np.floor((xc[0] - u0) / s)), int(np.ceil((xc[-1] - u0) / s)) + 1):
+        m = np.abs(xc - (u0 + j * s)) <= s / 3
+        if h[m].sum() > 0:
+            teeth.append(((h[m] * xc[m]).sum() / h[m].sum(), h[m].sum()))
+    if not teeth:
+        return None, None
+    top = max(p[1] for p in teeth)
+    el = [p[0] for p in teeth if p[1] >= 0.075 * top and eligible(vx, vy, p[0])]
+    if not el:
+        return None, None
+    c = min(el, key=lambda v: abs(v - 255.5))
+    med, reach = c, s / 3
+    for _ in range(3):
+        m = np.abs(xb - med) <= reach
+        if w[m].sum() <= 0:
+            break
+        o = np.argsort(xb[m])
+        cw = np.cumsum(w[m][o])
+        med = xb[m][o][np.searchsorted(cw, cw[-1] / 2)]
+        reach = max(0.6 * reach, 20)
+    return c, med
+
+
+def main():
+    with tempfile.TemporaryDirectory() as gt, tempfile.TemporaryDirectory() as empty:
+        subprocess.run([sys.executable, EVAL, "--labels", os.path.join(DATA, "label"), "--pred", empty,
+                        "--split", "none", "--dump-gt", gt], check=True, stdout=subprocess.DEVNULL)
+        ok, n = collections.Counter(), collections.Counter()
+        for f in sorted(glob.glob(os.path.join(gt, "*.json"))):
+            g = json.load(open(f))
+            if not g["center"]:
+                continue
+            stem = os.path.basename(f)[:-5]
+            gt_theta = angle(*g["center"][:4])
+            part = "rotated" if abs(gt_theta) > 15 else "upright"
+            n[part] += 1
+            v = true_vp(g["rows"])
+            if v is None or v[1] > 400:
+                continue
+            gxb = x_at(g["center"], 511)
+            comb, med = second_stage(*plant_cells(os.path.join(DATA, "image", stem + ".jpg")), *v)
+            for name, c in (("comb teeth", comb), ("median centre", med)):
+                ok[(part, name)] += c is not None and abs(c - gxb) <= 20 and abs(angle(v[0], v[1], c, 511) - gt_theta) <= 5
+    for part in ("upright", "rotated"):
+        for name in ("comb teeth", "median centre"):
+            print(f"true V, {name:14s} {part:8s} {100 * ok[(part, name)] / max(1, n[part]):5.1f} %  ({n[part]} images)")
+
+
+if __name__ == "__main__":
+    main()
