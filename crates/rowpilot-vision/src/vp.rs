@@ -770,8 +770,11 @@ impl VpDetector {
         } else {
             fr
         };
+        // Two interleaved histograms (cell k into half k mod 2, summed at the end): neighbouring cells of a
+        // row land in neighbouring bins, and one histogram would chain every add on the previous store.
+        let n = fr.nbins;
         self.hist.clear();
-        self.hist.resize(fr.nbins, 0.0);
+        self.hist.resize(2 * n, 0.0);
         let (vx, vy) = (vp[0] as f32, vp[1] as f32);
         let yb = fr.bottom as f32;
         let span = yb - vy;
@@ -801,20 +804,30 @@ impl VpDetector {
                 m.powf(power)
             };
             let (a, b0) = (t * inv_bin, (vx - vx * t - xmin) * inv_bin);
-            for c in &set.cells[row.start as usize..row.end as usize] {
+            let (h0, h1) = self.hist.split_at_mut(n);
+            for (k, c) in set.cells[row.start as usize..row.end as usize].iter().enumerate() {
                 let b = c.x * a + b0;
                 if b >= 0.0 && b < top {
                     // Linear split between two bins keeps the score smooth in V.
                     let i = b as usize;
                     let f = b - i as f32;
                     let wt = c.w * far;
-                    self.hist[i] += wt * (1.0 - f);
-                    self.hist[i + 1] += wt * f;
+                    let h = if k % 2 == 0 { &mut *h0 } else { &mut *h1 };
+                    h[i] += wt * (1.0 - f);
+                    h[i + 1] += wt * f;
                     lo = lo.min(i);
                     hi = hi.max(i + 2);
                 }
             }
         }
+        let hi = hi.min(n);
+        if lo < hi {
+            let (h0, h1) = self.hist.split_at_mut(n);
+            for (a, b) in h0[lo..hi].iter_mut().zip(&h1[lo..hi]) {
+                *a += b;
+            }
+        }
+        self.hist.truncate(n);
         if lo >= hi || total <= 0.0 {
             return 0.0;
         }
