@@ -15,4 +15,6 @@ pred="$(mktemp -d)"
 "$venv/bin/python" ../shared/bench/crdld_eval.py --labels "$data/label" --pred "$pred" --split none --per-image "$pred/per_image.csv"
 # The tuning half (even indices), the validation half (odd), upright vs rotated crops.
 "$venv/bin/python" tests/bench/crdld_halves.py "$pred/per_image.csv"
+# The hardest images (small crops, dense cover, shadows), measured from the images themselves.
+"$venv/bin/python" tests/bench/crdld_hard.py "this run=$pred/per_image.csv"
 rm -rf "$pred"
