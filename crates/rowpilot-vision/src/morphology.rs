@@ -83,16 +83,7 @@ fn columns_direct_impl(src: &[u8], w: usize, k: usize, op: Op, dst: &mut [u8]) {
         let d = &mut dst[y * w..(y + 1) * w];
         // 32 columns at a time in registers: hi − lo loads, one store.
         let rows = &src[lo * w..hi * w];
-        let x = match hi - lo {
-            1 => 0,
-            2 => column_chunks_k::<2>(op, rows, w, d),
-            3 => column_chunks_k::<3>(op, rows, w, d),
-            4 => column_chunks_k::<4>(op, rows, w, d),
-            5 => column_chunks_k::<5>(op, rows, w, d),
-            6 => column_chunks_k::<6>(op, rows, w, d),
-            7 => column_chunks_k::<7>(op, rows, w, d),
-            _ => column_chunks_k::<8>(op, rows, w, d),
-        };
+        let x = chunks(op, rows, w, hi - lo, d, w);
         d[x..].copy_from_slice(&src[lo * w + x..lo * w + w]);
         for j in lo + 1..hi {
             accumulate(op, &mut d[x..], &src[j * w + x..j * w + w]);
@@ -100,39 +91,37 @@ fn columns_direct_impl(src: &[u8], w: usize, k: usize, op: Op, dst: &mut [u8]) {
     }
 }
 
-/// `dst[i] = op(src[i .. i + K])` for whole chunks of i < n; returns where the chunks stop.
+/// `dst[i] = op(src[i], src[i + stride], …, src[i + (k − 1)·stride])` for whole 32-byte chunks of i < n
+/// (a row's window: stride 1; a column's: the row length); returns where the chunks stop.
 #[inline(always)]
-fn chunks_k<const K: usize>(op: Op, src: &[u8], dst: &mut [u8], n: usize) -> usize {
+fn chunks(op: Op, src: &[u8], stride: usize, k: usize, dst: &mut [u8], n: usize) -> usize {
+    match k {
+        0 | 1 => 0,
+        2 => chunks_k::<2>(op, src, stride, dst, n),
+        3 => chunks_k::<3>(op, src, stride, dst, n),
+        4 => chunks_k::<4>(op, src, stride, dst, n),
+        5 => chunks_k::<5>(op, src, stride, dst, n),
+        6 => chunks_k::<6>(op, src, stride, dst, n),
+        7 => chunks_k::<7>(op, src, stride, dst, n),
+        _ => chunks_k::<8>(op, src, stride, dst, n),
+    }
+}
+
+/// [`chunks`] for a window of `K` known at compile time (the loads stay in registers, no loop over j).
+#[inline(always)]
+fn chunks_k<const K: usize>(op: Op, src: &[u8], stride: usize, dst: &mut [u8], n: usize) -> usize {
     let mut i = 0;
     while i + LANES <= n {
         let mut m: [u8; LANES] = src[i..i + LANES].try_into().expect("32 bytes");
         for j in 1..K {
-            let s: &[u8; LANES] = src[i + j..i + j + LANES].try_into().expect("32 bytes");
+            let o = i + j * stride;
+            let s: &[u8; LANES] = src[o..o + LANES].try_into().expect("32 bytes");
             fold(op, &mut m, s);
         }
         dst[i..i + LANES].copy_from_slice(&m);
         i += LANES;
     }
     i
-}
-
-/// `dst[x] = op over the K rows of `rows` (row j at `rows[j * w..]`) for whole chunks; returns where the
-/// chunks stop.
-#[inline(always)]
-fn column_chunks_k<const K: usize>(op: Op, rows: &[u8], w: usize, dst: &mut [u8]) -> usize {
-    let mut x = 0;
-    while x + LANES <= w {
-        let mut m: [u8; LANES] = rows[x..x + LANES].try_into().expect("32 bytes");
-        for j in 1..K {
-            let s: &[u8; LANES] = rows[j * w + x..j * w + x + LANES]
-                .try_into()
-                .expect("32 bytes");
-            fold(op, &mut m, s);
-        }
-        dst[x..x + LANES].copy_from_slice(&m);
-        x += LANES;
-    }
-    x
 }
 
 /// Bytes per register-blocked chunk (one AVX2 register).
@@ -157,15 +146,7 @@ fn row_direct(src: &[u8], k: usize, op: Op, dst: &mut [u8]) {
         let n = w - k + 1;
         let inner = &mut dst[r..r + n];
         // 32 outputs at a time in registers: k shifted loads, one store.
-        let i = match k {
-            2 => chunks_k::<2>(op, src, inner, n),
-            3 => chunks_k::<3>(op, src, inner, n),
-            4 => chunks_k::<4>(op, src, inner, n),
-            5 => chunks_k::<5>(op, src, inner, n),
-            6 => chunks_k::<6>(op, src, inner, n),
-            7 => chunks_k::<7>(op, src, inner, n),
-            _ => chunks_k::<8>(op, src, inner, n),
-        };
+        let i = chunks(op, src, 1, k, inner, n);
         inner[i..].copy_from_slice(&src[i..n]);
         for j in 1..k {
             accumulate(op, &mut inner[i..], &src[i + j..j + n]);

@@ -87,6 +87,13 @@ pub struct VpConfig {
     pub rows: VpRows,
     /// Refine the centre row by a total-least-squares fit in a band around it.
     pub refine_center: bool,
+    /// With a known horizon (a calibrated camera, [`VpDetector::set_horizon`]) refine the centre row by the
+    /// band fit even if `refine_center` is off: there V is only searched along the horizon, and where little
+    /// of the row is in view (a row's end) the fit of its own cells corrects the direction (measured on the
+    /// robots' rendered frames with 0.7 m in view: Asterix 1.4 cm / 0.75° without, 0.55 cm / 0.36° with). On
+    /// photos of an unknown camera the fit's free angle is worse than the line through V (CRDLD 53.1 → 55.3 %
+    /// without it).
+    pub refine_with_horizon: bool,
     /// Move the centre row's bottom crossing to the weighted median of the plant cells near it
     /// (`center_median`, before any band fit).
     pub center_median: bool,
@@ -160,6 +167,7 @@ impl Default for VpConfig {
             spacing_steps: 30,
             rows: VpRows::Comb,
             refine_center: false,
+            refine_with_horizon: true,
             center_median: true,
             coarse_refinements: 1,
             coarse_spacing_stride: 1,
@@ -474,7 +482,9 @@ impl VpDetector {
             };
             let (refined, extent) = self.refine(&fr, vp, xb, spacing);
             out.center_extent = extent;
-            if self.config.refine_center {
+            if self.config.refine_center
+                || (self.horizon.is_some() && self.config.refine_with_horizon)
+            {
                 refined
             } else {
                 row_segment(&fr, vp, xb)
@@ -805,7 +815,10 @@ impl VpDetector {
             };
             let (a, b0) = (t * inv_bin, (vx - vx * t - xmin) * inv_bin);
             let (h0, h1) = self.hist.split_at_mut(n);
-            for (k, c) in set.cells[row.start as usize..row.end as usize].iter().enumerate() {
+            for (k, c) in set.cells[row.start as usize..row.end as usize]
+                .iter()
+                .enumerate()
+            {
                 let b = c.x * a + b0;
                 if b >= 0.0 && b < top {
                     // Linear split between two bins keeps the score smooth in V.
