@@ -88,11 +88,11 @@ pub struct VpConfig {
     /// Refine the centre row by a total-least-squares fit in a band around it.
     pub refine_center: bool,
     /// With a known horizon (a calibrated camera, [`VpDetector::set_horizon`]) refine the centre row by the
-    /// band fit even if `refine_center` is off: there V is only searched along the horizon, and where little
-    /// of the row is in view (a row's end) the fit of its own cells corrects the direction (measured on the
-    /// robots' rendered frames with 0.7 m in view: Asterix 1.4 cm / 0.75° without, 0.55 cm / 0.36° with). On
-    /// photos of an unknown camera the fit's free angle is worse than the line through V (CRDLD 53.1 → 55.3 %
-    /// without it).
+    /// band fit even if `refine_center` is off. Off by default, measured both ways on the simulated robots:
+    /// along whole rows the line through V is better (carrot field runs, Asterix 0.24 cm / 0.15° without,
+    /// 0.37 cm / 0.33° with), while on a frame with only 0.7 m of the row in view (a row's end) the fit of the
+    /// row's own cells is (Asterix 1.4 cm / 0.75° without, 0.55 cm / 0.36° with). On photos of an unknown
+    /// camera the fit's free angle is worse too (CRDLD 53.1 → 55.3 % without it).
     pub refine_with_horizon: bool,
     /// Move the centre row's bottom crossing to the weighted median of the plant cells near it
     /// (`center_median`, before any band fit).
@@ -167,7 +167,7 @@ impl Default for VpConfig {
             spacing_steps: 30,
             rows: VpRows::Comb,
             refine_center: false,
-            refine_with_horizon: true,
+            refine_with_horizon: false,
             center_median: true,
             coarse_refinements: 1,
             coarse_spacing_stride: 1,
