@@ -15,19 +15,25 @@
 //!    Fourier component of the weighted x_b histogram, max over spacings s of |Σ h(x) e^{2πi x/s}| / Σw
 //!    (`VpScore::Periodicity`): a comb of rows scores high, a wrong V smears them; at the longest spacings it
 //!    measures how compact the whole pattern is. (`VpScore::Concentration`, Σh²/Σw, is the older score.) Far
-//!    cells weigh more (magnification (Y − V_y)/(y − V_y), square root, capped): near the bottom every V puts a
-//!    cell in the same place, so only the far cells tell the candidates apart. V is searched on a polar grid
-//!    around the bottom centre (angle ψ from the vertical, log-spaced distance r, so near-parallel rows with V
-//!    far away are covered), then refined three times on finer local grids.
+//!    cells weigh more (by their magnification (Y − V_y)/(y − V_y), capped; `far_weight_power`): near the
+//!    bottom every V puts a cell in the same place, so only the far cells tell the candidates apart. V is
+//!    searched on a polar grid around the bottom centre (angle ψ from the vertical, log-spaced distance r, so
+//!    near-parallel rows with V far away are covered) on 3 × 3 blocks of cells and bins twice as wide, then
+//!    refined from the `starts` best local maxima of that grid (one start is often caught by a false maximum:
+//!    weeds, a headland edge), the best of them further on the cells themselves. With a calibrated camera V is
+//!    searched along its horizon instead (`set_horizon`, 1-D).
 //! 3. **Rows.** The teeth of the best comb (the strongest component's spacing and phase), each moved to the
 //!    centroid of the histogram within a third of a spacing (`VpRows::Comb`; or the local maxima of the
 //!    smoothed histogram, `VpRows::Peaks`); each row is the line from V through (x_b, Y). Rows are undirected
 //!    by construction.
 //! 4. **Centre row.** Among rows whose lowest image point lies in the bottom quarter, the one crossing the
-//!    bottom row closest to the image centre (the row under the robot). It is refined by a weighted total least
-//!    squares fit of the plant cells in a band around it (the thesis's Method 2 idea, 5.5.1), so a slightly
-//!    wrong V or a curved row does not bias it; the refined line replaces the model line only if it stays
-//!    within `max_refine_deg` of it.
+//!    bottom row closest to the image centre (the row under the robot). Its bottom crossing moves to the
+//!    weighted median of its own cells' crossings in shrinking windows (`center_median`), which a big leaf or
+//!    a weed to one side moves less than the tooth's centroid. Optionally (`refine_center`,
+//!    `refine_with_horizon`) it is then refined by a weighted total least squares fit of the plant cells in a
+//!    band around it (the thesis's Method 2 idea, 5.5.1); the refined line replaces the model line only if it
+//!    stays within `max_refine_deg` of it. Measured, the free angle of that fit is worse than the line through
+//!    V on real photos and along whole simulated rows, so it is off by default.
 //!
 //! Buffers are kept in the detector and reused: no allocation per frame after the first of a size.
 
