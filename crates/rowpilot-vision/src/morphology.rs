@@ -416,6 +416,28 @@ mod tests {
     use super::*;
     use proptest::prelude::*;
 
+    /// The AVX2 build of the direct kernels (what `rows_direct` / `columns_direct` run on this CPU if it has
+    /// AVX2) equals the baseline build, byte for byte.
+    #[test]
+    fn dispatched_kernels_equal_the_baseline_build() {
+        let (w, h) = (157usize, 23usize);
+        let data: Vec<u8> = (0..w * h)
+            .map(|i| ((i * 2_654_435_761) >> 7) as u8)
+            .collect();
+        let v = GrayView::new(&data, w, h, w).unwrap();
+        for k in 2..=DIRECT_MAX_K {
+            for op in [Op::Max, Op::Min] {
+                let (mut a, mut b) = (vec![0u8; w * h], vec![0u8; w * h]);
+                rows_direct(v, k, op, &mut a);
+                rows_direct_impl(v, k, op, &mut b);
+                assert_eq!(a, b, "rows, k = {k}, {op:?}");
+                columns_direct(&data, w, k, op, &mut a);
+                columns_direct_impl(&data, w, k, op, &mut b);
+                assert_eq!(a, b, "columns, k = {k}, {op:?}");
+            }
+        }
+    }
+
     fn naive(data: &[u8], w: usize, h: usize, kw: usize, kh: usize, max: bool) -> Vec<u8> {
         let (rx, ry) = (kw / 2, kh / 2);
         let mut out = vec![0u8; w * h];

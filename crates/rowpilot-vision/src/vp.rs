@@ -1184,3 +1184,28 @@ fn median_gap(peaks: &[(f64, f32)], gaps: &mut Vec<f64>) -> Option<f64> {
     gaps.sort_by(f64::total_cmp);
     Some(gaps[gaps.len() / 2])
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The AVX2 build of the Fourier sums (what `strongest` runs on a CPU with AVX2) gives the same bits as
+    /// the baseline build: Rust neither fuses nor reorders the float operations.
+    #[test]
+    fn dispatched_fourier_sums_equal_the_baseline_build() {
+        let fr = Frame::new(512, 512, 1.0 / 64.0);
+        let mut table = FourierTable::default();
+        table.prepare(&fr, &VpConfig::default());
+        let hist: Vec<f32> = (0..fr.nbins)
+            .map(|i| ((i * 7919) % 101) as f32 * 0.37 + (i as f32 * 0.05).sin())
+            .collect();
+        for (lo, hi, stride) in [(0, fr.nbins, 1), (13, 150, 1), (5, 97, 2), (40, 41, 3)] {
+            let a = strongest(&table.cos, &table.sin, &hist, lo, hi, stride);
+            let b = strongest_impl(&table.cos, &table.sin, &hist, lo, hi, stride);
+            assert_eq!(
+                (a.0.to_bits(), a.1, a.2.to_bits()),
+                (b.0.to_bits(), b.1, b.2.to_bits())
+            );
+        }
+    }
+}
