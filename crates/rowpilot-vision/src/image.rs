@@ -115,6 +115,12 @@ impl<'a> RgbView<'a> {
         &self.data[s..s + 3 * self.width]
     }
 
+    /// The whole underlying slice (rows at `stride`; at least `stride · (h − 1) + 3 w` bytes).
+    #[inline]
+    pub(crate) fn data(&self) -> &'a [u8] {
+        self.data
+    }
+
     /// Pixel `(x, y)` as `[r, g, b]`.
     #[inline]
     pub fn pixel(&self, x: usize, y: usize) -> [u8; 3] {
