@@ -176,11 +176,14 @@ mod avx2 {
     use crate::image::RgbView;
     use std::arch::x86_64::*;
 
-    /// Whether every byte offset of the source (and 8 more) fits an i32, as the gathers index with i32.
+    /// Whether every byte offset of the source (and 8 more) fits an i32, as the gathers index with i32, and
+    /// the row and the stride fit the signed 16-bit multiply-add of the offsets.
     pub(super) fn fits(src: &RgbView<'_>) -> bool {
         src.height()
             .checked_mul(src.stride())
             .is_some_and(|n| n < i32::MAX as usize - 8)
+            && src.stride() < 1 << 15
+            && src.height() < 1 << 15
             && src.width() >= 3
             && src.height() >= 2
     }
@@ -213,25 +216,22 @@ mod avx2 {
         let y_in = _mm256_set1_epi32(sh - 2);
         let frac = _mm256_set1_epi32(ONE - 1);
         let one = _mm256_set1_epi32(ONE);
-        let stride_v = _mm256_set1_epi32(stride);
-        let three = _mm256_set1_epi32(3);
         let order = _mm256_setr_epi32(0, 1, 4, 5, 2, 3, 6, 7);
-        // Byte shuffles per channel: from the 8-byte loads of pixels (a: 0, 1 | b: 2, 3) of each 128-bit
-        // half, channel c of the left neighbour to the low 16 bits and of the right one to the high 16 bits.
-        let pick: [(__m256i, __m256i); 3] = std::array::from_fn(|c| {
-            let c = c as i8;
-            let (l0, r0, l1, r1) = (c, c + 3, c + 8, c + 11);
-            (
-                _mm256_setr_epi8(
-                    l0, -1, r0, -1, l1, -1, r1, -1, -1, -1, -1, -1, -1, -1, -1, -1, l0, -1, r0, -1,
-                    l1, -1, r1, -1, -1, -1, -1, -1, -1, -1, -1, -1,
-                ),
-                _mm256_setr_epi8(
-                    -1, -1, -1, -1, -1, -1, -1, -1, l0, -1, r0, -1, l1, -1, r1, -1, -1, -1, -1, -1,
-                    -1, -1, -1, -1, l0, -1, r0, -1, l1, -1, r1, -1,
-                ),
-            )
-        });
+        // Per 128-bit half (two 8-byte loads): the (left, right) byte pairs of R, G, B and a zero pair.
+        let lr = _mm256_setr_epi8(
+            0, 3, 1, 4, 2, 5, -1, -1, 8, 11, 9, 12, 10, 13, -1, -1, 0, 3, 1, 4, 2, 5, -1, -1, 8,
+            11, 9, 12, 10, 13, -1, -1,
+        );
+        // The horizontal weight bytes (32 − fx, fx) of pixels 0, 1 | 4, 5 and 2, 3 | 6, 7, three times each.
+        let xw_a = _mm256_setr_epi8(
+            0, 1, 0, 1, 0, 1, -1, -1, 4, 5, 4, 5, 4, 5, -1, -1, 0, 1, 0, 1, 0, 1, -1, -1, 4, 5, 4,
+            5, 4, 5, -1, -1,
+        );
+        let xw_b = _mm256_setr_epi8(
+            8, 9, 8, 9, 8, 9, -1, -1, 12, 13, 12, 13, 12, 13, -1, -1, 8, 9, 8, 9, 8, 9, -1, -1, 12,
+            13, 12, 13, 12, 13, -1, -1,
+        );
+        let offset_k = _mm256_set1_epi32(3 | (stride << 16));
         let half = _mm256_set1_epi32(HALF);
         // Per 128-bit lane: the 4 pixels' R, G, B bytes packed to 12, then the two lanes' 12 joined.
         let pack = _mm256_setr_epi8(
@@ -282,9 +282,10 @@ mod avx2 {
                 }
                 let fx = _mm256_and_si256(u, frac);
                 let fy = _mm256_and_si256(v, frac);
-                let off = _mm256_add_epi32(
-                    _mm256_mullo_epi32(y0, stride_v),
-                    _mm256_mullo_epi32(x0, three),
+                // Byte offset y0 · stride + 3 x0 as one 16-bit multiply-add (`fits`: both < 2^15).
+                let off = _mm256_madd_epi16(
+                    _mm256_blend_epi16::<0b1010_1010>(x0, _mm256_slli_epi32::<16>(y0)),
+                    offset_k,
                 );
                 // SAFETY (the gathers below): lanes outside `inner` are not loaded; inner lanes read 8 bytes
                 // at pixels (x0, y0) and (x0, y0 + 1) with x0 <= w - 3, y0 + 1 <= h - 1, i.e. bytes up to
@@ -312,37 +313,36 @@ mod avx2 {
                         _mm256_mask_i32gather_epi64::<1>(zero, below, o_b, m_b),
                     )
                 };
-                // Weights, pairs (w00, w01) and (w10, w11) as two 16-bit halves of each lane.
-                let (gx, gy) = (_mm256_sub_epi32(one, fx), _mm256_sub_epi32(one, fy));
-                let w_top = _mm256_or_si256(
-                    _mm256_mullo_epi16(gx, gy),
-                    _mm256_slli_epi32::<16>(_mm256_mullo_epi16(fx, gy)),
-                );
-                let w_bot = _mm256_or_si256(
-                    _mm256_mullo_epi16(gx, fy),
-                    _mm256_slli_epi32::<16>(_mm256_mullo_epi16(fx, fy)),
-                );
-                let mut px = zero;
-                for (k, (sa, sb)) in pick.iter().enumerate() {
-                    // Channel k of both neighbours as the two 16-bit halves of each lane, then multiply-add.
-                    let top =
-                        _mm256_or_si256(_mm256_shuffle_epi8(ta, *sa), _mm256_shuffle_epi8(tb, *sb));
-                    let bot =
-                        _mm256_or_si256(_mm256_shuffle_epi8(ba, *sa), _mm256_shuffle_epi8(bb, *sb));
-                    let s = _mm256_add_epi32(
-                        _mm256_madd_epi16(top, w_top),
-                        _mm256_madd_epi16(bot, w_bot),
-                    );
-                    let c = _mm256_srli_epi32::<{ 2 * BITS }>(_mm256_add_epi32(s, half));
-                    px = _mm256_or_si256(
-                        px,
-                        match k {
-                            0 => c,
-                            1 => _mm256_slli_epi32::<8>(c),
-                            _ => _mm256_slli_epi32::<16>(c),
-                        },
-                    );
-                }
+                // Horizontal blend of each row, l (32 − fx) + r fx <= 8160, as unsigned-by-signed byte
+                // multiply-adds: bytes (l, r) of R, G, B per pixel against (32 − fx, fx).
+                let xw = _mm256_or_si256(_mm256_sub_epi32(one, fx), _mm256_slli_epi32::<8>(fx));
+                let (wa, wb) = (_mm256_shuffle_epi8(xw, xw_a), _mm256_shuffle_epi8(xw, xw_b));
+                let ha = _mm256_maddubs_epi16(_mm256_shuffle_epi8(ta, lr), wa);
+                let hb = _mm256_maddubs_epi16(_mm256_shuffle_epi8(tb, lr), wb);
+                let va = _mm256_maddubs_epi16(_mm256_shuffle_epi8(ba, lr), wa);
+                let vb = _mm256_maddubs_epi16(_mm256_shuffle_epi8(bb, lr), wb);
+                // Vertical blend: (top, bottom) pairs against (32 − fy, fy) in 32 bits, per pixel R, G, B, 0.
+                let yw = _mm256_or_si256(_mm256_sub_epi32(one, fy), _mm256_slli_epi32::<16>(fy));
+                let round = |t: __m256i, b: __m256i, w: __m256i| {
+                    _mm256_srli_epi32::<{ 2 * BITS }>(_mm256_add_epi32(
+                        _mm256_madd_epi16(_mm256_unpacklo_epi16(t, b), w),
+                        half,
+                    ))
+                };
+                let round_hi = |t: __m256i, b: __m256i, w: __m256i| {
+                    _mm256_srli_epi32::<{ 2 * BITS }>(_mm256_add_epi32(
+                        _mm256_madd_epi16(_mm256_unpackhi_epi16(t, b), w),
+                        half,
+                    ))
+                };
+                // Pixels 0 | 4, 1 | 5 (from a) and 2 | 6, 3 | 7 (from b) in the two 128-bit halves.
+                let d0 = round(ha, va, _mm256_shuffle_epi32::<0x00>(yw));
+                let d1 = round_hi(ha, va, _mm256_shuffle_epi32::<0x55>(yw));
+                let d2 = round(hb, vb, _mm256_shuffle_epi32::<0xAA>(yw));
+                let d3 = round_hi(hb, vb, _mm256_shuffle_epi32::<0xFF>(yw));
+                // Packed back to one byte each: pixel i's R, G, B, 0 in lane i.
+                let px =
+                    _mm256_packus_epi16(_mm256_packus_epi32(d0, d1), _mm256_packus_epi32(d2, d3));
                 let packed = _mm256_permutevar8x32_epi32(_mm256_shuffle_epi8(px, pack), join);
                 let dst = &mut orow[x * 3..];
                 if dst.len() >= 32 {
