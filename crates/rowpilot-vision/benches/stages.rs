@@ -65,6 +65,8 @@ fn stages(c: &mut Criterion) {
     g.bench_function("hsv_backproject", |b| {
         b.iter(|| hist.backproject(img, &mut bp))
     });
+    // The later stages' inputs, computed here so that each bench can be run alone.
+    hist.backproject(img, &mut bp);
     let mut bin = GrayImage::default();
     rowpilot_vision::threshold::fixed(bp.view(), 127, &mut bin);
     let mut m = Morphology::default();
@@ -72,6 +74,7 @@ fn stages(c: &mut Criterion) {
     g.bench_function("close_5x5", |b| {
         b.iter(|| m.close(bin.view(), 5, 5, &mut closed))
     });
+    m.close(bin.view(), 5, 5, &mut closed);
     let mut hough = Hough::default();
     let mut segs = Vec::new();
     let hc = HoughConfig {

@@ -10,8 +10,10 @@
 //! * [`threshold`]: fixed, Otsu, and the inverse adaptive mean threshold (eq. 8.1) on an integral image.
 //! * [`vp`]: rowpilot's own detector: every row is a line through one vanishing point; the vanishing point is
 //!   the one that makes the plants' bottom-row intercepts most concentrated; rows are the peaks of that
-//!   distribution, the centre row is refined by a band least-squares fit (the idea of the thesis's Method 2).
+//!   distribution; the centre row's position is the weighted median of its own plants (a band least-squares
+//!   fit, the idea of the thesis's Method 2, is an option).
 
+mod bitmorph;
 pub mod chessboard;
 pub mod color;
 pub mod draw;

@@ -16,9 +16,13 @@
 //! Windows of at most 8 are cheaper still taken directly (k − 1 whole-row operations per pixel, read straight
 //! from the source, no padding).
 //!
+//! Images with only two grey levels (the thresholded images the thesis closes) take a faster path still:
+//! packed 64 pixels to a word, where max and min are OR and AND (`bitmorph.rs`); same results.
+//!
 //! Closing (dilate, then erode) fills the gaps between the leaves of one plant, which is what the thesis uses it
 //! for before the Hough transform (5.4).
 
+use crate::bitmorph::{BitPlanes, Pass};
 use crate::image::{GrayImage, GrayView};
 
 /// Reusable line buffers.
@@ -30,6 +34,7 @@ pub struct Morphology {
     line: Vec<u8>,
     tmp: GrayImage,
     tmp2: GrayImage,
+    bits: BitPlanes,
 }
 
 #[derive(Clone, Copy, Debug)]
@@ -384,18 +389,31 @@ impl Morphology {
         self.tmp = tmp;
     }
 
+    /// `passes` on packed bits if `src` has at most two grey levels ([`crate::bitmorph`]); `false` if not.
+    fn two_level(&mut self, src: GrayView<'_>, passes: &[Pass], out: &mut GrayImage) -> bool {
+        self.bits.run(src, passes, out)
+    }
+
     /// Dilation (maximum over a `kw × kh` rectangle).
     pub fn dilate(&mut self, src: GrayView<'_>, kw: usize, kh: usize, out: &mut GrayImage) {
-        self.separable(src, kw, kh, Op::Max, out);
+        if !self.two_level(src, &[Pass { or: true, kw, kh }], out) {
+            self.separable(src, kw, kh, Op::Max, out);
+        }
     }
 
     /// Erosion (minimum over a `kw × kh` rectangle).
     pub fn erode(&mut self, src: GrayView<'_>, kw: usize, kh: usize, out: &mut GrayImage) {
-        self.separable(src, kw, kh, Op::Min, out);
+        if !self.two_level(src, &[Pass { or: false, kw, kh }], out) {
+            self.separable(src, kw, kh, Op::Min, out);
+        }
     }
 
     /// Closing: dilation, then erosion.
     pub fn close(&mut self, src: GrayView<'_>, kw: usize, kh: usize, out: &mut GrayImage) {
+        let passes = [Pass { or: true, kw, kh }, Pass { or: false, kw, kh }];
+        if self.two_level(src, &passes, out) {
+            return;
+        }
         let mut t = std::mem::take(&mut self.tmp2);
         self.dilate(src, kw, kh, &mut t);
         self.erode(t.view(), kw, kh, out);
@@ -404,6 +422,10 @@ impl Morphology {
 
     /// Opening: erosion, then dilation.
     pub fn open(&mut self, src: GrayView<'_>, kw: usize, kh: usize, out: &mut GrayImage) {
+        let passes = [Pass { or: false, kw, kh }, Pass { or: true, kw, kh }];
+        if self.two_level(src, &passes, out) {
+            return;
+        }
         let mut t = std::mem::take(&mut self.tmp2);
         self.erode(src, kw, kh, &mut t);
         self.dilate(t.view(), kw, kh, out);
@@ -472,6 +494,35 @@ mod tests {
             m.close(v, kw, kh, &mut out);
             prop_assert_eq!(&out.data, &naive(&d, w, h, kw, kh, false));
             let e = naive(&data, w, h, kw, kh, false);
+            m.open(v, kw, kh, &mut out);
+            prop_assert_eq!(&out.data, &naive(&e, w, h, kw, kh, true));
+        }
+    }
+
+    proptest! {
+        /// Two-level images (the packed-bit path, several words per row, windows past 64 falling back),
+        /// from a strided view: equal to the naive reference too.
+        #[test]
+        fn two_level_images_equal_the_naive_reference(w in 1usize..200, h in 1usize..30, kw in 1usize..70,
+                                                       kh in 1usize..12, lo in 0u8..=255, hi in 0u8..=255,
+                                                       density in 0u64..100, seed in 0u64..10_000) {
+            let (lo, hi) = (lo.min(hi), lo.max(hi));
+            let stride = w + 3;
+            let data: Vec<u8> = (0..stride * h)
+                .map(|i| if (i as u64 * 2_654_435_761 + seed * 97) % 100 < density { hi } else { lo })
+                .collect();
+            let v = GrayView::new(&data, w, h, stride).unwrap();
+            let packed: Vec<u8> = (0..h).flat_map(|y| data[y * stride..y * stride + w].to_vec()).collect();
+            let mut m = Morphology::default();
+            let mut out = GrayImage::default();
+            let d = naive(&packed, w, h, kw, kh, true);
+            let e = naive(&packed, w, h, kw, kh, false);
+            m.dilate(v, kw, kh, &mut out);
+            prop_assert_eq!(&out.data, &d);
+            m.erode(v, kw, kh, &mut out);
+            prop_assert_eq!(&out.data, &e);
+            m.close(v, kw, kh, &mut out);
+            prop_assert_eq!(&out.data, &naive(&d, w, h, kw, kh, false));
             m.open(v, kw, kh, &mut out);
             prop_assert_eq!(&out.data, &naive(&e, w, h, kw, kh, true));
         }
