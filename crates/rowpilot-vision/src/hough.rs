@@ -8,6 +8,11 @@
 //!   up to `max_gap` pixels; the pixels of that segment are removed (and their votes withdrawn), and the segment
 //!   is reported if it is at least `min_length` long. Segments come out ordered by votes. The random order comes
 //!   from a seeded generator, so results are deterministic.
+//!
+//! A vote computes the cells of all θ first, eight at a time in 16.16 fixed point (no float-to-integer
+//! conversion per vote), then counts them in one pass; the probabilistic transform counts in u16 cells when no
+//! cell can pass 65535 (a cell counts the pixels of a strip Δρ wide). Both narrow paths give exactly the
+//! segments of the wide ones (property test).
 
 use crate::image::GrayView;
 use crate::lines::Segment;
@@ -62,17 +67,51 @@ impl Default for HoughConfig {
     }
 }
 
+/// One in the 16.16 fixed point of the vote tables.
+const FIX: f64 = 65536.0;
+
+/// The accumulator cells `idx[t] = base[t] + ⌊(x·c[t] + y·s[t] + off) / 2¹⁶⌋` of one pixel for every θ,
+/// in wrapping u32 arithmetic: exact, since every true value lies in [0, 2³²) ([`Hough::prepare`] checks).
+fn cells(c: &[u32], s: &[u32], base: &[u32], x: u32, y: u32, off: u32, idx: &mut [u32]) {
+    crate::simd::dispatch_avx2!(
+        cells_impl,
+        (c: &[u32], s: &[u32], base: &[u32], x: u32, y: u32, off: u32, idx: &mut [u32])
+    )
+}
+
+#[inline(always)]
+fn cells_impl(c: &[u32], s: &[u32], base: &[u32], x: u32, y: u32, off: u32, idx: &mut [u32]) {
+    for (((i, &c), &s), &b) in idx.iter_mut().zip(c).zip(s).zip(base) {
+        *i = b.wrapping_add(
+            x.wrapping_mul(c)
+                .wrapping_add(y.wrapping_mul(s))
+                .wrapping_add(off)
+                >> 16,
+        );
+    }
+}
+
 /// Hough transforms with reusable buffers.
 #[derive(Clone, Debug, Default)]
 pub struct Hough {
     cos: Vec<f64>,
     sin: Vec<f64>,
-    /// cos θ / Δρ and sin θ / Δρ in f32, and the offset that makes ρ-bins non-negative and rounds by
-    /// truncation: bin = ⌊x·c + y·s + nρ/2 + ½⌋ (one multiply-add and one conversion per vote).
-    cos_r: Vec<f32>,
-    sin_r: Vec<f32>,
-    rho_off: f32,
+    /// cos θ / Δρ and sin θ / Δρ in 16.16 fixed point, and the offset that makes ρ-bins non-negative and
+    /// rounds by truncation: bin = ⌊x·c + y·s + nρ/2 + ½⌋ (two integer multiply-adds and a shift per vote,
+    /// no float-to-integer conversion).
+    cos_r: Vec<i64>,
+    sin_r: Vec<i64>,
+    rho_off: i64,
+    /// The same tables as u32 bit patterns and the cell index of bin 0 of each θ, for [`cells`], when every
+    /// intermediate fits 32 bits (`cells32`).
+    cos32: Vec<u32>,
+    sin32: Vec<u32>,
+    base32: Vec<u32>,
+    cells32: bool,
+    /// One pixel's cells, one per θ.
+    idx: Vec<u32>,
     acc: Vec<u32>,
+    acc16: Vec<u16>,
     nrho: usize,
     mask: Vec<u8>,
     points: Vec<(u32, u32)>,
@@ -93,29 +132,74 @@ impl Hough {
         let res = cfg.rho_res.max(1e-3);
         self.nrho = (2.0 * diag / res).ceil() as usize + 3;
         self.cos_r.clear();
-        self.cos_r.extend(self.cos.iter().map(|c| (c / res) as f32));
+        self.cos_r
+            .extend(self.cos.iter().map(|c| (c / res * FIX).round() as i64));
         self.sin_r.clear();
-        self.sin_r.extend(self.sin.iter().map(|s| (s / res) as f32));
-        self.rho_off = (self.nrho / 2) as f32 + 0.5;
-        self.acc.clear();
-        self.acc.resize(nt * self.nrho, 0);
+        self.sin_r
+            .extend(self.sin.iter().map(|s| (s / res * FIX).round() as i64));
+        self.rho_off = ((self.nrho / 2) as i64) << 16 | 1 << 15;
+        // x c + y s + off lies in [0, nρ · 2¹⁶) for every pixel; with nρ < 2¹⁵, tables that fit an i32 and
+        // fewer than 2³² cells, the u32 path is exact.
+        self.cells32 = self.nrho < 1 << 15
+            && (nt * self.nrho) < u32::MAX as usize
+            && self
+                .cos_r
+                .iter()
+                .chain(&self.sin_r)
+                .all(|v| v.abs() < i32::MAX as i64);
+        self.cos32.clear();
+        self.cos32
+            .extend(self.cos_r.iter().map(|&v| v as i32 as u32));
+        self.sin32.clear();
+        self.sin32
+            .extend(self.sin_r.iter().map(|&v| v as i32 as u32));
+        self.base32.clear();
+        self.base32.extend((0..nt).map(|t| (t * self.nrho) as u32));
+        self.idx.clear();
+        self.idx.resize(nt, 0);
     }
 
     /// Adds `delta` to the accumulator cell of (x, y) at every θ; returns the θ of the largest cell after
     /// the update and its count.
     #[inline]
     fn vote(&mut self, x: u32, y: u32, delta: i32) -> (usize, u32) {
-        let (xf, yf) = (x as f32, y as f32);
-        let nr = self.nrho;
-        let (mut best_t, mut best_v) = (0usize, 0u32);
+        let mut acc = std::mem::take(&mut self.acc);
+        let best = self.vote_in(&mut acc, x, y, delta);
+        self.acc = acc;
+        best
+    }
+
+    /// [`Hough::vote`] into `acc` (`u32` cells, or `u16` where no cell can pass 65535).
+    ///
+    /// The cells of all θ are computed first, eight at a time ([`cells`]), then counted in one scalar pass.
+    #[inline]
+    fn vote_in<C: Cell>(&mut self, acc: &mut [C], x: u32, y: u32, delta: i32) -> (usize, u32) {
         let n = self.cos_r.len();
-        let (c, s) = (&self.cos_r[..n], &self.sin_r[..n]);
-        for t in 0..n {
-            let r = (xf * c[t] + yf * s[t] + self.rho_off) as usize;
-            let a = &mut self.acc[t * nr + r];
-            *a = a.wrapping_add_signed(delta);
-            if *a > best_v {
-                best_v = *a;
+        if self.cells32 {
+            cells(
+                &self.cos32,
+                &self.sin32,
+                &self.base32,
+                x,
+                y,
+                self.rho_off as u32,
+                &mut self.idx,
+            );
+        } else {
+            let (xf, yf) = (x as i64, y as i64);
+            let nr = self.nrho;
+            for t in 0..n {
+                let r = ((xf * self.cos_r[t] + yf * self.sin_r[t] + self.rho_off) >> 16) as usize;
+                self.idx[t] = (t * nr + r) as u32;
+            }
+        }
+        let (mut best_t, mut best_v) = (0usize, 0u32);
+        for (t, &i) in self.idx[..n].iter().enumerate() {
+            let a = &mut acc[i as usize];
+            *a = a.add(delta);
+            let v = a.get();
+            if v > best_v {
+                best_v = v;
                 best_t = t;
             }
         }
@@ -128,6 +212,8 @@ impl Hough {
         let (w, h) = (mask.width(), mask.height());
         self.prepare(w, h, cfg);
         let nt = self.cos.len();
+        self.acc.clear();
+        self.acc.resize(nt * self.nrho, 0);
         for y in 0..h {
             for (x, &v) in mask.row(y).iter().enumerate() {
                 if v != 0 {
@@ -189,17 +275,39 @@ impl Hough {
         cfg: &HoughConfig,
         out: &mut Vec<HoughSegment>,
     ) {
+        self.probabilistic_with(mask, cfg, out, true);
+    }
+
+    /// [`Hough::probabilistic`]; `narrow = false` forces the u32 cells and the i64 vote arithmetic (the
+    /// reference the narrow paths are tested against).
+    fn probabilistic_with(
+        &mut self,
+        mask: GrayView<'_>,
+        cfg: &HoughConfig,
+        out: &mut Vec<HoughSegment>,
+        narrow: bool,
+    ) {
         out.clear();
         let (w, h) = (mask.width(), mask.height());
         self.prepare(w, h, cfg);
+        self.cells32 &= narrow;
         self.mask.clear();
         self.mask.resize(w * h, 0);
         self.points.clear();
         for y in 0..h {
-            for (x, &v) in mask.row(y).iter().enumerate() {
-                if v != 0 {
-                    self.mask[y * w + x] = 1;
-                    self.points.push((x as u32, y as u32));
+            let (src, m) = (mask.row(y), &mut self.mask[y * w..(y + 1) * w]);
+            // Vectorised: 1 for foreground; then the points, skipping empty runs of 8 pixels.
+            m.iter_mut()
+                .zip(src)
+                .for_each(|(m, &v)| *m = (v != 0) as u8);
+            for (c, run) in m.chunks(8).enumerate() {
+                if run.iter().all(|&v| v == 0) {
+                    continue;
+                }
+                for (i, &v) in run.iter().enumerate() {
+                    if v != 0 {
+                        self.points.push(((c * 8 + i) as u32, y as u32));
+                    }
                 }
             }
         }
@@ -212,6 +320,35 @@ impl Hough {
             let j = (s.wrapping_mul(0x2545_F491_4F6C_DD1D) % (i as u64 + 1)) as usize;
             self.points.swap(i, j);
         }
+        // A cell counts the pixels of a strip Δρ wide: at most max(w, h) · (√2 Δρ + 1) of them, and never
+        // more than all the points; u16 cells (half the memory traffic) whenever that is below 65536.
+        let bound = (w.max(h) as f64 * (std::f64::consts::SQRT_2 * cfg.rho_res.max(1e-3) + 1.0))
+            .min(self.points.len() as f64);
+        if narrow && bound < u16::MAX as f64 {
+            let mut acc = std::mem::take(&mut self.acc16);
+            acc.clear();
+            acc.resize(self.cos.len() * self.nrho, 0);
+            self.segments(&mut acc, w, h, cfg, out);
+            self.acc16 = acc;
+        } else {
+            let mut acc = std::mem::take(&mut self.acc);
+            acc.clear();
+            acc.resize(self.cos.len() * self.nrho, 0);
+            self.segments(&mut acc, w, h, cfg, out);
+            self.acc = acc;
+        }
+        out.sort_by_key(|l| std::cmp::Reverse(l.votes));
+    }
+
+    /// The progressive part of [`Hough::probabilistic`]: vote, follow, remove, over the shuffled points.
+    fn segments<C: Cell>(
+        &mut self,
+        acc: &mut [C],
+        w: usize,
+        h: usize,
+        cfg: &HoughConfig,
+        out: &mut Vec<HoughSegment>,
+    ) {
         for k in 0..self.points.len() {
             let (px, py) = self.points[k];
             let idx = py as usize * w + px as usize;
@@ -219,7 +356,7 @@ impl Hough {
                 continue;
             }
             self.mask[idx] = 2;
-            let (best_t, best_v) = self.vote(px, py, 1);
+            let (best_t, best_v) = self.vote_in(acc, px, py, 1);
             if best_v < cfg.threshold.max(1) {
                 continue;
             }
@@ -254,7 +391,7 @@ impl Hough {
                 };
                 let id = y as usize * w + x as usize;
                 if self.mask[id] == 2 {
-                    self.vote(x, y, -1);
+                    self.vote_in(acc, x, y, -1);
                 }
                 self.mask[id] = 0;
             }
@@ -271,7 +408,35 @@ impl Hough {
                 });
             }
         }
-        out.sort_by_key(|l| std::cmp::Reverse(l.votes));
+    }
+}
+
+/// An accumulator cell: `u32`, or `u16` where the counts are known to fit.
+trait Cell: Copy + Default {
+    /// The count plus `delta` (wrapping; counts never go below zero or past the type).
+    fn add(self, delta: i32) -> Self;
+    fn get(self) -> u32;
+}
+
+impl Cell for u32 {
+    #[inline(always)]
+    fn add(self, delta: i32) -> Self {
+        self.wrapping_add_signed(delta)
+    }
+    #[inline(always)]
+    fn get(self) -> u32 {
+        self
+    }
+}
+
+impl Cell for u16 {
+    #[inline(always)]
+    fn add(self, delta: i32) -> Self {
+        self.wrapping_add_signed(delta as i16)
+    }
+    #[inline(always)]
+    fn get(self) -> u32 {
+        self as u32
     }
 }
 
@@ -391,6 +556,30 @@ mod tests {
             );
         }
         Ok(())
+    }
+
+    proptest! {
+        /// The narrow paths (u16 cells, votes in wrapping u32 arithmetic, eight θ at a time) give exactly
+        /// the segments of the wide ones (u32 cells, i64 arithmetic) on random lines with noise.
+        #[test]
+        fn narrow_vote_paths_equal_the_wide_ones(seed in 0u64..1000, res in 0.5f64..3.0, bins in 30usize..200) {
+            let (w, h) = (160, 120);
+            let s = |k: u64| ((seed * 7919 + k * 104_729) % 1000) as f64 / 1000.0;
+            let lines: Vec<_> = (0..4)
+                .map(|i| (s(4 * i) * 160.0, s(4 * i + 1) * 120.0, s(4 * i + 2) * 160.0, s(4 * i + 3) * 120.0))
+                .collect();
+            let mut m = draw(w, h, &lines);
+            for k in 0..300u64 {
+                m[((k * 37 + seed) as usize % h) * w + ((k * 53 + seed * 3) as usize % w)] = 255;
+            }
+            let cfg = HoughConfig { theta_bins: bins, rho_res: res, threshold: 15, min_length: 20.0, ..Default::default() };
+            let v = GrayView::new(&m, w, h, w).unwrap();
+            let (mut a, mut b) = (Vec::new(), Vec::new());
+            let mut hg = Hough::default();
+            hg.probabilistic_with(v, &cfg, &mut a, true);
+            hg.probabilistic_with(v, &cfg, &mut b, false);
+            prop_assert_eq!(a, b);
+        }
     }
 
     #[test]
