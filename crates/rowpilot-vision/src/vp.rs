@@ -821,22 +821,26 @@ impl VpDetector {
             };
             let (a, b0) = (t * inv_bin, (vx - vx * t - xmin) * inv_bin);
             let (h0, h1) = self.hist.split_at_mut(n);
-            for (k, c) in set.cells[row.start as usize..row.end as usize]
-                .iter()
-                .enumerate()
-            {
+            let cells = &set.cells[row.start as usize..row.end as usize];
+            // A row's cells are sorted by x and b = x·a + b0 rises with x (a > 0, rounding is monotone): the
+            // cells that land in [0, top) are one run, found by bisection instead of a test per cell.
+            let k0 = cells.partition_point(|c| !(c.x * a + b0 >= 0.0));
+            let k1 = k0 + cells[k0..].partition_point(|c| c.x * a + b0 < top);
+            if k0 == k1 {
+                continue;
+            }
+            let bin = |c: &Cell| (c.x * a + b0) as usize;
+            lo = lo.min(bin(&cells[k0]));
+            hi = hi.max(bin(&cells[k1 - 1]) + 2);
+            for (k, c) in cells.iter().enumerate().take(k1).skip(k0) {
                 let b = c.x * a + b0;
-                if b >= 0.0 && b < top {
-                    // Linear split between two bins keeps the score smooth in V.
-                    let i = b as usize;
-                    let f = b - i as f32;
-                    let wt = c.w * far;
-                    let h = if k % 2 == 0 { &mut *h0 } else { &mut *h1 };
-                    h[i] += wt * (1.0 - f);
-                    h[i + 1] += wt * f;
-                    lo = lo.min(i);
-                    hi = hi.max(i + 2);
-                }
+                // Linear split between two bins keeps the score smooth in V. 0 <= b < top here.
+                let i = b as i32 as usize;
+                let f = b - i as f32;
+                let wt = c.w * far;
+                let h = if k % 2 == 0 { &mut *h0 } else { &mut *h1 };
+                h[i] += wt * (1.0 - f);
+                h[i + 1] += wt * f;
             }
         }
         let hi = hi.min(n);
