@@ -823,9 +823,15 @@ impl VpDetector {
             let (h0, h1) = self.hist.split_at_mut(n);
             let cells = &set.cells[row.start as usize..row.end as usize];
             // A row's cells are sorted by x and b = x·a + b0 rises with x (a > 0, rounding is monotone): the
-            // cells that land in [0, top) are one run, found by bisection instead of a test per cell.
-            let k0 = cells.partition_point(|c| !(c.x * a + b0 >= 0.0));
-            let k1 = k0 + cells[k0..].partition_point(|c| c.x * a + b0 < top);
+            // cells that land in [0, top) are one run, trimmed from both ends (usually nothing to trim)
+            // instead of a test per cell.
+            let (mut k0, mut k1) = (0, cells.len());
+            while k0 < k1 && !(cells[k0].x * a + b0 >= 0.0) {
+                k0 += 1;
+            }
+            while k1 > k0 && !(cells[k1 - 1].x * a + b0 < top) {
+                k1 -= 1;
+            }
             if k0 == k1 {
                 continue;
             }
