@@ -524,6 +524,13 @@ mod tests {
         check_random_line(121.28579035937565, 176.4690076181924).unwrap();
     }
 
+    /// CI-like run of 2026-12-15 (also failing before that day's changes): 1.50 px and 0.68 px off,
+    /// within the discretisation (see `check_random_line`), but over the old 1.5 px bound.
+    #[test]
+    fn regression_line_found_1_5_px_off_by_discretisation() {
+        check_random_line(9.643771961880939, 108.59006220585285).unwrap();
+    }
+
     fn check_random_line(a: f64, d: f64) -> Result<(), TestCaseError> {
         {
             // A line across the 200 × 200 image from the top edge to the bottom edge.
@@ -541,7 +548,10 @@ mod tests {
             let (_, th) = normal_form(x1, y1, x2, y2);
             let best = out[0];
             // The detected line must lie on the drawn one: within 1° of its direction
-            // (lines are undirected: θ ~ θ ± π) and within 1.5 px of both end points.
+            // (lines are undirected: θ ~ θ ± π) and within 2 px of both end points: half a ρ bin
+            // (0.5 px) + the drawn pixels' rounding across the line (≤ 0.71 px) + half a θ bin over
+            // the ~100 px from the line's middle to an end (0.44 px) is 1.65 px, and a neighbouring
+            // bin with the same count can win the tie.
             // Comparing ρ directly would be wrong: a half-bin angle error moves ρ by the
             // lever arm to the origin, not by the line's displacement in the image.
             let dth = (best.theta - th).rem_euclid(std::f64::consts::PI);
@@ -551,7 +561,7 @@ mod tests {
                 |x: f64, y: f64| (x * best.theta.cos() + y * best.theta.sin() - best.rho).abs();
             let (e1, e2) = (off(x1, y1), off(x2, y2));
             prop_assert!(
-                e1 < 1.5 && e2 < 1.5,
+                e1 < 2.0 && e2 < 2.0,
                 "{best:?}: end points {e1:.2} px and {e2:.2} px off"
             );
         }

@@ -58,7 +58,8 @@ pub struct VpConfig {
     pub top_skip: f64,
     /// Largest angle of V from the vertical through the bottom centre (degrees).
     pub psi_max_deg: f64,
-    /// Angular steps of the coarse grid.
+    /// Angular steps of the coarse grid (16: 8° apart over ±60°; 31 scored the same on the CRDLD tuning
+    /// half within 2 images and took 1.7× longer).
     pub psi_steps: usize,
     /// V must lie above this fraction of the image height (it is near the horizon, above the plants).
     pub vp_max_y: f64,
@@ -157,7 +158,7 @@ impl Default for VpConfig {
             top_skip: 0.1,
             psi_max_deg: 60.0,
             vp_max_y: 0.2,
-            psi_steps: 31,
+            psi_steps: 16,
             r_min: 0.4,
             r_max: 20.0,
             r_steps: 14,
