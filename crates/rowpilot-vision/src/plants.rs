@@ -7,7 +7,6 @@
 //! Averaging over `cell × cell` pixels before thresholding suppresses JPEG and soil speckle and shrinks the work
 //! of everything downstream by cell²; rows are tens of pixels wide, so little is lost.
 
-use crate::color::exg;
 use crate::image::{GrayImage, RgbView};
 use crate::threshold::otsu;
 
@@ -44,6 +43,8 @@ pub struct ExgGrid {
     hist: Vec<u64>,
     grey: Vec<i32>,
     sums: Vec<i64>,
+    /// One image row's ExG values ([`ExgGrid::compute`]).
+    line: Vec<i16>,
     lut: Option<crate::histogram::HsLut>,
 }
 
@@ -52,9 +53,7 @@ impl ExgGrid {
     pub fn compute(&mut self, img: RgbView<'_>, cell: usize) {
         let cell = cell.max(1);
         self.resize(img, cell);
-        cell_sums(img, cell, self.width, &mut self.data, |p| {
-            exg(p[0], p[1], p[2])
-        });
+        exg_cell_sums(img, cell, self.width, &mut self.data, &mut self.line);
         let n = (cell * cell) as i32;
         for v in self.data.iter_mut() {
             *v /= n;
@@ -192,6 +191,50 @@ impl ExgGrid {
 
 /// Sums `f(pixel)` over each `cell × cell` block of `img` into `out` (row-major, `gw` cells across; the right
 /// and bottom remainders are ignored).
+/// [`cell_sums`] of ExG, row by row: the row's ExG values first (a loop the compiler vectorises), then
+/// their sums per cell. Same numbers as `cell_sums(.., exg)`.
+fn exg_cell_sums(
+    img: RgbView<'_>,
+    cell: usize,
+    gw: usize,
+    out: &mut Vec<i32>,
+    line: &mut Vec<i16>,
+) {
+    crate::simd::dispatch_avx2!(
+        exg_cell_sums_impl,
+        (img: RgbView<'_>, cell: usize, gw: usize, out: &mut Vec<i32>, line: &mut Vec<i16>)
+    )
+}
+
+#[inline(always)]
+fn exg_cell_sums_impl(
+    img: RgbView<'_>,
+    cell: usize,
+    gw: usize,
+    out: &mut Vec<i32>,
+    line: &mut Vec<i16>,
+) {
+    let gh = img.height() / cell;
+    out.clear();
+    out.resize(gw * gh, 0);
+    let n = gw * cell;
+    line.clear();
+    line.resize(n, 0);
+    for gy in 0..gh {
+        let dst = &mut out[gy * gw..(gy + 1) * gw];
+        for dy in 0..cell {
+            let row = &img.row(gy * cell + dy)[..3 * n];
+            for (v, p) in line.iter_mut().zip(row.as_chunks::<3>().0) {
+                // |2g − r − b| <= 510 fits an i16.
+                *v = 2 * p[1] as i16 - p[0] as i16 - p[2] as i16;
+            }
+            for (d, q) in dst.iter_mut().zip(line.chunks_exact(cell)) {
+                *d += q.iter().map(|&v| v as i32).sum::<i32>();
+            }
+        }
+    }
+}
+
 fn cell_sums(
     img: RgbView<'_>,
     cell: usize,
@@ -216,7 +259,28 @@ fn cell_sums(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::color::exg;
     use proptest::prelude::*;
+
+    proptest! {
+        /// The row-wise ExG cell sums (the AVX2 build where the CPU has it, and the baseline build) equal the
+        /// per-pixel reference, on odd sizes and padded strides.
+        #[test]
+        fn exg_cell_sums_equal_the_per_pixel_sums(w in 1usize..70, h in 1usize..30, cell in 1usize..9,
+                                                   pad in 0usize..7, seed in 0u64..1000) {
+            let stride = 3 * w + pad;
+            let data: Vec<u8> = (0..stride * h).map(|i| ((i as u64 * 2_654_435_761 + seed) >> 5) as u8).collect();
+            let img = RgbView::new(&data, w, h, stride).unwrap();
+            let gw = w / cell;
+            let (mut a, mut b, mut c) = (Vec::new(), Vec::new(), Vec::new());
+            let mut line = Vec::new();
+            cell_sums(img, cell, gw, &mut a, |p| exg(p[0], p[1], p[2]));
+            exg_cell_sums(img, cell, gw, &mut b, &mut line);
+            exg_cell_sums_impl(img, cell, gw, &mut c, &mut line);
+            prop_assert_eq!(&a, &b);
+            prop_assert_eq!(&a, &c);
+        }
+    }
 
     /// The lookup-table backprojection agrees with the exact HSV backprojection: the same cells light up.
     #[test]
