@@ -826,11 +826,13 @@ impl VpDetector {
             // A row's cells are sorted by x and b = x·a + b0 rises with x (a > 0, rounding is monotone): the
             // cells that land in [0, top) are one run, trimmed from both ends (usually nothing to trim)
             // instead of a test per cell.
+            // (NaN counts as outside, as the per-cell test `0 <= b < top` had it.)
+            let inside = |c: &Cell| (0.0..top).contains(&(c.x * a + b0));
             let (mut k0, mut k1) = (0, cells.len());
-            while k0 < k1 && !(cells[k0].x * a + b0 >= 0.0) {
+            while k0 < k1 && !inside(&cells[k0]) {
                 k0 += 1;
             }
-            while k1 > k0 && !(cells[k1 - 1].x * a + b0 < top) {
+            while k1 > k0 && !inside(&cells[k1 - 1]) {
                 k1 -= 1;
             }
             if k0 == k1 {
