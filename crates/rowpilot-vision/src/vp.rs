@@ -112,6 +112,9 @@ pub struct VpConfig {
     /// The plane search refines V from this many local maxima of the coarse grid (best first) and keeps the
     /// best; one start can be caught by a false maximum (weeds, a headland edge).
     pub starts: usize,
+    /// Half-width n of the (2n + 1)² local grids of the refinements on the fine cells (1: 3 × 3; 2 scored
+    /// one CRDLD tuning image more and took 1.35× as long).
+    pub fine_reach: usize,
     /// The coarse search's cells are blocks of `coarse_block` × `coarse_block` plant cells.
     pub coarse_block: usize,
     /// The coarse search's intercept histogram has bins this many times wider (half the Fourier work at 2).
@@ -179,6 +182,7 @@ impl Default for VpConfig {
             coarse_refinements: 1,
             coarse_spacing_stride: 1,
             starts: 5,
+            fine_reach: 1,
             coarse_block: 3,
             coarse_bin_factor: 2,
             evidence: crate::plants::Evidence::Exg,
@@ -642,7 +646,15 @@ impl VpDetector {
         for _ in cfg.coarse_refinements.min(3)..3 {
             sp /= 2.5;
             sr /= 2.5;
-            best = self.refine_plane(&fr, total, best, sp, sr, false, 2);
+            best = self.refine_plane(
+                &fr,
+                total,
+                best,
+                sp,
+                sr,
+                false,
+                cfg.fine_reach.max(1) as i32,
+            );
         }
         let (s, psi, lr) = best;
         Some((s, vp_of(&fr, psi, lr.exp())))
