@@ -159,17 +159,8 @@ impl Hough {
         self.idx.resize(nt, 0);
     }
 
-    /// Adds `delta` to the accumulator cell of (x, y) at every θ; returns the θ of the largest cell after
-    /// the update and its count.
-    #[inline]
-    fn vote(&mut self, x: u32, y: u32, delta: i32) -> (usize, u32) {
-        let mut acc = std::mem::take(&mut self.acc);
-        let best = self.vote_in(&mut acc, x, y, delta);
-        self.acc = acc;
-        best
-    }
-
-    /// [`Hough::vote`] into `acc` (`u32` cells, or `u16` where no cell can pass 65535).
+    /// Adds `delta` to the cell of (x, y) at every θ in `acc` (`u32` cells, or `u16` where no cell can pass
+    /// 65535); returns the θ of the largest cell after the update and its count.
     ///
     /// The cells of all θ are computed first, eight at a time ([`cells`]), then counted in one scalar pass.
     #[inline]
@@ -212,15 +203,17 @@ impl Hough {
         let (w, h) = (mask.width(), mask.height());
         self.prepare(w, h, cfg);
         let nt = self.cos.len();
-        self.acc.clear();
-        self.acc.resize(nt * self.nrho, 0);
+        let mut acc = std::mem::take(&mut self.acc);
+        acc.clear();
+        acc.resize(nt * self.nrho, 0);
         for y in 0..h {
             for (x, &v) in mask.row(y).iter().enumerate() {
                 if v != 0 {
-                    self.vote(x as u32, y as u32, 1);
+                    self.vote_in(&mut acc, x as u32, y as u32, 1);
                 }
             }
         }
+        self.acc = acc;
         let nr = self.nrho;
         for t in 0..nt {
             for r in 1..nr - 1 {
