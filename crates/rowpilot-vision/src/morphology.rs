@@ -8,7 +8,7 @@
 //! pixels outside the image do not take part (they act as the neutral element).
 //!
 //! For the small elements the thesis uses (k ≤ 32) a window is instead covered by two overlapping power-of-two
-//! windows, built by doubling: M₂ᵢ[i] = op(Mᵢ[i], Mᵢ[i + i]), and op over k = op(M_p[i], M_p[i + k − p]) with
+//! windows, built by doubling: `M₂ₚ[i] = op(Mₚ[i], Mₚ[i + p])`, and op over k = `op(Mₚ[i], Mₚ[i + k − p])` with
 //! p the largest power of two ≤ k (max and min are idempotent, so the overlap does no harm). That is
 //! ⌈log₂ k⌉ + 1 passes of `out[i] = op(a[i], b[i])` over whole rows, which the compiler turns into SIMD, instead
 //! of van Herk's sequential prefix scans: for 5 × 5 about 10× faster.

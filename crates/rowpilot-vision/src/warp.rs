@@ -10,7 +10,7 @@
 //! `(32 − fx)(32 − fy)`, `fx (32 − fy)`, `(32 − fx) fy`, `fx fy` (sum 1024) and one rounding at the end.
 //! The map is evaluated in f32 (OpenCV: f64); at 640 px its error is about 10⁻⁴ px, far below the 1/32 px
 //! rounding. With
-//! AVX2 (chosen at run time, [`crate::simd`]) eight output pixels are computed at once: the projective map in
+//! AVX2 (chosen at run time, `simd.rs`) eight output pixels are computed at once: the projective map in
 //! f32, the four neighbours fetched with two 8-byte gathers per row, the blend with 16-bit multiply-adds; runs of
 //! eight pixels that all fall outside the source are written black at once. Pixels whose right or
 //! lower neighbour is outside the source (the last column and row) take the scalar path, which computes the
