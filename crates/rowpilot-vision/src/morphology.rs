@@ -389,21 +389,17 @@ impl Morphology {
         self.tmp = tmp;
     }
 
-    /// `passes` on packed bits if `src` has at most two grey levels ([`crate::bitmorph`]); `false` if not.
-    fn two_level(&mut self, src: GrayView<'_>, passes: &[Pass], out: &mut GrayImage) -> bool {
-        self.bits.run(src, passes, out)
-    }
-
-    /// Dilation (maximum over a `kw × kh` rectangle).
+    /// Dilation (maximum over a `kw × kh` rectangle). Two-level images go through packed bits
+    /// (`bitmorph.rs`), others through the grey-level path; the results are the same.
     pub fn dilate(&mut self, src: GrayView<'_>, kw: usize, kh: usize, out: &mut GrayImage) {
-        if !self.two_level(src, &[Pass { or: true, kw, kh }], out) {
+        if !self.bits.run(src, &[Pass { or: true, kw, kh }], out) {
             self.separable(src, kw, kh, Op::Max, out);
         }
     }
 
     /// Erosion (minimum over a `kw × kh` rectangle).
     pub fn erode(&mut self, src: GrayView<'_>, kw: usize, kh: usize, out: &mut GrayImage) {
-        if !self.two_level(src, &[Pass { or: false, kw, kh }], out) {
+        if !self.bits.run(src, &[Pass { or: false, kw, kh }], out) {
             self.separable(src, kw, kh, Op::Min, out);
         }
     }
@@ -411,7 +407,7 @@ impl Morphology {
     /// Closing: dilation, then erosion.
     pub fn close(&mut self, src: GrayView<'_>, kw: usize, kh: usize, out: &mut GrayImage) {
         let passes = [Pass { or: true, kw, kh }, Pass { or: false, kw, kh }];
-        if self.two_level(src, &passes, out) {
+        if self.bits.run(src, &passes, out) {
             return;
         }
         let mut t = std::mem::take(&mut self.tmp2);
@@ -423,7 +419,7 @@ impl Morphology {
     /// Opening: erosion, then dilation.
     pub fn open(&mut self, src: GrayView<'_>, kw: usize, kh: usize, out: &mut GrayImage) {
         let passes = [Pass { or: false, kw, kh }, Pass { or: true, kw, kh }];
-        if self.two_level(src, &passes, out) {
+        if self.bits.run(src, &passes, out) {
             return;
         }
         let mut t = std::mem::take(&mut self.tmp2);
