@@ -335,10 +335,17 @@ fn strongest(
     hi: usize,
     stride: usize,
 ) -> (f32, usize, f32) {
-    crate::simd::dispatch_avx2!(strongest_impl, (cos: &[f32], sin: &[f32], hist: &[f32], lo: usize, hi: usize, stride: usize) -> (f32, usize, f32))
+    #[cfg(target_arch = "x86_64")]
+    if crate::simd::has_avx2() && lo <= hi && hi <= hist.len() && cos.len() == sin.len() {
+        // SAFETY: the CPU supports AVX2, lo..hi lies in the histogram and the tables are equally long (all
+        // checked): the requirements of `strongest_avx2`.
+        return unsafe { strongest_avx2(cos, sin, hist, lo, hi, stride) };
+    }
+    strongest_impl(cos, sin, hist, lo, hi, stride)
 }
 
-#[inline(always)]
+/// The portable strongest component (the reference of the AVX2 kernel): eight partial sums per spacing over
+/// chunks of eight bins, added lane by lane, then the remainder bins; the first spacing of the largest |Z| wins.
 fn strongest_impl(
     cos: &[f32],
     sin: &[f32],
@@ -355,7 +362,6 @@ fn strongest_impl(
         let c = &cos[k * n + lo..k * n + hi];
         let sn = &sin[k * n + lo..k * n + hi];
         let h = &hist[lo..hi];
-        // Eight independent partial sums so the compiler can keep them in vector registers.
         let (mut re8, mut im8) = ([0.0f32; 8], [0.0f32; 8]);
         let (hc, cc, sc) = (h.chunks_exact(8), c.chunks_exact(8), sn.chunks_exact(8));
         let (hr, cr, sr) = (hc.remainder(), cc.remainder(), sc.remainder());
@@ -374,6 +380,93 @@ fn strongest_impl(
         if z2 > best.0 {
             best = (z2, k, re, im);
         }
+    }
+    (best.0.sqrt(), best.1, best.3.atan2(best.2))
+}
+
+/// [`strongest_impl`] with four spacings at a time: each load of the histogram serves four spacings and
+/// their eight sums are independent (one spacing alone waits on the latency of its two additions). Every
+/// spacing's sums are formed in the same order as in the portable loop (multiply, then add, lane by lane;
+/// lanes summed in order), so the result is bit for bit the same.
+///
+/// # Safety
+/// The CPU must support AVX2, `lo <= hi <= hist.len()` and `cos.len() == sin.len()`.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn strongest_avx2(
+    cos: &[f32],
+    sin: &[f32],
+    hist: &[f32],
+    lo: usize,
+    hi: usize,
+    stride: usize,
+) -> (f32, usize, f32) {
+    use std::arch::x86_64::*;
+    let n = hist.len();
+    let spacings = cos.len().checked_div(n).unwrap_or(0);
+    let stride = stride.max(1);
+    let h = &hist[lo..hi];
+    let chunks = h.len() / 8;
+    let mut best = (0.0f32, 0usize, 0.0f32, 0.0f32);
+    let mut keep = |k: usize, re8: [f32; 8], im8: [f32; 8]| {
+        let (mut re, mut im) = (re8.iter().sum::<f32>(), im8.iter().sum::<f32>());
+        let (c, sn) = (&cos[k * n + lo..k * n + hi], &sin[k * n + lo..k * n + hi]);
+        for i in 8 * chunks..h.len() {
+            re += h[i] * c[i];
+            im += h[i] * sn[i];
+        }
+        let z2 = re * re + im * im;
+        if z2 > best.0 {
+            best = (z2, k, re, im);
+        }
+    };
+    let lanes = |v: __m256| {
+        let mut a = [0.0f32; 8];
+        // SAFETY: `a` holds eight f32.
+        unsafe { _mm256_storeu_ps(a.as_mut_ptr(), v) };
+        a
+    };
+    let mut k = 0;
+    while k < spacings {
+        let group = if k + 3 * stride < spacings { 4 } else { 1 };
+        let ks = [k, k + stride, k + 2 * stride, k + 3 * stride];
+        // Rows of the tables for the group (a lone spacing repeats its own row; only the first is kept).
+        let row = |g: usize| {
+            if g < group {
+                ks[g] * n + lo
+            } else {
+                ks[0] * n + lo
+            }
+        };
+        let (r0, r1, r2, r3) = (row(0), row(1), row(2), row(3));
+        // The rows hold h.len() values from each start (k < spacings, so within the tables).
+        let (c, sn) = (cos.as_ptr(), sin.as_ptr());
+        let hp = h.as_ptr();
+        let z = _mm256_setzero_ps();
+        let (mut re0, mut re1, mut re2, mut re3) = (z, z, z, z);
+        let (mut im0, mut im1, mut im2, mut im3) = (z, z, z, z);
+        for i in 0..chunks {
+            let o = 8 * i;
+            // SAFETY: o + 8 <= h.len(), and every row start r has r + h.len() <= cos.len() = sin.len().
+            unsafe {
+                let h8 = _mm256_loadu_ps(hp.add(o));
+                re0 = _mm256_add_ps(re0, _mm256_mul_ps(h8, _mm256_loadu_ps(c.add(r0 + o))));
+                im0 = _mm256_add_ps(im0, _mm256_mul_ps(h8, _mm256_loadu_ps(sn.add(r0 + o))));
+                re1 = _mm256_add_ps(re1, _mm256_mul_ps(h8, _mm256_loadu_ps(c.add(r1 + o))));
+                im1 = _mm256_add_ps(im1, _mm256_mul_ps(h8, _mm256_loadu_ps(sn.add(r1 + o))));
+                re2 = _mm256_add_ps(re2, _mm256_mul_ps(h8, _mm256_loadu_ps(c.add(r2 + o))));
+                im2 = _mm256_add_ps(im2, _mm256_mul_ps(h8, _mm256_loadu_ps(sn.add(r2 + o))));
+                re3 = _mm256_add_ps(re3, _mm256_mul_ps(h8, _mm256_loadu_ps(c.add(r3 + o))));
+                im3 = _mm256_add_ps(im3, _mm256_mul_ps(h8, _mm256_loadu_ps(sn.add(r3 + o))));
+            }
+        }
+        keep(ks[0], lanes(re0), lanes(im0));
+        if group == 4 {
+            keep(ks[1], lanes(re1), lanes(im1));
+            keep(ks[2], lanes(re2), lanes(im2));
+            keep(ks[3], lanes(re3), lanes(im3));
+        }
+        k += group * stride;
     }
     (best.0.sqrt(), best.1, best.3.atan2(best.2))
 }
@@ -1214,8 +1307,9 @@ fn median_gap(peaks: &[(f64, f32)], gaps: &mut Vec<f64>) -> Option<f64> {
 mod tests {
     use super::*;
 
-    /// The AVX2 build of the Fourier sums (what `strongest` runs on a CPU with AVX2) gives the same bits as
-    /// the baseline build: Rust neither fuses nor reorders the float operations.
+    /// The AVX2 kernel of the Fourier sums (what `strongest` runs on a CPU with AVX2: four spacings at a
+    /// time) gives the same bits as the portable loop, for whole groups of four, leftover spacings, strides
+    /// and ranges shorter than a chunk.
     #[test]
     fn dispatched_fourier_sums_equal_the_baseline_build() {
         let fr = Frame::new(512, 512, 1.0 / 64.0);
@@ -1224,7 +1318,15 @@ mod tests {
         let hist: Vec<f32> = (0..fr.nbins)
             .map(|i| ((i * 7919) % 101) as f32 * 0.37 + (i as f32 * 0.05).sin())
             .collect();
-        for (lo, hi, stride) in [(0, fr.nbins, 1), (13, 150, 1), (5, 97, 2), (40, 41, 3)] {
+        for (lo, hi, stride) in [
+            (0, fr.nbins, 1),
+            (13, 150, 1),
+            (5, 97, 2),
+            (40, 41, 3),
+            (3, 60, 4),
+            (9, 9, 1),
+            (20, 27, 7),
+        ] {
             let a = strongest(&table.cos, &table.sin, &hist, lo, hi, stride);
             let b = strongest_impl(&table.cos, &table.sin, &hist, lo, hi, stride);
             assert_eq!(
