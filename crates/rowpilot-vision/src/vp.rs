@@ -227,12 +227,17 @@ struct CellRow {
 #[derive(Clone, Debug, Default)]
 struct CellSet {
     cells: Vec<Cell>,
+    /// The cells' x and w again, contiguous, for the vectorised histogram loop.
+    xs: Vec<f32>,
+    ws: Vec<f32>,
     rows: Vec<CellRow>,
 }
 
 impl CellSet {
     fn clear(&mut self) {
         self.cells.clear();
+        self.xs.clear();
+        self.ws.clear();
         self.rows.clear();
     }
 
@@ -248,6 +253,8 @@ impl CellSet {
             }),
         }
         self.cells.push(c);
+        self.xs.push(c.x);
+        self.ws.push(c.w);
     }
 }
 
@@ -469,6 +476,73 @@ unsafe fn strongest_avx2(
         k += group * stride;
     }
     (best.0.sqrt(), best.1, best.3.atan2(best.2))
+}
+
+/// Adds cells to the intercept histogram (`h0` and `h1` taken in turn, starting with `h0` if `parity` is 0):
+/// cell i lands at b = x_i·a + b0 (0 ≤ b < len − 1, which the caller has checked) split linearly between
+/// bins ⌊b⌋ and ⌊b⌋ + 1 with weight w_i·far. The positions and weights are computed eight at a time, then
+/// added one by one in cell order (the sums are those of a loop over cells).
+#[allow(clippy::too_many_arguments)]
+fn splat(
+    xs: &[f32],
+    ws: &[f32],
+    parity: usize,
+    a: f32,
+    b0: f32,
+    far: f32,
+    h0: &mut [f32],
+    h1: &mut [f32],
+) {
+    crate::simd::dispatch_avx2!(splat_impl, (xs: &[f32], ws: &[f32], parity: usize, a: f32, b0: f32, far: f32, h0: &mut [f32], h1: &mut [f32]))
+}
+
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn splat_impl(
+    xs: &[f32],
+    ws: &[f32],
+    parity: usize,
+    a: f32,
+    b0: f32,
+    far: f32,
+    h0: &mut [f32],
+    h1: &mut [f32],
+) {
+    let mut add = |k: usize, i: usize, lo: f32, up: f32| {
+        let h = if (k + parity).is_multiple_of(2) {
+            &mut *h0
+        } else {
+            &mut *h1
+        };
+        h[i] += lo;
+        h[i + 1] += up;
+    };
+    let n = xs.len().min(ws.len());
+    let (xs, ws) = (&xs[..n], &ws[..n]);
+    let (mut idx, mut lo, mut up) = ([0usize; 8], [0.0f32; 8], [0.0f32; 8]);
+    let mut k = 0;
+    for (x8, w8) in xs.chunks_exact(8).zip(ws.chunks_exact(8)) {
+        for l in 0..8 {
+            let b = x8[l] * a + b0;
+            let i = b as i32;
+            let f = b - i as f32;
+            let wt = w8[l] * far;
+            idx[l] = i as usize;
+            lo[l] = wt * (1.0 - f);
+            up[l] = wt * f;
+        }
+        for l in 0..8 {
+            add(k + l, idx[l], lo[l], up[l]);
+        }
+        k += 8;
+    }
+    for l in k..n {
+        let b = xs[l] * a + b0;
+        let i = b as i32;
+        let f = b - i as f32;
+        let wt = ws[l] * far;
+        add(l, i as usize, wt * (1.0 - f), wt * f);
+    }
 }
 
 #[derive(Clone, Copy)]
@@ -946,16 +1020,8 @@ impl VpDetector {
             let bin = |c: &Cell| (c.x * a + b0) as usize;
             lo = lo.min(bin(&cells[k0]));
             hi = hi.max(bin(&cells[k1 - 1]) + 2);
-            for (k, c) in cells.iter().enumerate().take(k1).skip(k0) {
-                let b = c.x * a + b0;
-                // Linear split between two bins keeps the score smooth in V. 0 <= b < top here.
-                let i = b as i32 as usize;
-                let f = b - i as f32;
-                let wt = c.w * far;
-                let h = if k % 2 == 0 { &mut *h0 } else { &mut *h1 };
-                h[i] += wt * (1.0 - f);
-                h[i + 1] += wt * f;
-            }
+            let (s0, s1) = (row.start as usize + k0, row.start as usize + k1);
+            splat(&set.xs[s0..s1], &set.ws[s0..s1], k0 % 2, a, b0, far, h0, h1);
         }
         let hi = hi.min(n);
         if lo < hi {
@@ -1306,6 +1372,47 @@ fn median_gap(peaks: &[(f64, f32)], gaps: &mut Vec<f64>) -> Option<f64> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The histogram adds of `splat` (eight cells' positions at a time, in AVX2 on such a CPU) give the
+    /// same bits as the plain loop over cells it replaced, for both parities and lengths around a chunk.
+    #[test]
+    fn dispatched_splat_equals_the_cell_loop() {
+        let mut seed = 0x9e37_79b9_7f4a_7c15u64;
+        let mut next = move || {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            (seed >> 40) as f32 / (1u64 << 24) as f32
+        };
+        let n = 200;
+        for len in [0, 1, 7, 8, 9, 23, 64] {
+            for parity in [0, 1] {
+                let (a, b0) = (0.3 + next(), 5.0 + 20.0 * next());
+                let xs: Vec<f32> = (0..len).map(|_| 150.0 * next()).collect();
+                let ws: Vec<f32> = (0..len).map(|_| 10.0 * next()).collect();
+                let far = 1.0 + 4.0 * next();
+                let (mut r0, mut r1) = (vec![0.25f32; n], vec![0.5f32; n]);
+                for k in 0..len {
+                    let b = xs[k] * a + b0;
+                    assert!((0.0..(n - 1) as f32).contains(&b));
+                    let i = b as i32 as usize;
+                    let f = b - i as f32;
+                    let wt = ws[k] * far;
+                    let h = if (k + parity) % 2 == 0 {
+                        &mut r0
+                    } else {
+                        &mut r1
+                    };
+                    h[i] += wt * (1.0 - f);
+                    h[i + 1] += wt * f;
+                }
+                let (mut h0, mut h1) = (vec![0.25f32; n], vec![0.5f32; n]);
+                splat(&xs, &ws, parity, a, b0, far, &mut h0, &mut h1);
+                let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+                assert_eq!((bits(&h0), bits(&h1)), (bits(&r0), bits(&r1)), "len {len}");
+            }
+        }
+    }
 
     /// The AVX2 kernel of the Fourier sums (what `strongest` runs on a CPU with AVX2: four spacings at a
     /// time) gives the same bits as the portable loop, for whole groups of four, leftover spacings, strides
