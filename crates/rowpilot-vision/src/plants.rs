@@ -191,8 +191,8 @@ impl ExgGrid {
 
 /// Sums `f(pixel)` over each `cell × cell` block of `img` into `out` (row-major, `gw` cells across; the right
 /// and bottom remainders are ignored).
-/// [`cell_sums`] of ExG, row by row: the row's ExG values first (a loop the compiler vectorises), then
-/// their sums per cell. Same numbers as `cell_sums(.., exg)`.
+/// [`cell_sums`] of ExG, row by row: the ExG values of a cell's rows added per column (a loop the compiler
+/// vectorises), then those column sums per cell. Same numbers as `cell_sums(.., exg)`.
 fn exg_cell_sums(
     img: RgbView<'_>,
     cell: usize,
@@ -220,17 +220,25 @@ fn exg_cell_sums_impl(
     let n = gw * cell;
     line.clear();
     line.resize(n, 0);
+    // The ExG of a cell's rows is added up per column first (|Σ| <= 510·rows fits an i16 for up to 64
+    // rows), then per cell once per cell row.
+    let rows_per_pass = (i16::MAX as usize / 510).clamp(1, cell.max(1));
     for gy in 0..gh {
         let dst = &mut out[gy * gw..(gy + 1) * gw];
-        for dy in 0..cell {
-            let row = &img.row(gy * cell + dy)[..3 * n];
-            for (v, p) in line.iter_mut().zip(row.as_chunks::<3>().0) {
-                // |2g − r − b| <= 510 fits an i16.
-                *v = 2 * p[1] as i16 - p[0] as i16 - p[2] as i16;
+        let mut dy = 0;
+        while dy < cell {
+            let pass = rows_per_pass.min(cell - dy);
+            line.fill(0);
+            for r in dy..dy + pass {
+                let row = &img.row(gy * cell + r)[..3 * n];
+                for (v, p) in line.iter_mut().zip(row.as_chunks::<3>().0) {
+                    *v += 2 * p[1] as i16 - p[0] as i16 - p[2] as i16;
+                }
             }
             for (d, q) in dst.iter_mut().zip(line.chunks_exact(cell)) {
                 *d += q.iter().map(|&v| v as i32).sum::<i32>();
             }
+            dy += pass;
         }
     }
 }
@@ -280,6 +288,27 @@ mod tests {
             prop_assert_eq!(&a, &b);
             prop_assert_eq!(&a, &c);
         }
+    }
+
+    /// Cells of more than 64 rows add their rows in several passes (an i16 column sum holds 64 rows).
+    #[test]
+    fn exg_cell_sums_of_tall_cells_equal_the_per_pixel_sums() {
+        let (w, h, cell) = (150usize, 141usize, 70usize);
+        let data: Vec<u8> = (0..3 * w * h)
+            .map(|i| ((i as u64 * 2_654_435_761) >> 7) as u8)
+            .collect();
+        let img = RgbView::new(&data, w, h, 3 * w).unwrap();
+        let (mut a, mut b, mut line) = (Vec::new(), Vec::new(), Vec::new());
+        cell_sums(img, cell, w / cell, &mut a, |p| exg(p[0], p[1], p[2]));
+        exg_cell_sums(img, cell, w / cell, &mut b, &mut line);
+        assert_eq!(a, b);
+        // All-green cells: the largest sums, past what one i16 pass could hold.
+        let green: Vec<u8> = (0..3 * w * h)
+            .map(|i| if i % 3 == 1 { 255 } else { 0 })
+            .collect();
+        let img = RgbView::new(&green, w, h, 3 * w).unwrap();
+        exg_cell_sums(img, cell, w / cell, &mut b, &mut line);
+        assert!(b.iter().all(|&v| v == 510 * (cell * cell) as i32));
     }
 
     /// The lookup-table backprojection agrees with the exact HSV backprojection: the same cells light up.
