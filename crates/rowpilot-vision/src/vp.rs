@@ -478,24 +478,78 @@ unsafe fn strongest_avx2(
     (best.0.sqrt(), best.1, best.3.atan2(best.2))
 }
 
+/// How a candidate V maps plant cells to bins of the bottom-row intercept histogram.
+#[derive(Clone, Copy, Debug)]
+struct Projection {
+    vx: f32,
+    vy: f32,
+    /// The bottom image row Y.
+    yb: f32,
+    inv_bin: f32,
+    xmin: f32,
+    /// Far-cell weight: min(magnification, cap)^power.
+    cap: f32,
+    power: f32,
+    /// Positions must lie in [0, top) (top = bins − 1, so bin ⌊b⌋ + 1 exists).
+    top: f32,
+}
+
+/// Adds the cells of `set` below V to the intercept histogram (halves `h0`, `h1`: cell k of an image row
+/// into half k mod 2) and returns the bin range [lo, hi) touched. One dispatch per histogram, not per row.
+fn fill(set: &CellSet, p: &Projection, h0: &mut [f32], h1: &mut [f32]) -> (usize, usize) {
+    crate::simd::dispatch_avx2!(fill_impl, (set: &CellSet, p: &Projection, h0: &mut [f32], h1: &mut [f32]) -> (usize, usize))
+}
+
+#[inline(always)]
+fn fill_impl(set: &CellSet, p: &Projection, h0: &mut [f32], h1: &mut [f32]) -> (usize, usize) {
+    let span = p.yb - p.vy;
+    let eps = 0.02 * span;
+    let (mut lo, mut hi) = (usize::MAX, 0usize);
+    for row in &set.rows {
+        let dy = row.y - p.vy;
+        if dy <= eps {
+            continue;
+        }
+        // One division and one weight per row: x_b = V_x + (x − V_x)·t is affine in x.
+        let t = span / dy;
+        let m = t.min(p.cap);
+        let far = if p.power == 0.0 {
+            1.0
+        } else if p.power == 0.5 {
+            m.sqrt()
+        } else if p.power == 1.0 {
+            m
+        } else {
+            m.powf(p.power)
+        };
+        let (a, b0) = (t * p.inv_bin, (p.vx - p.vx * t - p.xmin) * p.inv_bin);
+        let xs = &set.xs[row.start as usize..row.end as usize];
+        let ws = &set.ws[row.start as usize..row.end as usize];
+        // A row's cells are sorted by x and b = x·a + b0 rises with x (a > 0, rounding is monotone): the
+        // cells that land in [0, top) are one run, trimmed from both ends (usually nothing to trim)
+        // instead of a test per cell. (NaN counts as outside, as a per-cell test `0 <= b < top` would.)
+        let inside = |x: f32| (0.0..p.top).contains(&(x * a + b0));
+        let (mut k0, mut k1) = (0, xs.len());
+        while k0 < k1 && !inside(xs[k0]) {
+            k0 += 1;
+        }
+        while k1 > k0 && !inside(xs[k1 - 1]) {
+            k1 -= 1;
+        }
+        if k0 == k1 {
+            continue;
+        }
+        lo = lo.min((xs[k0] * a + b0) as usize);
+        hi = hi.max((xs[k1 - 1] * a + b0) as usize + 2);
+        splat_impl(&xs[k0..k1], &ws[k0..k1], k0 % 2, a, b0, far, h0, h1);
+    }
+    (lo, hi)
+}
+
 /// Adds cells to the intercept histogram (`h0` and `h1` taken in turn, starting with `h0` if `parity` is 0):
 /// cell i lands at b = x_i·a + b0 (0 ≤ b < len − 1, which the caller has checked) split linearly between
 /// bins ⌊b⌋ and ⌊b⌋ + 1 with weight w_i·far. The positions and weights are computed eight at a time, then
 /// added one by one in cell order (the sums are those of a loop over cells).
-#[allow(clippy::too_many_arguments)]
-fn splat(
-    xs: &[f32],
-    ws: &[f32],
-    parity: usize,
-    a: f32,
-    b0: f32,
-    far: f32,
-    h0: &mut [f32],
-    h1: &mut [f32],
-) {
-    crate::simd::dispatch_avx2!(splat_impl, (xs: &[f32], ws: &[f32], parity: usize, a: f32, b0: f32, far: f32, h0: &mut [f32], h1: &mut [f32]))
-}
-
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
 fn splat_impl(
@@ -972,57 +1026,19 @@ impl VpDetector {
         self.hist.clear();
         self.hist.resize(2 * n, 0.0);
         let (vx, vy) = (vp[0] as f32, vp[1] as f32);
-        let yb = fr.bottom as f32;
-        let span = yb - vy;
-        let inv_bin = 1.0 / fr.bin as f32;
-        let xmin = fr.xmin as f32;
-        let eps = 0.02 * span;
-        let cap = self.config.far_weight_cap.max(1.0) as f32;
-        let power = self.config.far_weight_power as f32;
-        let top = (fr.nbins - 1) as f32;
-        let (mut lo, mut hi) = (fr.nbins, 0usize);
+        let proj = Projection {
+            vx,
+            vy,
+            yb: fr.bottom as f32,
+            inv_bin: 1.0 / fr.bin as f32,
+            xmin: fr.xmin as f32,
+            cap: self.config.far_weight_cap.max(1.0) as f32,
+            power: self.config.far_weight_power as f32,
+            top: (fr.nbins - 1) as f32,
+        };
         let set = if coarse { &self.coarse } else { &self.fine };
-        for row in &set.rows {
-            let dy = row.y - vy;
-            if dy <= eps {
-                continue;
-            }
-            // One division and one weight per row: x_b = V_x + (x − V_x)·t is affine in x.
-            let t = span / dy;
-            let m = t.min(cap);
-            let far = if power == 0.0 {
-                1.0
-            } else if power == 0.5 {
-                m.sqrt()
-            } else if power == 1.0 {
-                m
-            } else {
-                m.powf(power)
-            };
-            let (a, b0) = (t * inv_bin, (vx - vx * t - xmin) * inv_bin);
-            let (h0, h1) = self.hist.split_at_mut(n);
-            let cells = &set.cells[row.start as usize..row.end as usize];
-            // A row's cells are sorted by x and b = x·a + b0 rises with x (a > 0, rounding is monotone): the
-            // cells that land in [0, top) are one run, trimmed from both ends (usually nothing to trim)
-            // instead of a test per cell.
-            // (NaN counts as outside, as the per-cell test `0 <= b < top` had it.)
-            let inside = |c: &Cell| (0.0..top).contains(&(c.x * a + b0));
-            let (mut k0, mut k1) = (0, cells.len());
-            while k0 < k1 && !inside(&cells[k0]) {
-                k0 += 1;
-            }
-            while k1 > k0 && !inside(&cells[k1 - 1]) {
-                k1 -= 1;
-            }
-            if k0 == k1 {
-                continue;
-            }
-            let bin = |c: &Cell| (c.x * a + b0) as usize;
-            lo = lo.min(bin(&cells[k0]));
-            hi = hi.max(bin(&cells[k1 - 1]) + 2);
-            let (s0, s1) = (row.start as usize + k0, row.start as usize + k1);
-            splat(&set.xs[s0..s1], &set.ws[s0..s1], k0 % 2, a, b0, far, h0, h1);
-        }
+        let (h0, h1) = self.hist.split_at_mut(n);
+        let (lo, hi) = fill(set, &proj, h0, h1);
         let hi = hi.min(n);
         if lo < hi {
             let (h0, h1) = self.hist.split_at_mut(n);
@@ -1373,10 +1389,11 @@ fn median_gap(peaks: &[(f64, f32)], gaps: &mut Vec<f64>) -> Option<f64> {
 mod tests {
     use super::*;
 
-    /// The histogram adds of `splat` (eight cells' positions at a time, in AVX2 on such a CPU) give the
-    /// same bits as the plain loop over cells it replaced, for both parities and lengths around a chunk.
+    /// The histogram of `fill` (eight cells' positions at a time, in AVX2 on such a CPU, trimmed runs)
+    /// has the same bits as the plain loop over cells with a range test per cell, for rows of every length
+    /// around a chunk, cells past both ends of the histogram and rows above V.
     #[test]
-    fn dispatched_splat_equals_the_cell_loop() {
+    fn dispatched_fill_equals_the_cell_loop() {
         let mut seed = 0x9e37_79b9_7f4a_7c15u64;
         let mut next = move || {
             seed ^= seed << 13;
@@ -1384,32 +1401,77 @@ mod tests {
             seed ^= seed << 17;
             (seed >> 40) as f32 / (1u64 << 24) as f32
         };
-        let n = 200;
-        for len in [0, 1, 7, 8, 9, 23, 64] {
-            for parity in [0, 1] {
-                let (a, b0) = (0.3 + next(), 5.0 + 20.0 * next());
-                let xs: Vec<f32> = (0..len).map(|_| 150.0 * next()).collect();
-                let ws: Vec<f32> = (0..len).map(|_| 10.0 * next()).collect();
-                let far = 1.0 + 4.0 * next();
-                let (mut r0, mut r1) = (vec![0.25f32; n], vec![0.5f32; n]);
-                for k in 0..len {
-                    let b = xs[k] * a + b0;
-                    assert!((0.0..(n - 1) as f32).contains(&b));
+        let fr = Frame::new(320, 240, 1.0 / 64.0);
+        for round in 0..20 {
+            let mut set = CellSet::default();
+            for y in (0..240).step_by(4) {
+                let len = (next() * 40.0) as usize;
+                let mut xs: Vec<f32> = (0..len).map(|_| -200.0 + 720.0 * next()).collect();
+                xs.sort_by(f32::total_cmp);
+                for x in xs {
+                    set.push(Cell {
+                        x,
+                        y: y as f32 + 1.5,
+                        w: 10.0 * next(),
+                    });
+                }
+            }
+            let p = Projection {
+                vx: 160.0 + 400.0 * (next() - 0.5),
+                vy: -300.0 + 400.0 * next(),
+                yb: fr.bottom as f32,
+                inv_bin: 1.0 / fr.bin as f32,
+                xmin: fr.xmin as f32,
+                cap: 5.0,
+                power: [0.0, 0.5, 1.0, 1.5][round % 4],
+                top: (fr.nbins - 1) as f32,
+            };
+            let n = fr.nbins;
+            let mut want = vec![0.0f32; 2 * n];
+            let span = p.yb - p.vy;
+            for row in &set.rows {
+                let dy = row.y - p.vy;
+                if dy <= 0.02 * span {
+                    continue;
+                }
+                let t = span / dy;
+                let m = t.min(p.cap);
+                let far = match p.power {
+                    0.0 => 1.0,
+                    0.5 => m.sqrt(),
+                    1.0 => m,
+                    q => m.powf(q),
+                };
+                let (a, b0) = (t * p.inv_bin, (p.vx - p.vx * t - p.xmin) * p.inv_bin);
+                let cells = &set.cells[row.start as usize..row.end as usize];
+                for (k, c) in cells.iter().enumerate() {
+                    let b = c.x * a + b0;
+                    if !(0.0..p.top).contains(&b) {
+                        continue;
+                    }
                     let i = b as i32 as usize;
                     let f = b - i as f32;
-                    let wt = ws[k] * far;
-                    let h = if (k + parity) % 2 == 0 {
-                        &mut r0
-                    } else {
-                        &mut r1
-                    };
-                    h[i] += wt * (1.0 - f);
-                    h[i + 1] += wt * f;
+                    let wt = c.w * far;
+                    let o = if k % 2 == 0 { 0 } else { n };
+                    want[o + i] += wt * (1.0 - f);
+                    want[o + i + 1] += wt * f;
                 }
-                let (mut h0, mut h1) = (vec![0.25f32; n], vec![0.5f32; n]);
-                splat(&xs, &ws, parity, a, b0, far, &mut h0, &mut h1);
-                let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
-                assert_eq!((bits(&h0), bits(&h1)), (bits(&r0), bits(&r1)), "len {len}");
+            }
+            let mut got = vec![0.0f32; 2 * n];
+            let (h0, h1) = got.split_at_mut(n);
+            let (lo, hi) = fill(&set, &p, h0, h1);
+            let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+            assert_eq!(bits(&got), bits(&want), "round {round}");
+            let touched = |v: &[f32]| v.iter().position(|&h| h != 0.0);
+            if let Some(first) = touched(&want[..n])
+                .into_iter()
+                .chain(touched(&want[n..]))
+                .min()
+            {
+                assert!(
+                    lo <= first && hi > first,
+                    "range {lo}..{hi} misses bin {first}"
+                );
             }
         }
     }
