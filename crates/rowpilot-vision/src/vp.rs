@@ -497,11 +497,33 @@ struct Projection {
 /// Adds the cells of `set` below V to the intercept histogram (halves `h0`, `h1`: cell k of an image row
 /// into half k mod 2) and returns the bin range [lo, hi) touched. One dispatch per histogram, not per row.
 fn fill(set: &CellSet, p: &Projection, h0: &mut [f32], h1: &mut [f32]) -> (usize, usize) {
-    crate::simd::dispatch_avx2!(fill_impl, (set: &CellSet, p: &Projection, h0: &mut [f32], h1: &mut [f32]) -> (usize, usize))
+    #[cfg(target_arch = "x86_64")]
+    {
+        #[target_feature(enable = "avx2")]
+        fn with_avx2(
+            set: &CellSet,
+            p: &Projection,
+            h0: &mut [f32],
+            h1: &mut [f32],
+        ) -> (usize, usize) {
+            fill_impl::<true>(set, p, h0, h1)
+        }
+        if crate::simd::has_avx2() {
+            // SAFETY: the CPU supports AVX2 (checked just above), the only requirement of `with_avx2`.
+            return unsafe { with_avx2(set, p, h0, h1) };
+        }
+    }
+    fill_impl::<false>(set, p, h0, h1)
 }
 
+/// `AVX`: compute the cells' positions with AVX2 intrinsics; only instantiated inside an AVX2 function.
 #[inline(always)]
-fn fill_impl(set: &CellSet, p: &Projection, h0: &mut [f32], h1: &mut [f32]) -> (usize, usize) {
+fn fill_impl<const AVX: bool>(
+    set: &CellSet,
+    p: &Projection,
+    h0: &mut [f32],
+    h1: &mut [f32],
+) -> (usize, usize) {
     let span = p.yb - p.vy;
     let eps = 0.02 * span;
     let (mut lo, mut hi) = (usize::MAX, 0usize);
@@ -541,7 +563,7 @@ fn fill_impl(set: &CellSet, p: &Projection, h0: &mut [f32], h1: &mut [f32]) -> (
         }
         lo = lo.min((xs[k0] * a + b0) as usize);
         hi = hi.max((xs[k1 - 1] * a + b0) as usize + 2);
-        splat_impl(&xs[k0..k1], &ws[k0..k1], k0 % 2, a, b0, far, h0, h1);
+        splat_impl::<AVX>(&xs[k0..k1], &ws[k0..k1], k0 % 2, a, b0, far, h0, h1);
     }
     (lo, hi)
 }
@@ -552,7 +574,7 @@ fn fill_impl(set: &CellSet, p: &Projection, h0: &mut [f32], h1: &mut [f32]) -> (
 /// added one by one in cell order (the sums are those of a loop over cells).
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-fn splat_impl(
+fn splat_impl<const AVX: bool>(
     xs: &[f32],
     ws: &[f32],
     parity: usize,
@@ -573,20 +595,48 @@ fn splat_impl(
     };
     let n = xs.len().min(ws.len());
     let (xs, ws) = (&xs[..n], &ws[..n]);
-    let (mut idx, mut lo, mut up) = ([0usize; 8], [0.0f32; 8], [0.0f32; 8]);
+    let (mut idx, mut lo, mut up) = ([0i32; 8], [0.0f32; 8], [0.0f32; 8]);
     let mut k = 0;
     for (x8, w8) in xs.chunks_exact(8).zip(ws.chunks_exact(8)) {
+        #[cfg(target_arch = "x86_64")]
+        if AVX {
+            use std::arch::x86_64::*;
+            // SAFETY: AVX is only true inside an AVX2 function (`fill`), and every load and store is of
+            // eight f32 / i32 from or into an array or chunk of eight. The truncating conversion equals
+            // `as i32` for 0 <= b < 2^31, which the caller's trimming guarantees (an out-of-range value
+            // would give i32::MIN, a negative index that the checked adds below reject with a panic).
+            unsafe {
+                let b = _mm256_add_ps(
+                    _mm256_mul_ps(_mm256_loadu_ps(x8.as_ptr()), _mm256_set1_ps(a)),
+                    _mm256_set1_ps(b0),
+                );
+                let i = _mm256_cvttps_epi32(b);
+                let f = _mm256_sub_ps(b, _mm256_cvtepi32_ps(i));
+                let wt = _mm256_mul_ps(_mm256_loadu_ps(w8.as_ptr()), _mm256_set1_ps(far));
+                _mm256_storeu_si256(idx.as_mut_ptr().cast(), i);
+                _mm256_storeu_ps(
+                    lo.as_mut_ptr(),
+                    _mm256_mul_ps(wt, _mm256_sub_ps(_mm256_set1_ps(1.0), f)),
+                );
+                _mm256_storeu_ps(up.as_mut_ptr(), _mm256_mul_ps(wt, f));
+            }
+            for l in 0..8 {
+                add(k + l, idx[l] as usize, lo[l], up[l]);
+            }
+            k += 8;
+            continue;
+        }
         for l in 0..8 {
             let b = x8[l] * a + b0;
             let i = b as i32;
             let f = b - i as f32;
             let wt = w8[l] * far;
-            idx[l] = i as usize;
+            idx[l] = i;
             lo[l] = wt * (1.0 - f);
             up[l] = wt * f;
         }
         for l in 0..8 {
-            add(k + l, idx[l], lo[l], up[l]);
+            add(k + l, idx[l] as usize, lo[l], up[l]);
         }
         k += 8;
     }
@@ -1389,9 +1439,9 @@ fn median_gap(peaks: &[(f64, f32)], gaps: &mut Vec<f64>) -> Option<f64> {
 mod tests {
     use super::*;
 
-    /// The histogram of `fill` (eight cells' positions at a time, in AVX2 on such a CPU, trimmed runs)
-    /// has the same bits as the plain loop over cells with a range test per cell, for rows of every length
-    /// around a chunk, cells past both ends of the histogram and rows above V.
+    /// The histograms of `fill` (eight cells' positions at a time, in AVX2 on such a CPU, trimmed runs) and
+    /// of its portable path have the same bits as the plain loop over cells with a range test per cell, for
+    /// rows of every length around a chunk, cells past both ends of the histogram and rows above V.
     #[test]
     fn dispatched_fill_equals_the_cell_loop() {
         let mut seed = 0x9e37_79b9_7f4a_7c15u64;
@@ -1462,6 +1512,11 @@ mod tests {
             let (lo, hi) = fill(&set, &p, h0, h1);
             let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
             assert_eq!(bits(&got), bits(&want), "round {round}");
+            // The portable path too (what a CPU without AVX2 runs).
+            let mut portable = vec![0.0f32; 2 * n];
+            let (q0, q1) = portable.split_at_mut(n);
+            assert_eq!(fill_impl::<false>(&set, &p, q0, q1), (lo, hi));
+            assert_eq!(bits(&portable), bits(&want), "round {round}, portable");
             let touched = |v: &[f32]| v.iter().position(|&h| h != 0.0);
             if let Some(first) = touched(&want[..n])
                 .into_iter()
