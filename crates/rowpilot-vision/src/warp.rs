@@ -188,6 +188,22 @@ mod avx2 {
             && src.height() >= 2
     }
 
+    /// What the first stage of the row loop hands the second for eight pixels.
+    #[derive(Clone, Copy)]
+    struct Stage {
+        fx: __m256i,
+        fy: __m256i,
+        inner: __m256i,
+        valid: __m256i,
+        /// Gather masks and offsets of pixels 0, 1, 4, 5 (`a`) and 2, 3, 6, 7 (`b`).
+        m_a: __m256i,
+        m_b: __m256i,
+        o_a: __m128i,
+        o_b: __m128i,
+        /// All eight outside the source: black.
+        skip: bool,
+    }
+
     /// All rows, eight output pixels per step.
     ///
     /// # Safety
@@ -239,6 +255,19 @@ mod avx2 {
             13, 14, -1, -1, -1, -1,
         );
         let join = _mm256_setr_epi32(0, 1, 2, 4, 5, 6, 3, 7);
+        // Eight-pixel groups per block of the two-stage loop below.
+        const G: usize = 8;
+        let idle = Stage {
+            fx: zero,
+            fy: zero,
+            inner: zero,
+            valid: zero,
+            m_a: zero,
+            m_b: zero,
+            o_a: _mm_setzero_si128(),
+            o_b: _mm_setzero_si128(),
+            skip: true,
+        };
         let row_len = out_w * 3;
         for (y, orow) in out.chunks_exact_mut(row_len).enumerate() {
             let row = map.row(y);
@@ -249,127 +278,172 @@ mod avx2 {
             );
             let mut x = 0;
             while x + 8 <= out_w {
-                // Source positions of pixels x..x+8 in 1/32 px, as `source_fixed` computes them.
-                let xs = _mm256_add_ps(_mm256_set1_ps(x as f32), lanes);
-                let w = _mm256_add_ps(_mm256_mul_ps(m6, xs), r2);
-                // At infinity the position becomes NaN, which converts to i32::MIN: outside below.
-                let finite = _mm256_cmp_ps::<_CMP_GT_OQ>(_mm256_and_ps(w, abs_mask), min_w);
-                let inv = _mm256_blendv_ps(nan, _mm256_div_ps(one_ps, w), finite);
-                // Round to nearest even; out of range and NaN become i32::MIN.
-                let u = _mm256_cvtps_epi32(_mm256_mul_ps(
-                    _mm256_add_ps(_mm256_mul_ps(m0, xs), r0),
-                    inv,
-                ));
-                let v = _mm256_cvtps_epi32(_mm256_mul_ps(
-                    _mm256_add_ps(_mm256_mul_ps(m3, xs), r1),
-                    inv,
-                ));
-                // Valid: 0 <= u <= 32 (w - 1), 0 <= v <= 32 (h - 1).
-                let neg = _mm256_or_si256(_mm256_cmpgt_epi32(zero, u), _mm256_cmpgt_epi32(zero, v));
-                let big =
-                    _mm256_or_si256(_mm256_cmpgt_epi32(u, u_max), _mm256_cmpgt_epi32(v, v_max));
-                let valid = _mm256_andnot_si256(_mm256_or_si256(neg, big), _mm256_set1_epi32(-1));
-                let x0 = _mm256_srai_epi32::<BITS>(u);
-                let y0 = _mm256_srai_epi32::<BITS>(v);
-                let edge =
-                    _mm256_or_si256(_mm256_cmpgt_epi32(x0, x_in), _mm256_cmpgt_epi32(y0, y_in));
-                let inner = _mm256_andnot_si256(edge, valid);
-                if _mm256_testz_si256(valid, valid) != 0 {
-                    // All eight outside the source (half of a typical bird's-eye view): black.
-                    orow[x * 3..x * 3 + 24].fill(0);
-                    x += 8;
-                    continue;
-                }
-                let fx = _mm256_and_si256(u, frac);
-                let fy = _mm256_and_si256(v, frac);
-                // Byte offset y0 · stride + 3 x0 as one 16-bit multiply-add (`fits`: both < 2^15).
-                let off = _mm256_madd_epi16(
-                    _mm256_blend_epi16::<0b1010_1010>(x0, _mm256_slli_epi32::<16>(y0)),
-                    offset_k,
-                );
-                // SAFETY (the gathers below): lanes outside `inner` are not loaded; inner lanes read 8 bytes
-                // at pixels (x0, y0) and (x0, y0 + 1) with x0 <= w - 3, y0 + 1 <= h - 1, i.e. bytes up to
-                // 3 x0 + 7 <= 3 w - 2 of rows y0 and y0 + 1, which are in the view's slice. The base offset
-                // `stride` is inside the slice too (h >= 2).
-                // Each 8-byte load at pixel (x0, y) holds both neighbours (x0, y) and (x0 + 1, y). The gathers
-                // take pixels 0, 1, 4, 5 and 2, 3, 6, 7 so that the byte shuffles below leave pixel i in lane i.
-                let off = _mm256_permutevar8x32_epi32(off, order);
-                let mo = _mm256_permutevar8x32_epi32(inner, order);
-                let (m_a, m_b) = (
-                    _mm256_cvtepi32_epi64(_mm256_castsi256_si128(mo)),
-                    _mm256_cvtepi32_epi64(_mm256_extracti128_si256::<1>(mo)),
-                );
-                let (o_a, o_b) = (
-                    _mm256_castsi256_si128(off),
-                    _mm256_extracti128_si256::<1>(off),
-                );
-                let (ta, tb, ba, bb) = unsafe {
-                    let at = |extra: usize| base.add(extra) as *const i64;
-                    let below = at(stride as usize);
-                    (
-                        _mm256_mask_i32gather_epi64::<1>(zero, at(0), o_a, m_a),
-                        _mm256_mask_i32gather_epi64::<1>(zero, at(0), o_b, m_b),
-                        _mm256_mask_i32gather_epi64::<1>(zero, below, o_a, m_a),
-                        _mm256_mask_i32gather_epi64::<1>(zero, below, o_b, m_b),
-                    )
-                };
-                // Horizontal blend of each row, l (32 − fx) + r fx <= 8160, as unsigned-by-signed byte
-                // multiply-adds: bytes (l, r) of R, G, B per pixel against (32 − fx, fx).
-                let xw = _mm256_or_si256(_mm256_sub_epi32(one, fx), _mm256_slli_epi32::<8>(fx));
-                let (wa, wb) = (_mm256_shuffle_epi8(xw, xw_a), _mm256_shuffle_epi8(xw, xw_b));
-                let ha = _mm256_maddubs_epi16(_mm256_shuffle_epi8(ta, lr), wa);
-                let hb = _mm256_maddubs_epi16(_mm256_shuffle_epi8(tb, lr), wb);
-                let va = _mm256_maddubs_epi16(_mm256_shuffle_epi8(ba, lr), wa);
-                let vb = _mm256_maddubs_epi16(_mm256_shuffle_epi8(bb, lr), wb);
-                // Vertical blend: (top, bottom) pairs against (32 − fy, fy) in 32 bits, per pixel R, G, B, 0.
-                let yw = _mm256_or_si256(_mm256_sub_epi32(one, fy), _mm256_slli_epi32::<16>(fy));
-                let round = |t: __m256i, b: __m256i, w: __m256i| {
-                    _mm256_srli_epi32::<{ 2 * BITS }>(_mm256_add_epi32(
-                        _mm256_madd_epi16(_mm256_unpacklo_epi16(t, b), w),
-                        half,
-                    ))
-                };
-                let round_hi = |t: __m256i, b: __m256i, w: __m256i| {
-                    _mm256_srli_epi32::<{ 2 * BITS }>(_mm256_add_epi32(
-                        _mm256_madd_epi16(_mm256_unpackhi_epi16(t, b), w),
-                        half,
-                    ))
-                };
-                // Pixels 0 | 4, 1 | 5 (from a) and 2 | 6, 3 | 7 (from b) in the two 128-bit halves.
-                let d0 = round(ha, va, _mm256_shuffle_epi32::<0x00>(yw));
-                let d1 = round_hi(ha, va, _mm256_shuffle_epi32::<0x55>(yw));
-                let d2 = round(hb, vb, _mm256_shuffle_epi32::<0xAA>(yw));
-                let d3 = round_hi(hb, vb, _mm256_shuffle_epi32::<0xFF>(yw));
-                // Packed back to one byte each: pixel i's R, G, B, 0 in lane i.
-                let px =
-                    _mm256_packus_epi16(_mm256_packus_epi32(d0, d1), _mm256_packus_epi32(d2, d3));
-                let packed = _mm256_permutevar8x32_epi32(_mm256_shuffle_epi8(px, pack), join);
-                let dst = &mut orow[x * 3..];
-                if dst.len() >= 32 {
-                    // SAFETY: 32 bytes are in `dst`; the 8 past this chunk's 24 are rewritten by the next chunk.
-                    unsafe { _mm256_storeu_si256(dst.as_mut_ptr() as *mut __m256i, packed) };
-                } else {
-                    let mut tmp = [0u8; 32];
-                    // SAFETY: `tmp` holds 32 bytes.
-                    unsafe { _mm256_storeu_si256(tmp.as_mut_ptr() as *mut __m256i, packed) };
-                    dst[..24].copy_from_slice(&tmp[..24]);
-                }
-                // Valid lanes at the last column or row: the scalar path.
-                let mut fix =
-                    _mm256_movemask_ps(_mm256_castsi256_ps(_mm256_andnot_si256(inner, valid)))
-                        as u32;
-                while fix != 0 {
-                    let j = fix.trailing_zeros() as usize;
-                    fix &= fix - 1;
-                    pixel_scalar(
-                        src,
-                        map,
-                        &row,
-                        x + j,
-                        &mut orow[(x + j) * 3..(x + j) * 3 + 3],
+                let groups = ((out_w - x) / 8).min(G);
+                // Stage 1: the positions, weights and gather offsets of `groups` × 8 pixels (no loads), so
+                // that the gathers of stage 2 need not wait on the division chain of their own pixels.
+                let mut st = [idle; G];
+                let x_block = x;
+                for g in 0..groups {
+                    let x = x_block + 8 * g;
+                    // Source positions of pixels x..x+8 in 1/32 px, as `source_fixed` computes them.
+                    let xs = _mm256_add_ps(_mm256_set1_ps(x as f32), lanes);
+                    let w = _mm256_add_ps(_mm256_mul_ps(m6, xs), r2);
+                    // At infinity the position becomes NaN, which converts to i32::MIN: outside below.
+                    let finite = _mm256_cmp_ps::<_CMP_GT_OQ>(_mm256_and_ps(w, abs_mask), min_w);
+                    let inv = _mm256_blendv_ps(nan, _mm256_div_ps(one_ps, w), finite);
+                    // Round to nearest even; out of range and NaN become i32::MIN.
+                    let u = _mm256_cvtps_epi32(_mm256_mul_ps(
+                        _mm256_add_ps(_mm256_mul_ps(m0, xs), r0),
+                        inv,
+                    ));
+                    let v = _mm256_cvtps_epi32(_mm256_mul_ps(
+                        _mm256_add_ps(_mm256_mul_ps(m3, xs), r1),
+                        inv,
+                    ));
+                    // Valid: 0 <= u <= 32 (w - 1), 0 <= v <= 32 (h - 1).
+                    let neg =
+                        _mm256_or_si256(_mm256_cmpgt_epi32(zero, u), _mm256_cmpgt_epi32(zero, v));
+                    let big =
+                        _mm256_or_si256(_mm256_cmpgt_epi32(u, u_max), _mm256_cmpgt_epi32(v, v_max));
+                    let valid =
+                        _mm256_andnot_si256(_mm256_or_si256(neg, big), _mm256_set1_epi32(-1));
+                    let x0 = _mm256_srai_epi32::<BITS>(u);
+                    let y0 = _mm256_srai_epi32::<BITS>(v);
+                    let edge =
+                        _mm256_or_si256(_mm256_cmpgt_epi32(x0, x_in), _mm256_cmpgt_epi32(y0, y_in));
+                    let inner = _mm256_andnot_si256(edge, valid);
+                    if _mm256_testz_si256(valid, valid) != 0 {
+                        // All eight outside the source (half of a typical bird's-eye view): black below.
+                        st[g].skip = true;
+                        continue;
+                    }
+                    let fx = _mm256_and_si256(u, frac);
+                    let fy = _mm256_and_si256(v, frac);
+                    // Byte offset y0 · stride + 3 x0 as one 16-bit multiply-add (`fits`: both < 2^15).
+                    let off = _mm256_madd_epi16(
+                        _mm256_blend_epi16::<0b1010_1010>(x0, _mm256_slli_epi32::<16>(y0)),
+                        offset_k,
                     );
+                    // SAFETY (the gathers below): lanes outside `inner` are not loaded; inner lanes read 8 bytes
+                    // at pixels (x0, y0) and (x0, y0 + 1) with x0 <= w - 3, y0 + 1 <= h - 1, i.e. bytes up to
+                    // 3 x0 + 7 <= 3 w - 2 of rows y0 and y0 + 1, which are in the view's slice. The base offset
+                    // `stride` is inside the slice too (h >= 2).
+                    // Each 8-byte load at pixel (x0, y) holds both neighbours (x0, y) and (x0 + 1, y). The gathers
+                    // take pixels 0, 1, 4, 5 and 2, 3, 6, 7 so that the byte shuffles below leave pixel i in lane i.
+                    let off = _mm256_permutevar8x32_epi32(off, order);
+                    let mo = _mm256_permutevar8x32_epi32(inner, order);
+                    let (m_a, m_b) = (
+                        _mm256_cvtepi32_epi64(_mm256_castsi256_si128(mo)),
+                        _mm256_cvtepi32_epi64(_mm256_extracti128_si256::<1>(mo)),
+                    );
+                    let (o_a, o_b) = (
+                        _mm256_castsi256_si128(off),
+                        _mm256_extracti128_si256::<1>(off),
+                    );
+                    st[g] = Stage {
+                        fx,
+                        fy,
+                        inner,
+                        valid,
+                        m_a,
+                        m_b,
+                        o_a,
+                        o_b,
+                        skip: false,
+                    };
                 }
-                x += 8;
+                // Stage 2: loads, blends and stores, in pixel order.
+                for (
+                    g,
+                    &Stage {
+                        fx,
+                        fy,
+                        inner,
+                        valid,
+                        m_a,
+                        m_b,
+                        o_a,
+                        o_b,
+                        skip,
+                    },
+                ) in st.iter().enumerate().take(groups)
+                {
+                    let x = x_block + 8 * g;
+                    if skip {
+                        orow[x * 3..x * 3 + 24].fill(0);
+                        continue;
+                    }
+                    let (ta, tb, ba, bb) = unsafe {
+                        let at = |extra: usize| base.add(extra) as *const i64;
+                        let below = at(stride as usize);
+                        (
+                            _mm256_mask_i32gather_epi64::<1>(zero, at(0), o_a, m_a),
+                            _mm256_mask_i32gather_epi64::<1>(zero, at(0), o_b, m_b),
+                            _mm256_mask_i32gather_epi64::<1>(zero, below, o_a, m_a),
+                            _mm256_mask_i32gather_epi64::<1>(zero, below, o_b, m_b),
+                        )
+                    };
+                    // Horizontal blend of each row, l (32 − fx) + r fx <= 8160, as unsigned-by-signed byte
+                    // multiply-adds: bytes (l, r) of R, G, B per pixel against (32 − fx, fx).
+                    let xw = _mm256_or_si256(_mm256_sub_epi32(one, fx), _mm256_slli_epi32::<8>(fx));
+                    let (wa, wb) = (_mm256_shuffle_epi8(xw, xw_a), _mm256_shuffle_epi8(xw, xw_b));
+                    let ha = _mm256_maddubs_epi16(_mm256_shuffle_epi8(ta, lr), wa);
+                    let hb = _mm256_maddubs_epi16(_mm256_shuffle_epi8(tb, lr), wb);
+                    let va = _mm256_maddubs_epi16(_mm256_shuffle_epi8(ba, lr), wa);
+                    let vb = _mm256_maddubs_epi16(_mm256_shuffle_epi8(bb, lr), wb);
+                    // Vertical blend: (top, bottom) pairs against (32 − fy, fy) in 32 bits, per pixel R, G, B, 0.
+                    let yw =
+                        _mm256_or_si256(_mm256_sub_epi32(one, fy), _mm256_slli_epi32::<16>(fy));
+                    let round = |t: __m256i, b: __m256i, w: __m256i| {
+                        _mm256_srli_epi32::<{ 2 * BITS }>(_mm256_add_epi32(
+                            _mm256_madd_epi16(_mm256_unpacklo_epi16(t, b), w),
+                            half,
+                        ))
+                    };
+                    let round_hi = |t: __m256i, b: __m256i, w: __m256i| {
+                        _mm256_srli_epi32::<{ 2 * BITS }>(_mm256_add_epi32(
+                            _mm256_madd_epi16(_mm256_unpackhi_epi16(t, b), w),
+                            half,
+                        ))
+                    };
+                    // Pixels 0 | 4, 1 | 5 (from a) and 2 | 6, 3 | 7 (from b) in the two 128-bit halves.
+                    let d0 = round(ha, va, _mm256_shuffle_epi32::<0x00>(yw));
+                    let d1 = round_hi(ha, va, _mm256_shuffle_epi32::<0x55>(yw));
+                    let d2 = round(hb, vb, _mm256_shuffle_epi32::<0xAA>(yw));
+                    let d3 = round_hi(hb, vb, _mm256_shuffle_epi32::<0xFF>(yw));
+                    // Packed back to one byte each: pixel i's R, G, B, 0 in lane i.
+                    let px = _mm256_packus_epi16(
+                        _mm256_packus_epi32(d0, d1),
+                        _mm256_packus_epi32(d2, d3),
+                    );
+                    let packed = _mm256_permutevar8x32_epi32(_mm256_shuffle_epi8(px, pack), join);
+                    let dst = &mut orow[x * 3..];
+                    if dst.len() >= 32 {
+                        // SAFETY: 32 bytes are in `dst`; the 8 past this chunk's 24 are rewritten by the next chunk.
+                        unsafe { _mm256_storeu_si256(dst.as_mut_ptr() as *mut __m256i, packed) };
+                    } else {
+                        let mut tmp = [0u8; 32];
+                        // SAFETY: `tmp` holds 32 bytes.
+                        unsafe { _mm256_storeu_si256(tmp.as_mut_ptr() as *mut __m256i, packed) };
+                        dst[..24].copy_from_slice(&tmp[..24]);
+                    }
+                    // Valid lanes at the last column or row: the scalar path.
+                    let mut fix =
+                        _mm256_movemask_ps(_mm256_castsi256_ps(_mm256_andnot_si256(inner, valid)))
+                            as u32;
+                    while fix != 0 {
+                        let j = fix.trailing_zeros() as usize;
+                        fix &= fix - 1;
+                        pixel_scalar(
+                            src,
+                            map,
+                            &row,
+                            x + j,
+                            &mut orow[(x + j) * 3..(x + j) * 3 + 3],
+                        );
+                    }
+                }
+                x += 8 * groups;
             }
             for xr in x..out_w {
                 pixel_scalar(src, map, &row, xr, &mut orow[xr * 3..xr * 3 + 3]);
