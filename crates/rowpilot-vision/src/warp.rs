@@ -283,7 +283,7 @@ mod avx2 {
                 // that the gathers of stage 2 need not wait on the division chain of their own pixels.
                 let mut st = [idle; G];
                 let x_block = x;
-                for g in 0..groups {
+                for (g, stage) in st.iter_mut().enumerate().take(groups) {
                     let x = x_block + 8 * g;
                     // Source positions of pixels x..x+8 in 1/32 px, as `source_fixed` computes them.
                     let xs = _mm256_add_ps(_mm256_set1_ps(x as f32), lanes);
@@ -314,7 +314,7 @@ mod avx2 {
                     let inner = _mm256_andnot_si256(edge, valid);
                     if _mm256_testz_si256(valid, valid) != 0 {
                         // All eight outside the source (half of a typical bird's-eye view): black below.
-                        st[g].skip = true;
+                        stage.skip = true;
                         continue;
                     }
                     let fx = _mm256_and_si256(u, frac);
@@ -340,7 +340,7 @@ mod avx2 {
                         _mm256_castsi256_si128(off),
                         _mm256_extracti128_si256::<1>(off),
                     );
-                    st[g] = Stage {
+                    *stage = Stage {
                         fx,
                         fy,
                         inner,
