@@ -268,6 +268,7 @@ mod avx2 {
             o_b: _mm_setzero_si128(),
             skip: true,
         };
+        let flat = m[3] == 0.0 && m[6] == 0.0;
         let row_len = out_w * 3;
         for (y, orow) in out.chunks_exact_mut(row_len).enumerate() {
             let row = map.row(y);
@@ -276,6 +277,27 @@ mod avx2 {
                 _mm256_set1_ps(row[1]),
                 _mm256_set1_ps(row[2]),
             );
+            // A map whose w and v do not depend on x (m3 = m6 = 0: a camera without roll looking at the
+            // ground) has one reciprocal and one source row per output row: computed once here, exactly as
+            // every lane would compute it (±0 · x adds nothing). A row whose source row is outside is black.
+            let flat_row = flat.then(|| {
+                let w = _mm256_add_ps(_mm256_mul_ps(m6, lanes), r2);
+                let finite = _mm256_cmp_ps::<_CMP_GT_OQ>(_mm256_and_ps(w, abs_mask), min_w);
+                let inv = _mm256_blendv_ps(nan, _mm256_div_ps(one_ps, w), finite);
+                let v = _mm256_cvtps_epi32(_mm256_mul_ps(
+                    _mm256_add_ps(_mm256_mul_ps(m3, lanes), r1),
+                    inv,
+                ));
+                (inv, v)
+            });
+            if let Some((_, v)) = flat_row {
+                let out_v =
+                    _mm256_or_si256(_mm256_cmpgt_epi32(zero, v), _mm256_cmpgt_epi32(v, v_max));
+                if _mm256_testz_si256(out_v, out_v) == 0 {
+                    orow.fill(0);
+                    continue;
+                }
+            }
             let mut x = 0;
             while x + 8 <= out_w {
                 let groups = ((out_w - x) / 8).min(G);
@@ -287,17 +309,25 @@ mod avx2 {
                     let x = x_block + 8 * g;
                     // Source positions of pixels x..x+8 in 1/32 px, as `source_fixed` computes them.
                     let xs = _mm256_add_ps(_mm256_set1_ps(x as f32), lanes);
-                    let w = _mm256_add_ps(_mm256_mul_ps(m6, xs), r2);
-                    // At infinity the position becomes NaN, which converts to i32::MIN: outside below.
-                    let finite = _mm256_cmp_ps::<_CMP_GT_OQ>(_mm256_and_ps(w, abs_mask), min_w);
-                    let inv = _mm256_blendv_ps(nan, _mm256_div_ps(one_ps, w), finite);
-                    // Round to nearest even; out of range and NaN become i32::MIN.
+                    let (inv, v) = match flat_row {
+                        Some(iv) => iv,
+                        None => {
+                            let w = _mm256_add_ps(_mm256_mul_ps(m6, xs), r2);
+                            // At infinity the position becomes NaN, which converts to i32::MIN: outside
+                            // below.
+                            let finite =
+                                _mm256_cmp_ps::<_CMP_GT_OQ>(_mm256_and_ps(w, abs_mask), min_w);
+                            let inv = _mm256_blendv_ps(nan, _mm256_div_ps(one_ps, w), finite);
+                            // Round to nearest even; out of range and NaN become i32::MIN.
+                            let v = _mm256_cvtps_epi32(_mm256_mul_ps(
+                                _mm256_add_ps(_mm256_mul_ps(m3, xs), r1),
+                                inv,
+                            ));
+                            (inv, v)
+                        }
+                    };
                     let u = _mm256_cvtps_epi32(_mm256_mul_ps(
                         _mm256_add_ps(_mm256_mul_ps(m0, xs), r0),
-                        inv,
-                    ));
-                    let v = _mm256_cvtps_epi32(_mm256_mul_ps(
-                        _mm256_add_ps(_mm256_mul_ps(m3, xs), r1),
                         inv,
                     ));
                     // Valid: 0 <= u <= 32 (w - 1), 0 <= v <= 32 (h - 1).
@@ -495,7 +525,8 @@ mod tests {
     }
 
     /// Random source images (with padded strides) and random homographies near a bird's-eye map, including
-    /// ones that reach past every edge: the dispatched (AVX2 when available) warp equals the scalar path bit
+    /// ones that reach past every edge and flat ones (w and the source row constant along an output row):
+    /// the dispatched (AVX2 when available) warp equals the scalar path bit
     /// for bit, and matches a float reference within one grey level.
     #[test]
     fn dispatched_warp_equals_scalar_path() {
@@ -512,7 +543,7 @@ mod tests {
             let data: Vec<u8> = (0..stride * h).map(|_| (rnd() * 256.0) as u8).collect();
             let v = RgbView::new(&data, w, h, stride).unwrap();
             let (ow, oh) = (1 + (rnd() * 50.0) as usize, 1 + (rnd() * 30.0) as usize);
-            let hm = Homography(Matrix3::new(
+            let mut hm = Homography(Matrix3::new(
                 0.5 + rnd(),
                 rnd() - 0.5,
                 rnd() * w as f64 * 0.6 - 0.2 * w as f64,
@@ -523,6 +554,14 @@ mod tests {
                 (rnd() - 0.5) * 0.02,
                 1.0,
             ));
+            // Every other map is flat (source row and w independent of x: the AVX2 path's per-row
+            // shortcut), some with −0 entries; their output rows also run above and below the source.
+            if case % 2 == 1 {
+                let zero = if case % 4 == 3 { -0.0 } else { 0.0 };
+                hm.0[(1, 0)] = zero;
+                hm.0[(2, 0)] = zero;
+                hm.0[(1, 1)] *= 1.0 + case as f64 / 20.0;
+            }
             let mut out = Vec::new();
             warp_rgb(v, &hm, ow, oh, &mut out);
             assert_eq!(
