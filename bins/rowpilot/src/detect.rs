@@ -23,10 +23,10 @@ pub struct DetectArgs {
     /// Detector configuration (TOML, keys of the detector's configuration; default: built in).
     #[arg(long)]
     pub config: Option<PathBuf>,
-    /// Also write <stem>.png with the rows drawn.
+    /// Also write STEM.png with the rows drawn.
     #[arg(long)]
     pub overlay: bool,
-    /// Also write <stem>.mosaic.png: input, masks and the detection side by side (thesis Fig. 5.13).
+    /// Also write STEM.mosaic.png: input, masks and the detection side by side (thesis Fig. 5.13).
     #[arg(long)]
     pub mosaic: bool,
 }

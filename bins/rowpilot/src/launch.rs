@@ -195,7 +195,7 @@ pub struct RobotArgs {
     /// Camera frame rate (Hz).
     #[arg(long, default_value_t = 30.0)]
     pub rate: f64,
-    /// Bus namespace (default: robot-<pid>).
+    /// Bus namespace (default: robot-PID, the process id).
     #[arg(long)]
     pub ns: Option<String>,
     /// Dead-man: stop the wheels when the operator's safety heartbeat is older than this (s).

@@ -26,7 +26,7 @@ enum Command {
     /// Recordings: inspect and record MCAP files.
     #[command(subcommand)]
     Log(LogCommand),
-    /// Detect crop rows in images; writes DIR/<stem>.json (and an overlay PNG with --overlay).
+    /// Detect crop rows in images; writes DIR/STEM.json (and an overlay PNG with --overlay).
     Detect(detect::DetectArgs),
     /// Build a reference hue-saturation histogram from seed clicks, a mask or the green pixels.
     Hist(hist::HistArgs),

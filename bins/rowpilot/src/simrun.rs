@@ -21,7 +21,7 @@ pub struct SimArgs {
     /// Forward speed while following (m/s); default from the configuration (0.3).
     #[arg(long)]
     pub speed: Option<f64>,
-    /// Output directory (default runs/<timestamp>/).
+    /// Output directory (default runs/TIMESTAMP/).
     #[arg(long)]
     pub out: Option<PathBuf>,
     /// Do not write run.mcap.

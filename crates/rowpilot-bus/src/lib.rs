@@ -3,7 +3,7 @@
 //! * [`Bus`] is one iceoryx2 node. It is generic over the service type: production uses shared memory between
 //!   processes ([`Ipc`]), unit tests an in-process transport ([`Local`]); the code is the same.
 //! * Every topic is a publish–subscribe service plus a same-named event service. Publishing notifies the event
-//!   service, so a subscriber sleeps in a [`WaitSet`](iceoryx2::prelude::WaitSet) instead of polling. The event
+//!   service, so a subscriber sleeps in a [`iceoryx2::prelude::WaitSet`] instead of polling. The event
 //!   service also reports peers: a publisher that appears, leaves cleanly, or dies (detected when the node loop
 //!   cleans up dead nodes after a missed deadline).
 //! * Images travel as `[u8]` slices with an [`ImageHeader`] user header. [`ImagePublisher::publish_with`] lends the

@@ -2,7 +2,7 @@
 //!
 //! Pure and deterministic (depends on rowpilot-core only; no I/O; no allocation per step).
 //!
-//! * [`line_error`]: d and θ from a row (3.15–3.17), undirected.
+//! * [`line_error`](fn@line_error): d and θ from a row (3.15–3.17), undirected.
 //! * [`row`]: the thesis's row controller ω_r = k1·u·(−k2·tanh(k3·d) − sin θ) (3.11) and Morro's (3.3).
 //! * [`turn`]: the headland turn (5.9) on the inner wheel.
 //! * [`end_of_row`]: d_r = d_a + d_b + d_c + d_d (5.7–5.8).

@@ -6,7 +6,7 @@
 //!   + 1 − cos θ (3.12) has V̇ = −k1·u·sin²θ ≤ 0 (3.13); [`RowController::lyapunov`] evaluates it.
 //! * [`MorroController`], the law (3.3) the thesis compares with: ω_r = −k1·u·d·sin θ/θ − k2·|u|·θ.
 //!
-//! Both take d and θ from [`crate::line_error`] and return ω_r (rad/s); non-finite input gives 0.
+//! Both take d and θ from [`crate::line_error`](fn@crate::line_error) and return ω_r (rad/s); non-finite input gives 0.
 
 use rowpilot_core::{Line2, Pose2};
 

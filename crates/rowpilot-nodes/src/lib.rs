@@ -2,7 +2,7 @@
 //!
 //! * [`nodes`]: vision, row filter, odometry and controller nodes as plain structs on wire messages (the
 //!   thesis's ROS graph, 5.7.1), the same code in one process or in several.
-//! * [`run`]: the whole system driving a simulated field in lock-step, scored against ground truth.
+//! * [`run`](fn@run): the whole system driving a simulated field in lock-step, scored against ground truth.
 //! * [`replay`]: record == replay on a recording's frames and odometry.
 //! * [`bus_nodes`]: the same nodes as separate processes over iceoryx2, led by the simulator node.
 //! * [`experiments`]: the thesis's chapter-6 experiments and the paper's comparison, reproduced.
