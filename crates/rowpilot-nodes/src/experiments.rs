@@ -823,11 +823,10 @@ fn exp_8_3(quick: bool) -> Result<Experiment, RunError> {
          simulator and the rows found as the darker areas by an inverse adaptive mean threshold with a very \
          large box (8.1), then Method 1 or 2; a whole run with Method 2 and the Kalman filter succeeded \
          (Fig. 8.7). Here the same evidence (on cells: grey mean below the mean of a box of 0.3 × the shorter \
-         side by more than C_o = 10 grey levels) feeds Method 2 and our vanishing-point detector. Method 2's \
-         Hough needs long straight segments, so bare soil gives it nothing and the end of the row is found. Our \
-         detector with dark-row evidence follows the furrows but finds a comb in the soil texture beyond the \
-         row's end, so it does not stop there (a known limitation: it needs a row-contrast test for this \
-         evidence). The last row: the renderer still draws the 3 mm seedlings as 1–2 px specks, and our ExG \
+         side by more than C_o grey levels: 10 for Method 2, 14 for ours) feeds Method 2 and our \
+         vanishing-point detector. Method 2's Hough needs long straight segments, so bare soil gives it \
+         nothing and the end of the row is found. Our detector needs the larger C_o: with 10 the soil texture \
+         beyond a row's end still gave dark cells in a comb and it drove on past the end. The last row: the renderer still draws the 3 mm seedlings as 1–2 px specks, and our ExG \
          detector sees them. The thesis warns that direct sunlight may make the furrows no darker than the \
          ridges: that is not modelled (the preset is overcast)."
             .into(),

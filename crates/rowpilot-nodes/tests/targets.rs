@@ -15,15 +15,20 @@ use rowpilot_sim::FieldSpec;
 
 fn check(preset: &str, robot: &str, seed: u64) {
     let field = FieldSpec::preset(preset).unwrap();
+    check_with(preset, robot, seed, VisionConfig::for_field(&field), 0.5);
+}
+
+fn check_with(preset: &str, robot: &str, seed: u64, vision: VisionConfig, speed_mps: f64) {
+    let field = FieldSpec::preset(preset).unwrap();
     let mut config = RunConfig {
         robot: robot.into(),
         field_name: preset.into(),
-        vision: VisionConfig::for_field(&field),
+        vision,
         field,
         seed,
         ..Default::default()
     };
-    config.nav.speed_mps = 0.5;
+    config.nav.speed_mps = speed_mps;
     let r = run(&config, &mut |_, _| {}, &|| false).unwrap();
     let (lat_cm, head_deg) = (100.0 * r.lateral_rms_m, r.heading_rms_rad.to_degrees());
     eprintln!(
@@ -104,4 +109,16 @@ fn curved() {
 fn furrows() {
     check("furrows", "dogmatix", 4);
     check("furrows", "asterix", 4);
+}
+
+/// Thesis 8.3 with our detector on the dark-row evidence (8.1) instead of the seedlings' ExG, at the
+/// configuration's 0.3 m/s: the robot must stop at each row's end although the bare soil beyond has texture.
+/// Seed 1 is the run that drove on past the first row's end with C_o = 10 (1 of 3 rows).
+#[test]
+fn furrows_on_dark_rows() {
+    let field = FieldSpec::preset("furrows").unwrap();
+    let mut vision = VisionConfig::for_field(&field);
+    vision.vp.evidence = rowpilot_vision::plants::Evidence::DarkRows;
+    check_with("furrows", "asterix", 1, vision.clone(), 0.3);
+    check_with("furrows", "dogmatix", 2, vision, 0.3);
 }

@@ -124,7 +124,12 @@ pub struct VpConfig {
     pub evidence: crate::plants::Evidence,
     /// Dark rows: the box of the adaptive mean, as a fraction of the shorter side.
     pub dark_kernel_frac: f64,
-    /// Dark rows: C_o of (8.1), grey levels a cell must be darker than its surroundings by.
+    /// Dark rows: C_o of (8.1), grey levels a cell must be darker than its surroundings by. 14, measured on
+    /// the `furrows` field (thesis 8.3; `dark_offset` in `[vision.vp]`): with C_o = 10 the soil texture beyond
+    /// a row's end still passed as dark cells and formed a comb, so the robot drove on past the end (Asterix,
+    /// seed 1: 1 of 3 rows); 12 failed 2 of 6 runs (seeds 1–3, both robots), 13–15 completed all of them and
+    /// 16 lost the middle row once. (Method 1 and 2's Hough needs long segments, which texture does not give:
+    /// their C_o stays 10.)
     pub dark_offset: f64,
 }
 
@@ -187,7 +192,7 @@ impl Default for VpConfig {
             coarse_bin_factor: 2,
             evidence: crate::plants::Evidence::Exg,
             dark_kernel_frac: 0.3,
-            dark_offset: 10.0,
+            dark_offset: 14.0,
         }
     }
 }
