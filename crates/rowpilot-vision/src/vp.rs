@@ -575,8 +575,8 @@ fn fill_impl<const AVX: bool>(
 
 /// Adds cells to the intercept histogram (`h0` and `h1` taken in turn, starting with `h0` if `parity` is 0):
 /// cell i lands at b = x_i·a + b0 (0 ≤ b < len − 1, which the caller has checked) split linearly between
-/// bins ⌊b⌋ and ⌊b⌋ + 1 with weight w_i·far. The positions and weights are computed eight at a time, then
-/// added one by one in cell order (the sums are those of a loop over cells).
+/// bins ⌊b⌋ and ⌊b⌋ + 1 with weight w_i·far. With `AVX` the positions and weights are computed eight at a
+/// time, then added one by one in cell order (the sums are those of the plain loop over cells).
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
 fn splat_impl<const AVX: bool>(
@@ -600,12 +600,13 @@ fn splat_impl<const AVX: bool>(
     };
     let n = xs.len().min(ws.len());
     let (xs, ws) = (&xs[..n], &ws[..n]);
-    let (mut idx, mut lo, mut up) = ([0i32; 8], [0.0f32; 8], [0.0f32; 8]);
+    #[cfg_attr(not(target_arch = "x86_64"), allow(unused_mut))]
     let mut k = 0;
-    for (x8, w8) in xs.chunks_exact(8).zip(ws.chunks_exact(8)) {
-        #[cfg(target_arch = "x86_64")]
-        if AVX {
-            use std::arch::x86_64::*;
+    #[cfg(target_arch = "x86_64")]
+    if AVX {
+        use std::arch::x86_64::*;
+        let (mut idx, mut lo, mut up) = ([0i32; 8], [0.0f32; 8], [0.0f32; 8]);
+        for (x8, w8) in xs.chunks_exact(8).zip(ws.chunks_exact(8)) {
             // SAFETY: AVX is only true inside an AVX2 function (`fill`), and every load and store is of
             // eight f32 / i32 from or into an array or chunk of eight. The truncating conversion equals
             // `as i32` for 0 <= b < 2^31, which the caller's trimming guarantees (an out-of-range value
@@ -629,22 +630,9 @@ fn splat_impl<const AVX: bool>(
                 add(k + l, idx[l] as usize, lo[l], up[l]);
             }
             k += 8;
-            continue;
         }
-        for l in 0..8 {
-            let b = x8[l] * a + b0;
-            let i = b as i32;
-            let f = b - i as f32;
-            let wt = w8[l] * far;
-            idx[l] = i;
-            lo[l] = wt * (1.0 - f);
-            up[l] = wt * f;
-        }
-        for l in 0..8 {
-            add(k + l, idx[l] as usize, lo[l], up[l]);
-        }
-        k += 8;
     }
+    // The portable path, and the AVX2 path's last cells: the same operations one cell at a time.
     for l in k..n {
         let b = xs[l] * a + b0;
         let i = b as i32;
