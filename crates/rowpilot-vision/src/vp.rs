@@ -376,24 +376,31 @@ fn strongest_impl(
         let h = &hist[lo..hi];
         let (mut re8, mut im8) = ([0.0f32; 8], [0.0f32; 8]);
         let (hc, cc, sc) = (h.chunks_exact(8), c.chunks_exact(8), sn.chunks_exact(8));
-        let (hr, cr, sr) = (hc.remainder(), cc.remainder(), sc.remainder());
         for ((h8, c8), s8) in hc.zip(cc).zip(sc) {
             for l in 0..8 {
                 re8[l] += h8[l] * c8[l];
                 im8[l] += h8[l] * s8[l];
             }
         }
-        let (mut re, mut im) = (re8.iter().sum::<f32>(), im8.iter().sum::<f32>());
-        for i in 0..hr.len() {
-            re += hr[i] * cr[i];
-            im += hr[i] * sr[i];
-        }
+        let (re, im) = lane_total(re8, im8, h, c, sn);
         let z2 = re * re + im * im;
         if z2 > best.0 {
             best = (z2, k, re, im);
         }
     }
     (best.0.sqrt(), best.1, best.3.atan2(best.2))
+}
+
+/// Re and Im of one spacing's sum from its eight lane sums (added in lane order) and the bins past the last
+/// whole chunk of eight.
+#[inline(always)]
+fn lane_total(re8: [f32; 8], im8: [f32; 8], h: &[f32], c: &[f32], sn: &[f32]) -> (f32, f32) {
+    let (mut re, mut im) = (re8.iter().sum::<f32>(), im8.iter().sum::<f32>());
+    for i in h.len() / 8 * 8..h.len() {
+        re += h[i] * c[i];
+        im += h[i] * sn[i];
+    }
+    (re, im)
 }
 
 /// [`strongest_impl`] with four spacings at a time: each load of the histogram serves four spacings and
@@ -421,12 +428,8 @@ unsafe fn strongest_avx2(
     let chunks = h.len() / 8;
     let mut best = (0.0f32, 0usize, 0.0f32, 0.0f32);
     let mut keep = |k: usize, re8: [f32; 8], im8: [f32; 8]| {
-        let (mut re, mut im) = (re8.iter().sum::<f32>(), im8.iter().sum::<f32>());
         let (c, sn) = (&cos[k * n + lo..k * n + hi], &sin[k * n + lo..k * n + hi]);
-        for i in 8 * chunks..h.len() {
-            re += h[i] * c[i];
-            im += h[i] * sn[i];
-        }
+        let (re, im) = lane_total(re8, im8, h, c, sn);
         let z2 = re * re + im * im;
         if z2 > best.0 {
             best = (z2, k, re, im);
