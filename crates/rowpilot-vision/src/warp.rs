@@ -277,7 +277,7 @@ mod avx2 {
                 _mm256_set1_ps(row[1]),
                 _mm256_set1_ps(row[2]),
             );
-            // A map whose w and v do not depend on x (m3 = m6 = 0: a camera without roll looking at the
+            // A map whose w and v do not depend on x (m3 = m6 = 0: a camera without roll or yaw over the
             // ground) has one reciprocal and one source row per output row: computed once here, exactly as
             // every lane would compute it (±0 · x adds nothing). A row whose source row is outside is black.
             let flat_row = flat.then(|| {
