@@ -189,8 +189,6 @@ impl ExgGrid {
     }
 }
 
-/// Sums `f(pixel)` over each `cell × cell` block of `img` into `out` (row-major, `gw` cells across; the right
-/// and bottom remainders are ignored).
 /// [`cell_sums`] of ExG, row by row: the ExG values of a cell's rows added per column (a loop the compiler
 /// vectorises), then those column sums per cell. Same numbers as `cell_sums(.., exg)`.
 fn exg_cell_sums(
@@ -243,6 +241,8 @@ fn exg_cell_sums_impl(
     }
 }
 
+/// Sums `f(pixel)` over each `cell × cell` block of `img` into `out` (row-major, `gw` cells across; the right
+/// and bottom remainders are ignored).
 fn cell_sums(
     img: RgbView<'_>,
     cell: usize,
