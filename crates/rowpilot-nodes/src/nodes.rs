@@ -71,6 +71,9 @@ pub struct VisionConfig {
     /// Our detector searches the vanishing point on the calibrated camera's horizon (flat ground) instead
     /// of over the whole image plane (`VpDetector::set_horizon`).
     pub horizon: bool,
+    /// Our detector's centre row is the row nearest the robot on the ground (through the calibrated camera,
+    /// `VpDetector::set_ground`) instead of the row crossing the bottom image row nearest the image centre.
+    pub center_on_ground: bool,
     /// The reference hue–saturation histogram file (`rowpilot hist`) for `evidence = "histogram"`, relative to
     /// the configuration file. The loader reads it into [`VisionConfig::histogram_data`].
     pub histogram: Option<std::path::PathBuf>,
@@ -89,6 +92,7 @@ impl Default for VisionConfig {
             min_row_length_m: None,
             row_spacing_m: None,
             horizon: true,
+            center_on_ground: true,
             histogram: None,
             histogram_data: None,
         }
@@ -149,6 +153,9 @@ impl VisionNode {
                 d.set_histogram(config.histogram_data.as_ref());
                 if config.horizon {
                     d.set_horizon(camera.horizon());
+                }
+                if config.center_on_ground {
+                    d.set_ground(camera.ground_homography().inverse().ok());
                 }
                 Detector::Ours(Box::new(d))
             }

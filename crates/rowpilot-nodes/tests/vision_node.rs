@@ -135,3 +135,26 @@ fn print_errors_against_visible_length() {
         }
     }
 }
+
+/// With a heading error the centre row is still the robot's own: the row nearest base_link on the ground
+/// (`center_on_ground`), not the one the bottom image row, a metre or so ahead, crosses nearest the image
+/// centre. On `furrows` (rows 15 cm apart) a robot on its row with a 5.7° heading error, as after a headland
+/// turn, sees the neighbouring row nearer the bottom centre: the image rule reports that row (15 cm off,
+/// both robots). Offsets here stay ≥ 3.5 cm from the midway point between two rows, where the choice is a
+/// toss-up for any rule.
+#[test]
+fn a_heading_error_does_not_swap_the_row_for_its_neighbour() {
+    let spec = FieldSpec::preset("furrows").unwrap();
+    for robot in ["dogmatix", "asterix"] {
+        let b = Bench::new(robot, "furrows", None);
+        for (dy, yaw) in [(0.0, 0.1), (0.0, -0.1), (0.04, -0.09), (-0.04, 0.09), (0.03, 0.08)] {
+            let (valid, lat, _, _) = b.see(Pose2::new(4.0, dy, yaw));
+            assert!(valid, "{robot}: no row at dy {dy}, yaw {yaw}");
+            assert!(
+                lat.abs() < 0.03,
+                "{robot} at dy {dy}, yaw {yaw}: lateral error {lat:+.3} m (the neighbour is {} m away)",
+                spec.row_spacing_m
+            );
+        }
+    }
+}

@@ -282,6 +282,8 @@ pub struct VpDetector {
     coarse_table: FourierTable,
     /// The known horizon `a·x + b·y + c = 0` of a calibrated camera (see [`VpDetector::set_horizon`]).
     horizon: Option<[f64; 3]>,
+    /// Image → ground homography of a calibrated camera (see [`VpDetector::set_ground`]).
+    ground: Option<crate::geometry::Homography>,
     extent: Vec<f32>,
     /// Coarse grid scores and the start points of the refinement (score, ψ, ln r).
     grid_scores: Vec<f32>,
@@ -679,6 +681,17 @@ impl VpDetector {
         self.horizon = horizon.filter(|l| l.iter().all(|v| v.is_finite()) && l[1].abs() > 1e-6);
     }
 
+    /// The image → ground (`base_link`, z = 0) homography of a calibrated camera
+    /// ([`crate::geometry::PinholeCamera::ground_homography`] inverted, in the pixels of the images to come).
+    /// With it the centre row is the row nearest the robot on the ground (smallest distance of its ground
+    /// line from `base_link`'s origin) instead of the row crossing the bottom image row nearest the image
+    /// centre: with a heading error the bottom image row, a metre or so ahead, crosses a row beside the
+    /// robot's own, and with rows 15 cm apart a 5° error is enough to pick the neighbour. `None` (photos of an
+    /// unknown camera) keeps the image rule.
+    pub fn set_ground(&mut self, image_to_ground: Option<crate::geometry::Homography>) {
+        self.ground = image_to_ground.filter(|h| h.0.iter().all(|v| v.is_finite()));
+    }
+
     /// The plant mask of the last detection (cells above the threshold, before the top band is skipped).
     pub fn plant_mask(&self, out: &mut crate::image::GrayImage) {
         out.resize(self.grid.width, self.grid.height);
@@ -739,14 +752,21 @@ impl VpDetector {
         out.rows
             .extend(self.peaks.iter().map(|&(xb, _)| row_segment(&fr, vp, xb)));
 
-        // Centre row: eligible rows reach the bottom quarter; closest bottom crossing to the centre.
+        // Centre row: eligible rows reach the bottom quarter; closest bottom crossing to the centre, or with
+        // a calibrated camera the row nearest the robot on the ground.
         let xc = (fr.w - 1.0) / 2.0;
-        let center_xb = self
+        let eligible = self
             .peaks
             .iter()
             .map(|&(xb, _)| xb)
-            .filter(|&xb| lowest_y(&fr, vp, xb) >= 0.75 * fr.h - 1.0)
-            .min_by(|a, b| (a - xc).abs().total_cmp(&(b - xc).abs()));
+            .filter(|&xb| lowest_y(&fr, vp, xb) >= 0.75 * fr.h - 1.0);
+        let center_xb = match &self.ground {
+            Some(g) => eligible
+                .filter_map(|xb| Some((xb, ground_offset(g, &fr, vp, xb)?)))
+                .min_by(|a, b| a.1.total_cmp(&b.1))
+                .map(|(xb, _)| xb),
+            None => eligible.min_by(|a, b| (a - xc).abs().total_cmp(&(b - xc).abs())),
+        };
         out.center = center_xb.map(|xb0| {
             let xb = if self.config.center_median {
                 let xb = self.center_median(&fr, vp, xb0, spacing);
@@ -1380,6 +1400,17 @@ impl Frame {
 
 /// The cell side in pixels: the shorter image side over `cells_across`, rounded (a 640 × 480 frame gets 4 px
 /// cells like a 512 × 512 one, not 3).
+/// The distance on the ground (m) of `base_link`'s origin from the row through V and (xb, bottom), mapped with
+/// the image → ground homography `g` (two points of the row below V); `None` if a point does not map.
+fn ground_offset(g: &crate::geometry::Homography, fr: &Frame, vp: [f64; 2], xb: f64) -> Option<f64> {
+    let p1 = [xb, fr.bottom];
+    let p2 = [0.5 * (xb + vp[0]), 0.5 * (fr.bottom + vp[1])];
+    let (a, b) = (g.apply(p1)?, g.apply(p2)?);
+    let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
+    let len = dx.hypot(dy);
+    (len > 1e-9 && len.is_finite()).then(|| (dx * a[1] - dy * a[0]).abs() / len)
+}
+
 fn cell_size(w: usize, h: usize, cells_across: usize) -> usize {
     ((w.min(h) as f64 / cells_across.max(1) as f64).round() as usize).max(1)
 }
