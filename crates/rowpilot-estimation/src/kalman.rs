@@ -24,6 +24,13 @@
 //!   wrong. It is off by default: at the end of a row the camera sees only the neighbouring beds, and
 //!   re-initialising there steers the robot onto the wrong row (seen in the simulated field runs); the state
 //!   machine resets the filter whenever a new row is entered instead.
+//! * **A young estimate gives way.** After a reset the first measurement *is* the estimate, and at a row's
+//!   start that measurement can be wrong (the headland's texture in view, a row's stub): the gate then
+//!   rejects the right row for the whole row. So while the estimate is young (`young_updates` measurements
+//!   since the reset) `young_max_rejections` (10) rejections in a row re-initialise it. Measured on `furrows`
+//!   with the dark-row evidence and no spacing window: Dogmatix seed 8 followed the neighbouring furrow at
+//!   12 cm for two of its three rows without it, 0.73 cm with it (10 seeds × 2 robots, every other run
+//!   unchanged; the presets at 0.5 m/s, 4 seeds × 2 robots, unchanged).
 //! * **Health.** Exponentially weighted means of NIS and of the rejection rate, for the state machine.
 //!
 //! Everything is fixed-size (nalgebra static matrices): no allocation.
@@ -46,6 +53,11 @@ pub struct GateConfig {
     pub chi2: f64,
     /// Rejections in a row after which the filter re-initialises on the measurement (0 = never).
     pub max_consecutive_rejections: u32,
+    /// A young estimate — at most this many measurements since the last reset (150: 5 s of a 30 Hz camera) —
+    /// re-initialises after `young_max_rejections` rejections in a row, whatever `max_consecutive_rejections`.
+    pub young_updates: u32,
+    /// Rejections in a row after which a young estimate re-initialises (0 = never).
+    pub young_max_rejections: u32,
 }
 
 impl Default for GateConfig {
@@ -56,6 +68,8 @@ impl Default for GateConfig {
             sigma_angle_rad: 0.05,
             chi2: 13.8,
             max_consecutive_rejections: 0,
+            young_updates: 150,
+            young_max_rejections: 10,
         }
     }
 }
@@ -292,9 +306,13 @@ impl RowFilter {
             self.health.rejected += 1;
             self.health.consecutive_rejections += 1;
             self.note(nis, true);
-            if g.max_consecutive_rejections > 0
-                && self.health.consecutive_rejections >= g.max_consecutive_rejections
-            {
+            let young = self.health.accepted + self.health.rejected <= g.young_updates as u64;
+            let limit = if young && g.young_max_rejections > 0 {
+                g.young_max_rejections
+            } else {
+                g.max_consecutive_rejections
+            };
+            if limit > 0 && self.health.consecutive_rejections >= limit {
                 self.init(z, anchor);
                 upd.outcome = Outcome::Reinitialised;
             } else {
@@ -396,6 +414,7 @@ mod tests {
     fn persistent_disagreement_reinitialises_when_enabled() {
         let mut cfg = RowFilterConfig::default();
         cfg.gate.max_consecutive_rejections = 8;
+        cfg.gate.young_max_rejections = 0;
         let mut f = RowFilter::new(cfg);
         let a = Point2::new(0.0, 0.0);
         f.step(&Line2::new(0.0, 0.0, 0.0), a);
@@ -406,6 +425,31 @@ mod tests {
         assert!(outcomes[..7].iter().all(|o| *o == Outcome::Rejected));
         assert_eq!(outcomes[7], Outcome::Reinitialised);
         assert!((f.estimate().unwrap().point.y - 0.5).abs() < 1e-12);
+    }
+
+    #[test]
+    fn a_young_estimate_gives_way_an_old_one_does_not() {
+        let a = Point2::new(0.0, 0.0);
+        let steps = |f: &mut RowFilter, n: usize, y: f64| -> Vec<Outcome> {
+            (0..n).map(|_| f.step(&Line2::new(0.0, y, 0.0), a).outcome).collect()
+        };
+        // Young: initialised on a wrong row, the right one is rejected 9 times, then taken.
+        let mut f = RowFilter::new(RowFilterConfig::default());
+        f.step(&Line2::new(0.0, 0.25, 0.0), a);
+        let o = steps(&mut f, 10, 0.0);
+        assert!(o[..9].iter().all(|o| *o == Outcome::Rejected), "{o:?}");
+        assert_eq!(o[9], Outcome::Reinitialised);
+        assert!(f.estimate().unwrap().point.y.abs() < 1e-12);
+        // Old (past young_updates): the row is kept against any number of rejections.
+        let mut f = RowFilter::new(RowFilterConfig::default());
+        steps(&mut f, 151, 0.0);
+        let o = steps(&mut f, 50, 0.25);
+        assert!(o.iter().all(|o| *o == Outcome::Rejected), "{o:?}");
+        assert!(f.estimate().unwrap().point.y.abs() < 1e-6);
+        // After a reset it is young again.
+        f.reset();
+        steps(&mut f, 1, 0.25);
+        assert_eq!(steps(&mut f, 10, 0.0)[9], Outcome::Reinitialised);
     }
 
     #[test]
