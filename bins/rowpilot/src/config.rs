@@ -22,7 +22,8 @@ pub struct SystemConfig {
     pub nav: rowpilot_control::NavConfig,
     /// The Roboteq MDC2230 driver (thesis 4.3–4.4, roboteq.md).
     pub roboteq: RoboteqSection,
-    /// The vision node (absent: the defaults for the field, `VisionConfig::for_field`).
+    /// The vision node (absent: the defaults for the field, `VisionConfig::for_field`; in a simulated run a
+    /// section that leaves `row_spacing_m` unset gets the field's, see `simrun::vision_for`).
     pub vision: Option<rowpilot_nodes::nodes::VisionConfig>,
 }
 

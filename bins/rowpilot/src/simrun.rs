@@ -89,6 +89,30 @@ fn timestamp_dir() -> PathBuf {
     ))
 }
 
+/// The vision configuration of a simulated run: the user's `[vision]` with what the simulator knows about
+/// the field filled in where the file leaves it open (the seeder's row spacing; the lab's tape histogram
+/// when the evidence is `histogram` and no file is given), or without a `[vision]` section the field's
+/// defaults (`VisionConfig::for_field`). A file that sets `[vision.vp] evidence = "dark_rows"` for the
+/// furrows means the rest as usual: without the spacing window Dogmatix once followed a neighbouring furrow.
+fn vision_for(
+    user: Option<&rowpilot_nodes::nodes::VisionConfig>,
+    field: &rowpilot_sim::FieldSpec,
+) -> rowpilot_nodes::nodes::VisionConfig {
+    use rowpilot_vision::plants::Evidence;
+    let defaults = rowpilot_nodes::nodes::VisionConfig::for_field(field);
+    let Some(user) = user else {
+        return defaults;
+    };
+    let mut v = user.clone();
+    v.row_spacing_m = v.row_spacing_m.or(defaults.row_spacing_m);
+    let wants_histogram =
+        v.vp.evidence == Evidence::Histogram || v.thesis.evidence == Evidence::Histogram;
+    if v.histogram_data.is_none() && wants_histogram {
+        v.histogram_data = defaults.histogram_data;
+    }
+    v
+}
+
 /// The run configuration the arguments and the system configuration describe (identical in every process of a
 /// launch).
 pub fn run_config(
@@ -107,10 +131,7 @@ pub fn run_config(
         return Err(format!("--max-sim-s must be > 0, got {}", args.max_sim_s).into());
     }
     rowpilot_sim::load_robot(&args.robot)?;
-    let vision = cfg
-        .vision
-        .clone()
-        .unwrap_or_else(|| rowpilot_nodes::nodes::VisionConfig::for_field(&field));
+    let vision = vision_for(cfg.vision.as_ref(), &field);
     Ok(rowpilot_nodes::RunConfig {
         robot: args.robot.clone(),
         field_name: field.name.clone(),
@@ -227,4 +248,34 @@ pub fn write_report(
         if recorded { "run.mcap, " } else { "" }
     );
     Ok(report.success)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rowpilot_sim::FieldSpec;
+
+    #[test]
+    fn a_vision_section_keeps_what_the_simulator_knows_about_the_field() {
+        let furrows = FieldSpec::preset("furrows").unwrap();
+        let mut user = rowpilot_nodes::nodes::VisionConfig::default();
+        user.vp.evidence = rowpilot_vision::plants::Evidence::DarkRows;
+        let v = vision_for(Some(&user), &furrows);
+        assert_eq!(v.row_spacing_m, Some(furrows.row_spacing_m));
+        assert_eq!(v.vp.evidence, rowpilot_vision::plants::Evidence::DarkRows);
+        // A spacing in the file wins.
+        user.row_spacing_m = Some(0.3);
+        assert_eq!(vision_for(Some(&user), &furrows).row_spacing_m, Some(0.3));
+        // The lab's tape: the embedded histogram when the file asks for histogram evidence without one.
+        let lab = FieldSpec::preset("lab").unwrap();
+        let mut user = rowpilot_nodes::nodes::VisionConfig::default();
+        assert!(vision_for(Some(&user), &lab).histogram_data.is_none());
+        user.vp.evidence = rowpilot_vision::plants::Evidence::Histogram;
+        assert!(vision_for(Some(&user), &lab).histogram_data.is_some());
+        // No section: the field's defaults.
+        assert_eq!(
+            vision_for(None, &furrows),
+            rowpilot_nodes::nodes::VisionConfig::for_field(&furrows)
+        );
+    }
 }
