@@ -431,7 +431,9 @@ mod tests {
     fn a_young_estimate_gives_way_an_old_one_does_not() {
         let a = Point2::new(0.0, 0.0);
         let steps = |f: &mut RowFilter, n: usize, y: f64| -> Vec<Outcome> {
-            (0..n).map(|_| f.step(&Line2::new(0.0, y, 0.0), a).outcome).collect()
+            (0..n)
+                .map(|_| f.step(&Line2::new(0.0, y, 0.0), a).outcome)
+                .collect()
         };
         // Young: initialised on a wrong row, the right one is rejected 9 times, then taken.
         let mut f = RowFilter::new(RowFilterConfig::default());

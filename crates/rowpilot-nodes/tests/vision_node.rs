@@ -147,7 +147,13 @@ fn a_heading_error_does_not_swap_the_row_for_its_neighbour() {
     let spec = FieldSpec::preset("furrows").unwrap();
     for robot in ["dogmatix", "asterix"] {
         let b = Bench::new(robot, "furrows", None);
-        for (dy, yaw) in [(0.0, 0.1), (0.0, -0.1), (0.04, -0.09), (-0.04, 0.09), (0.03, 0.08)] {
+        for (dy, yaw) in [
+            (0.0, 0.1),
+            (0.0, -0.1),
+            (0.04, -0.09),
+            (-0.04, 0.09),
+            (0.03, 0.08),
+        ] {
             let (valid, lat, _, _) = b.see(Pose2::new(4.0, dy, yaw));
             assert!(valid, "{robot}: no row at dy {dy}, yaw {yaw}");
             assert!(

@@ -1402,7 +1402,12 @@ impl Frame {
 /// cells like a 512 × 512 one, not 3).
 /// The distance on the ground (m) of `base_link`'s origin from the row through V and (xb, bottom), mapped with
 /// the image → ground homography `g` (two points of the row below V); `None` if a point does not map.
-fn ground_offset(g: &crate::geometry::Homography, fr: &Frame, vp: [f64; 2], xb: f64) -> Option<f64> {
+fn ground_offset(
+    g: &crate::geometry::Homography,
+    fr: &Frame,
+    vp: [f64; 2],
+    xb: f64,
+) -> Option<f64> {
     let p1 = [xb, fr.bottom];
     let p2 = [0.5 * (xb + vp[0]), 0.5 * (fr.bottom + vp[1])];
     let (a, b) = (g.apply(p1)?, g.apply(p2)?);
