@@ -243,11 +243,14 @@ impl Validate for SystemConfig {
             let positive = |key: &str, x: Option<f64>, zero_ok: bool| match x {
                 Some(x) if !(x.is_finite() && (x > 0.0 || (zero_ok && x == 0.0))) => Err((
                     format!("vision.{key}"),
-                    format!("must be a finite length in metres > 0, got {x}"),
+                    format!(
+                        "must be a finite length in metres {} 0, got {x}",
+                        if zero_ok { ">=" } else { ">" }
+                    ),
                 )),
                 _ => Ok(()),
             };
-            positive("row_spacing_m", v.row_spacing_m, false)?;
+            positive("row_spacing_m", v.row_spacing_m, true)?;
             positive("min_row_length_m", v.min_row_length_m, true)?;
         }
         Ok(())

@@ -263,9 +263,11 @@ mod tests {
         let v = vision_for(Some(&user), &furrows);
         assert_eq!(v.row_spacing_m, Some(furrows.row_spacing_m));
         assert_eq!(v.vp.evidence, rowpilot_vision::plants::Evidence::DarkRows);
-        // A spacing in the file wins.
-        user.row_spacing_m = Some(0.3);
-        assert_eq!(vision_for(Some(&user), &furrows).row_spacing_m, Some(0.3));
+        // A spacing in the file wins, also 0 (unknown: no spacing window).
+        for s in [0.3, 0.0] {
+            user.row_spacing_m = Some(s);
+            assert_eq!(vision_for(Some(&user), &furrows).row_spacing_m, Some(s));
+        }
         // The lab's tape: the embedded histogram when the file asks for histogram evidence without one.
         let lab = FieldSpec::preset("lab").unwrap();
         let mut user = rowpilot_nodes::nodes::VisionConfig::default();

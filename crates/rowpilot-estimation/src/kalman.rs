@@ -28,9 +28,11 @@
 //!   start that measurement can be wrong (the headland's texture in view, a row's stub): the gate then
 //!   rejects the right row for the whole row. So while the estimate is young (`young_updates` measurements
 //!   since the reset) `young_max_rejections` (10) rejections in a row re-initialise it. Measured on `furrows`
-//!   with the dark-row evidence and no spacing window: Dogmatix seed 8 followed the neighbouring furrow at
-//!   12 cm for two of its three rows without it, 0.73 cm with it (10 seeds × 2 robots, every other run
-//!   unchanged; the presets at 0.5 m/s, 4 seeds × 2 robots, unchanged).
+//!   with the dark-row evidence and no spacing window (`rowpilot --config C sim --field furrows --robot R
+//!   --seed N`, C: `[vision] row_spacing_m = 0`, `[vision.vp] evidence = "dark_rows"`, and
+//!   `[filter.gate] young_max_rejections = 0` for "off"), seeds 1–10 × both robots: off, Dogmatix seed 8
+//!   followed the neighbouring furrow at 12 cm and Asterix seed 1 found 2 of 3 rows; on, all 20 complete
+//!   (Dogmatix 0.44 cm mean RMS, worst 0.73; Asterix unchanged, 1.12 / 1.43).
 //! * **Health.** Exponentially weighted means of NIS and of the rejection rate, for the state machine.
 //!
 //! Everything is fixed-size (nalgebra static matrices): no allocation.

@@ -67,6 +67,8 @@ pub struct VisionConfig {
     /// The crop's row spacing on the ground (m), if known (the seeder's setting): our detector then looks for
     /// combs of rows within a factor [`ROW_SPACING_TOLERANCE`] of it only, instead of any spacing from 8 % of
     /// the image width to the whole width, so a few rows seen together are not taken for one wide row.
+    /// 0 = unknown (as `None`; in a file, where `None` cannot be written and `rowpilot sim` fills in the
+    /// field's).
     pub row_spacing_m: Option<f64>,
     /// Our detector searches the vanishing point on the calibrated camera's horizon (flat ground) instead
     /// of over the whole image plane (`VpDetector::set_horizon`).
@@ -187,7 +189,8 @@ impl VisionNode {
             return;
         }
         self.spacing_for = (w, h);
-        let (Some(s), Detector::Ours(d)) = (self.config.row_spacing_m, &mut self.detector) else {
+        let spacing = self.config.row_spacing_m.filter(|&s| s > 0.0);
+        let (Some(s), Detector::Ours(d)) = (spacing, &mut self.detector) else {
             return;
         };
         let Some(g) = self

@@ -113,12 +113,21 @@ fn furrows() {
 
 /// Thesis 8.3 with our detector on the dark-row evidence (8.1) instead of the seedlings' ExG, at the
 /// configuration's 0.3 m/s: the robot must stop at each row's end although the bare soil beyond has texture.
-/// Seed 1 is the run that drove on past the first row's end with C_o = 10 (1 of 3 rows).
+/// Seed 1 is the run that drove on past the first row's end with C_o = 10 (1 of 3 rows); seed 8 without the
+/// spacing window the run that followed the neighbouring furrow.
 #[test]
 fn furrows_on_dark_rows() {
     let field = FieldSpec::preset("furrows").unwrap();
     let mut vision = VisionConfig::for_field(&field);
     vision.vp.evidence = rowpilot_vision::plants::Evidence::DarkRows;
     check_with("furrows", "asterix", 1, vision.clone(), 0.3);
-    check_with("furrows", "dogmatix", 2, vision, 0.3);
+    check_with("furrows", "dogmatix", 2, vision.clone(), 0.3);
+    // Without the spacing window (an operator who did not set it) Dogmatix's first measurement of the second
+    // row was the headland's texture, and the gate refused the right row for the rest of it (12 cm on the
+    // neighbouring furrow) until a young estimate was allowed to give way.
+    let no_window = VisionConfig {
+        row_spacing_m: None,
+        ..vision
+    };
+    check_with("furrows", "dogmatix", 8, no_window, 0.3);
 }
