@@ -31,8 +31,9 @@
 //!   with the dark-row evidence and no spacing window (`rowpilot --config C sim --field furrows --robot R
 //!   --seed N`, C: `[vision] row_spacing_m = 0`, `[vision.vp] evidence = "dark_rows"`, and
 //!   `[filter.gate] young_max_rejections = 0` for "off"), seeds 1–10 × both robots: off, Dogmatix seed 8
-//!   followed the neighbouring furrow at 12 cm and Asterix seed 1 found 2 of 3 rows; on, all 20 complete
-//!   (Dogmatix 0.44 cm mean RMS, worst 0.73; Asterix unchanged, 1.12 / 1.43).
+//!   followed the neighbouring furrow at 12 cm; on, 0.43 cm, every other run unchanged (Dogmatix 0.44 cm
+//!   mean RMS, worst 0.73; Asterix 1.11 / 1.43). (With `[vision] center_on_ground = true` the rule also
+//!   saved Asterix seed 1, whose first measurement of the third row was off: 2 of 3 rows without it.)
 //! * **Health.** Exponentially weighted means of NIS and of the rejection rate, for the state machine.
 //!
 //! Everything is fixed-size (nalgebra static matrices): no allocation.

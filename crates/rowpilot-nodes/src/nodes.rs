@@ -75,6 +75,12 @@ pub struct VisionConfig {
     pub horizon: bool,
     /// Our detector's centre row is the row nearest the robot on the ground (through the calibrated camera,
     /// `VpDetector::set_ground`) instead of the row crossing the bottom image row nearest the image centre.
+    /// Off by default, measured both ways: on a rendered frame of a robot on its own row with a 5.7° heading
+    /// error (`furrows`, rows 15 cm apart) the image rule reports the neighbour and this one the right row
+    /// (test `a_heading_error_does_not_swap_the_row_for_its_neighbour`); but over whole fields (the 20-seed
+    /// sweep at 0.5 m/s) it lost the row on 3 of 40 `weedy` runs — after a headland turn the robot enters
+    /// between two rows, nearer the neighbour but heading into its row, which the bottom image row, a metre
+    /// ahead, crosses — and changed nothing elsewhere.
     pub center_on_ground: bool,
     /// The reference hue–saturation histogram file (`rowpilot hist`) for `evidence = "histogram"`, relative to
     /// the configuration file. The loader reads it into [`VisionConfig::histogram_data`].
@@ -94,7 +100,7 @@ impl Default for VisionConfig {
             min_row_length_m: None,
             row_spacing_m: None,
             horizon: true,
-            center_on_ground: true,
+            center_on_ground: false,
             histogram: None,
             histogram_data: None,
         }

@@ -136,17 +136,21 @@ fn print_errors_against_visible_length() {
     }
 }
 
-/// With a heading error the centre row is still the robot's own: the row nearest base_link on the ground
-/// (`center_on_ground`), not the one the bottom image row, a metre or so ahead, crosses nearest the image
+/// With `center_on_ground` and a heading error the centre row is still the robot's own: the row nearest
+/// base_link on the ground, not the one the bottom image row, a metre or so ahead, crosses nearest the image
 /// centre. On `furrows` (rows 15 cm apart) a robot on its row with a 5.7° heading error, as after a headland
 /// turn, sees the neighbouring row nearer the bottom centre: the image rule reports that row (15 cm off,
 /// both robots). Offsets here stay ≥ 3.5 cm from the midway point between two rows, where the choice is a
-/// toss-up for any rule.
+/// toss-up for any rule. (Off by default: see `VisionConfig::center_on_ground` for the whole-field runs.)
 #[test]
 fn a_heading_error_does_not_swap_the_row_for_its_neighbour() {
     let spec = FieldSpec::preset("furrows").unwrap();
+    let vision = VisionConfig {
+        center_on_ground: true,
+        ..VisionConfig::for_field(&spec)
+    };
     for robot in ["dogmatix", "asterix"] {
-        let b = Bench::new(robot, "furrows", None);
+        let b = Bench::new(robot, "furrows", Some(vision.clone()));
         for (dy, yaw) in [
             (0.0, 0.1),
             (0.0, -0.1),
