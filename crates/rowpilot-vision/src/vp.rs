@@ -29,7 +29,8 @@
 //! 4. **Centre row.** Among rows whose lowest image point lies in the bottom quarter, the one crossing the
 //!    bottom row closest to the image centre (the row under the robot). Its bottom crossing moves to the
 //!    weighted median of its own cells' crossings in shrinking windows (`center_median`), which a big leaf or
-//!    a weed to one side moves less than the tooth's centroid. Optionally (`refine_center`,
+//!    a weed to one side moves less than the tooth's centroid. (With a calibrated camera's ground homography,
+//!    `set_ground`, the row nearest the robot on the ground instead.) Optionally (`refine_center`,
 //!    `refine_with_horizon`) it is then refined by a weighted total least squares fit of the plant cells in a
 //!    band around it (the thesis's Method 2 idea, 5.5.1); the refined line replaces the model line only if it
 //!    stays within `max_refine_deg` of it. Measured, the free angle of that fit is worse than the line through
@@ -686,8 +687,10 @@ impl VpDetector {
     /// With it the centre row is the row nearest the robot on the ground (smallest distance of its ground
     /// line from `base_link`'s origin) instead of the row crossing the bottom image row nearest the image
     /// centre: with a heading error the bottom image row, a metre or so ahead, crosses a row beside the
-    /// robot's own, and with rows 15 cm apart a 5° error is enough to pick the neighbour. `None` (photos of an
-    /// unknown camera) keeps the image rule.
+    /// robot's own, and with rows 15 cm apart a 5° error is enough to pick the neighbour. But after a headland
+    /// turn the robot enters between two rows heading into its own, nearer the neighbour: over whole simulated
+    /// fields the image rule measured better, and the vision node leaves this off by default
+    /// (`center_on_ground`). `None` (photos of an unknown camera) keeps the image rule.
     pub fn set_ground(&mut self, image_to_ground: Option<crate::geometry::Homography>) {
         self.ground = image_to_ground.filter(|h| h.0.iter().all(|v| v.is_finite()));
     }
@@ -1398,8 +1401,6 @@ impl Frame {
     }
 }
 
-/// The cell side in pixels: the shorter image side over `cells_across`, rounded (a 640 × 480 frame gets 4 px
-/// cells like a 512 × 512 one, not 3).
 /// The distance on the ground (m) of `base_link`'s origin from the row through V and (xb, bottom), mapped with
 /// the image → ground homography `g` (two points of the row below V); `None` if a point does not map.
 fn ground_offset(
@@ -1416,6 +1417,8 @@ fn ground_offset(
     (len > 1e-9 && len.is_finite()).then(|| (dx * a[1] - dy * a[0]).abs() / len)
 }
 
+/// The cell side in pixels: the shorter image side over `cells_across`, rounded (a 640 × 480 frame gets 4 px
+/// cells like a 512 × 512 one, not 3).
 fn cell_size(w: usize, h: usize, cells_across: usize) -> usize {
     ((w.min(h) as f64 / cells_across.max(1) as f64).round() as usize).max(1)
 }
