@@ -481,7 +481,17 @@ fn r19_soak() {
         }
         let t_fault = Instant::now();
         let mut saw_stale = false;
-        while t_fault.elapsed() < Duration::from_millis(1000) {
+        // Garbling is random per byte (bit flips, drops, inserts at 4e-3 per byte of the replies), and a hit
+        // on a digit can still parse: on a loaded machine one second once gave no malformed line at all
+        // (CI, session 10). The garbling phase lasts until one is seen, at most 5 s; the others 1 s.
+        let garbled = |l: &mut Live| l.d().stats().malformed > before.malformed;
+        loop {
+            let t = t_fault.elapsed();
+            if t >= Duration::from_millis(1000)
+                && (phase != 0 || garbled(&mut live) || t >= Duration::from_secs(5))
+            {
+                break;
+            }
             let now = live.now();
             live.d().set_command(1.0, 1.0, now);
             let s = live.spin();
