@@ -57,7 +57,8 @@ pub struct GateConfig {
     /// Rejections in a row after which the filter re-initialises on the measurement (0 = never).
     pub max_consecutive_rejections: u32,
     /// A young estimate — at most this many measurements since the last reset (150: 5 s of a 30 Hz camera) —
-    /// re-initialises after `young_max_rejections` rejections in a row, whatever `max_consecutive_rejections`.
+    /// re-initialises after `young_max_rejections` rejections in a row (or `max_consecutive_rejections`, if
+    /// that is set and fewer).
     pub young_updates: u32,
     /// Rejections in a row after which a young estimate re-initialises (0 = never).
     pub young_max_rejections: u32,
@@ -310,10 +311,14 @@ impl RowFilter {
             self.health.consecutive_rejections += 1;
             self.note(nis, true);
             let young = self.health.accepted + self.health.rejected <= g.young_updates as u64;
-            let limit = if young && g.young_max_rejections > 0 {
-                g.young_max_rejections
-            } else {
-                g.max_consecutive_rejections
+            // The smaller of the limits that apply (0 = none).
+            let limit = match (
+                young && g.young_max_rejections > 0,
+                g.max_consecutive_rejections,
+            ) {
+                (true, 0) => g.young_max_rejections,
+                (true, m) => m.min(g.young_max_rejections),
+                (false, m) => m,
             };
             if limit > 0 && self.health.consecutive_rejections >= limit {
                 self.init(z, anchor);
