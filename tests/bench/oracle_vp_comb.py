@@ -8,6 +8,13 @@ is the second stage, and the gap between X and the detector's own score is the V
     python3 tests/bench/oracle_vp_comb.py    (numpy + opencv-python-headless; the data in ../shared)
 
 A numpy re-implementation, close to vp.rs but not identical (ExG on 4x4 cells, Otsu, 8 px bins, 40 spacings).
+
+It also prints, with the true V, other estimators of the centre row's bottom crossing from the same cells
+(median by count instead of ExG weight, weights divided by the magnification t or sqrt(t) so near cells count
+more, the mode of a smoothed histogram, a trimmed mean), and two ceilings of any line through a V that the
+labels themselves set: the line from the V of the *other* labelled rows through the centre label's midpoint,
+and the line from that V through the centre label's own bottom crossing (only the angle can fail). If the estimators all sit near
+the median and far below the ceilings, the cells (not the estimator) limit where the centre row can be put.
 """
 import collections
 import glob
@@ -107,11 +114,60 @@ def second_stage(x, y, w, vx, vy):
     return c, med
 
 
+def wmedian(v, w):
+    o = np.argsort(v)
+    cw = np.cumsum(w[o])
+    return v[o][np.searchsorted(cw, cw[-1] / 2)]
+
+
+def crossings(x, y, w, vx, vy, start, reach0=200.0):
+    """Other estimators of the centre row's bottom crossing, each started at the comb tooth `start`."""
+    k = y - vy > 0.02 * (511 - vy)
+    x, y, w = x[k], y[k], w[k]
+    t = (511 - vy) / (y - vy)
+    xb = vx + (x - vx) * t
+    out = {}
+    for name, ww in (("median by count", np.ones_like(w)), ("median, w/sqrt(t)", w / np.sqrt(t)),
+                     ("median, w/t", w / t)):
+        med, reach = start, reach0 / 3
+        for _ in range(3):
+            m = np.abs(xb - med) <= reach
+            if ww[m].sum() <= 0:
+                break
+            med = wmedian(xb[m], ww[m])
+            reach = max(0.6 * reach, 20)
+        out[name] = med
+    m = np.abs(xb - start) <= reach0 / 3
+    if m.any():
+        grid = np.arange(start - reach0 / 3, start + reach0 / 3, 1.0)
+        dens = (w[m] * np.exp(-0.5 * ((grid[:, None] - xb[m]) / (6 * np.sqrt(t[m])))**2)).sum(1)
+        out["mode (6 px kernel)"] = grid[np.argmax(dens)]
+        v = np.sort(xb[m])
+        out["trimmed mean (25 %)"] = v[len(v) // 4:max(len(v) // 4 + 1, 3 * len(v) // 4)].mean()
+    return out
+
+
+def label_ceilings(g, gt_theta):
+    """Do the lines from the other rows' V through the label's midpoint / its bottom crossing pass?"""
+    x1, y1, x2, y2 = g["center"][:4]
+    others = [r for r in g["rows"] if r[:4] != g["center"][:4]]
+    res = []
+    vo = true_vp(others) if len(others) >= 2 else None
+    for vv, (px, py) in ((vo, ((x1 + x2) / 2, (y1 + y2) / 2)), (vo, (x_at(g["center"], 511), 511.0))):
+        if vv is None or abs(py - vv[1]) < 1e-6:
+            res.append(False)
+            continue
+        xb = vv[0] + (px - vv[0]) * (511 - vv[1]) / (py - vv[1])
+        res.append(abs(xb - x_at(g["center"], 511)) <= 20 and abs(angle(vv[0], vv[1], xb, 511) - gt_theta) <= 5)
+    return res
+
+
 def main():
     with tempfile.TemporaryDirectory() as gt, tempfile.TemporaryDirectory() as empty:
         subprocess.run([sys.executable, EVAL, "--labels", os.path.join(DATA, "label"), "--pred", empty,
                         "--split", "none", "--dump-gt", gt], check=True, stdout=subprocess.DEVNULL)
         ok, n = collections.Counter(), collections.Counter()
+        names = {}
         for f in sorted(glob.glob(os.path.join(gt, "*.json"))):
             g = json.load(open(f))
             if not g["center"]:
@@ -124,12 +180,19 @@ def main():
             if v is None or v[1] > 400:
                 continue
             gxb = x_at(g["center"], 511)
-            comb, med = second_stage(*plant_cells(os.path.join(DATA, "image", stem + ".jpg")), *v)
-            for name, c in (("comb teeth", comb), ("median centre", med)):
+            cells = plant_cells(os.path.join(DATA, "image", stem + ".jpg"))
+            comb, med = second_stage(*cells, *v)
+            other = crossings(*cells, *v, comb) if comb is not None else {}
+            for name, ok_ in zip(("ceiling: other rows' V, label midpoint", "ceiling: other rows' V, label bottom"),
+                                 label_ceilings(g, gt_theta)):
+                ok[(part, name)] += ok_
+            names.update(other)
+            for name, c in (("comb teeth", comb), ("median centre", med), *other.items()):
                 ok[(part, name)] += c is not None and abs(c - gxb) <= 20 and abs(angle(v[0], v[1], c, 511) - gt_theta) <= 5
     for part in ("upright", "rotated"):
-        for name in ("comb teeth", "median centre"):
-            print(f"true V, {name:14s} {part:8s} {100 * ok[(part, name)] / max(1, n[part]):5.1f} %  ({n[part]} images)")
+        for name in ("comb teeth", "median centre", *names, "ceiling: other rows' V, label midpoint",
+                     "ceiling: other rows' V, label bottom"):
+            print(f"true V, {name:40s} {part:8s} {100 * ok[(part, name)] / max(1, n[part]):5.1f} %  ({n[part]} images)")
 
 
 if __name__ == "__main__":

@@ -29,7 +29,9 @@
 //! 4. **Centre row.** Among rows whose lowest image point lies in the bottom quarter, the one crossing the
 //!    bottom row closest to the image centre (the row under the robot). Its bottom crossing moves to the
 //!    weighted median of its own cells' crossings in shrinking windows (`center_median`), which a big leaf or
-//!    a weed to one side moves less than the tooth's centroid. (With a calibrated camera's ground homography,
+//!    a weed to one side moves less than the tooth's centroid. Each cell counts by the inverse of its
+//!    crossing's variance (`median_weight`): its crossing is its own x error magnified by
+//!    t = (Y − V_y)/(y − V_y), so a cell weighs 1/t² and the near cells, which V moves least, decide. (With a calibrated camera's ground homography,
 //!    `set_ground`, the row nearest the robot on the ground instead.) Optionally (`refine_center`,
 //!    `refine_with_horizon`) it is then refined by a weighted total least squares fit of the plant cells in a
 //!    band around it (the thesis's Method 2 idea, 5.5.1); the refined line replaces the model line only if it
@@ -105,6 +107,8 @@ pub struct VpConfig {
     /// Move the centre row's bottom crossing to the weighted median of the plant cells near it
     /// (`center_median`, before any band fit).
     pub center_median: bool,
+    /// How a plant cell counts in that median.
+    pub median_weight: MedianWeight,
     /// How many of the three local refinements of V still use the merged 2×2 cells of the coarse grid search
     /// (the rest use every cell).
     pub coarse_refinements: usize,
@@ -143,6 +147,19 @@ pub enum VpScore {
     /// The strongest Fourier component |Σ h e^{2πi x/s}| / Σw over the row spacings s: rows at a common
     /// spacing, and at long s the compactness of the whole pattern.
     Periodicity,
+}
+
+/// How a plant cell counts in the centre row's median ([`VpConfig::center_median`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum MedianWeight {
+    /// By its ExG above the threshold (the weight it votes with; sessions 8–10).
+    Exg,
+    /// By 1/t², t = (Y − V_y)/(y − V_y) its magnification to the bottom row: a cell's crossing is its own x
+    /// error times t, so this is the inverse of its variance for cells of equal error. Measured on the CRDLD
+    /// tuning half (even images) against `exg`: 65.9 against 64.3 %; weights 1/t^p, p = 0.5 / 1 / 1.5 / 2 /
+    /// 2.5 / 3: 65.1 / 65.1 / 65.6 / 65.9 / 64.3 / 64.3 %, ExG/t² 64.8 %. Validation half: 69.3 against 68.3 %.
+    InverseVariance,
 }
 
 /// How rows are read off the intercept histogram.
@@ -185,6 +202,7 @@ impl Default for VpConfig {
             refine_center: false,
             refine_with_horizon: false,
             center_median: true,
+            median_weight: MedianWeight::InverseVariance,
             coarse_refinements: 1,
             coarse_spacing_stride: 1,
             starts: 5,
@@ -1288,7 +1306,13 @@ impl VpDetector {
             let cxb = vx + (c.x as f64 - vx) * span / dy;
             let b = ((cxb - x0) / BIN).floor();
             if b >= 0.0 && (b as usize) < nb {
-                self.median_hist[b as usize] += c.w;
+                self.median_hist[b as usize] += match self.config.median_weight {
+                    MedianWeight::Exg => c.w,
+                    MedianWeight::InverseVariance => {
+                        let inv_t = (dy / span) as f32;
+                        inv_t * inv_t
+                    }
+                };
             }
         }
         let mut xb = xb0;

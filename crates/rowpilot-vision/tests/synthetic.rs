@@ -256,3 +256,34 @@ fn rows_ending_in_view_with_the_horizon_known() {
     det.set_horizon(Some([f64::NAN, 1.0, 0.0]));
     assert!(det.detect(view).center.is_some());
 }
+
+/// Small plants with gaps, and a weed patch beside the centre row far up the image (where each pixel of x error is magnified 2–3× at the
+/// bottom row) does not pull the centre row's bottom crossing when the cells count by the inverse of their
+/// crossing's variance (`MedianWeight::InverseVariance`, the default); counted by ExG it does.
+#[test]
+fn a_far_weed_patch_beside_the_row_does_not_pull_the_centre_row() {
+    use rowpilot_vision::vp::MedianWeight;
+    let (w, h, vp) = (512usize, 512usize, [256.0, -120.0]);
+    let mut img = field(w, h, vp, &[86.0, 256.0, 426.0], 2, 0, 7);
+    // Green 6–20 px right of the centre row between y = 60 and 300.
+    for y in 60..300usize {
+        let xr = vp[0] + (256.0 - vp[0]) * (y as f64 - vp[1]) / (511.0 - vp[1]);
+        for x in (xr + 6.0) as usize..(xr + 20.0) as usize {
+            if (x * 7 + y * 3) % 5 != 0 {
+                let o = (y * w + x) * 3;
+                img[o..o + 3].copy_from_slice(&[50, 160, 40]);
+            }
+        }
+    }
+    let err = |weight| {
+        let cfg = VpConfig {
+            median_weight: weight,
+            ..VpConfig::default()
+        };
+        let d = VpDetector::new(cfg).detect(RgbView::packed(&img, w, h).unwrap());
+        (d.center.expect("centre row found").x_at(511.0).unwrap() - 256.0).abs()
+    };
+    let (iv, exg) = (err(MedianWeight::InverseVariance), err(MedianWeight::Exg));
+    assert!(iv < 3.0, "inverse variance: bottom crossing {iv:.1} px off");
+    assert!(exg > iv + 2.0, "ExG weights: {exg:.1} px off, inverse variance {iv:.1} px");
+}

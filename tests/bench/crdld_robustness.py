@@ -1,0 +1,91 @@
+#!/usr/bin/env python3
+"""How our detector's CRDLD score holds up when the same photos come in another form (a proxy for held-out images).
+
+The detector is also scored on real images this machine does not have. They may be smaller (CRDLD has 256 x 256
+and 512 x 512 labels), mirrored fields, darker days or harder JPEG compression. This script makes each variant of
+the whole training split in a temporary directory (never in the repository), runs `rowpilot detect` on it with
+the default configuration and scores it with the shared evaluator (for the mirrored variant against mirrored
+labels; the others against the original labels, since the evaluator rescales by the reported width and height):
+
+    as is          the 750 images
+    256x256        downscaled by pixel area (the other CRDLD size)
+    640x480        stretched to a camera's 4:3 frame (non-square pixels: rows change their angles)
+    mirrored       left-right flipped images and labels (a bias to one side would show here)
+    darker         pixel values x 0.6 (an overcast day)
+    jpeg q40       re-encoded at JPEG quality 40
+
+    python3 tests/bench/crdld_robustness.py [--release-bin target/release/rowpilot]
+
+Needs numpy and opencv-python-headless (measurement tooling only) and a release build of `rowpilot`.
+"""
+import argparse
+import csv
+import os
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+HERE = Path(__file__).resolve().parent
+DATA = HERE / "../../../shared/data/crdld-train"
+EVAL = HERE / "../../../shared/bench/crdld_eval.py"
+
+
+def variants():
+    yield "as is", None, False
+    yield "256x256", lambda im: cv2.resize(im, (256, 256), interpolation=cv2.INTER_AREA), False
+    yield "640x480", lambda im: cv2.resize(im, (640, 480), interpolation=cv2.INTER_LINEAR), False
+    yield "mirrored", lambda im: cv2.flip(im, 1), True
+    yield "darker", lambda im: np.clip(im.astype(np.float32) * 0.6, 0, 255).astype(np.uint8), False
+    yield "jpeg q40", None, False
+
+
+def success(per_image):
+    rows = list(csv.DictReader(open(per_image)))
+
+    def ok(r):
+        return r["detected"] == "True" and r["d_theta"] not in ("", "nan") and \
+            float(r["d_theta"]) <= 5 and float(r["d_bottom"]) <= 20
+
+    up = [r for r in rows if r["gt_theta"] not in ("", "nan") and abs(float(r["gt_theta"])) <= 15]
+    return (100 * sum(map(ok, rows)) / len(rows), 100 * sum(map(ok, up)) / max(1, len(up)),
+            np.mean([float(r["time_ms"]) for r in rows if r["time_ms"] not in ("", "nan")]))
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--release-bin", default=str(HERE / "../../target/release/rowpilot"))
+    args = ap.parse_args()
+    images = sorted((DATA / "image").glob("*.jpg"), key=lambda p: int(p.stem))
+    print(f"{'variant':10s} {'success':>8s} {'upright':>8s} {'ms/image':>9s}")
+    for name, f, mirror_labels in variants():
+        with tempfile.TemporaryDirectory() as tmp:
+            tmp = Path(tmp)
+            img_dir, lab_dir, pred = tmp / "image", tmp / "label", tmp / "pred"
+            for d in (img_dir, lab_dir, pred):
+                d.mkdir()
+            if f is None and name == "as is":
+                img_dir = DATA / "image"
+            else:
+                for p in images:
+                    im = cv2.imread(str(p))
+                    q = 40 if name == "jpeg q40" else 95
+                    cv2.imwrite(str(img_dir / p.name), f(im) if f else im, [cv2.IMWRITE_JPEG_QUALITY, q])
+            labels = DATA / "label"
+            if mirror_labels:
+                for p in sorted(labels.glob("*.jpg")):
+                    cv2.imwrite(str(lab_dir / p.name), cv2.flip(cv2.imread(str(p)), 1), [cv2.IMWRITE_JPEG_QUALITY, 98])
+                labels = lab_dir
+            subprocess.run([args.release_bin, "detect", str(img_dir), "--out", str(pred)], check=True,
+                           stdout=subprocess.DEVNULL)
+            subprocess.run([sys.executable, str(EVAL), "--labels", str(labels), "--pred", str(pred), "--split", "none",
+                            "--per-image", str(pred / "per_image.csv")], check=True, stdout=subprocess.DEVNULL)
+            s, u, t = success(pred / "per_image.csv")
+            print(f"{name:10s} {s:7.1f}% {u:7.1f}% {t:9.2f}", flush=True)
+
+
+if __name__ == "__main__":
+    main()
