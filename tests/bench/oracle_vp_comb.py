@@ -168,6 +168,7 @@ def main():
                         "--split", "none", "--dump-gt", gt], check=True, stdout=subprocess.DEVNULL)
         ok, n = collections.Counter(), collections.Counter()
         names = {}
+        census = collections.defaultdict(list)
         for f in sorted(glob.glob(os.path.join(gt, "*.json"))):
             g = json.load(open(f))
             if not g["center"]:
@@ -187,8 +188,17 @@ def main():
                                  label_ceilings(g, gt_theta)):
                 ok[(part, name)] += ok_
             names.update(other)
+            if part == "upright" and med is not None:
+                e = abs(med - gxb)
+                if not (e <= 20 and abs(angle(v[0], v[1], med, 511) - gt_theta) <= 5):
+                    bottoms = sorted(x_at(r, 511) for r in g["rows"])
+                    gap = float(np.median(np.diff(bottoms))) if len(bottoms) > 1 else float("inf")
+                    census["wrong tooth" if e > gap / 2 else "crossing off"].append(e)
             for name, c in (("comb teeth", comb), ("median centre", med), *other.items()):
                 ok[(part, name)] += c is not None and abs(c - gxb) <= 20 and abs(angle(v[0], v[1], c, 511) - gt_theta) <= 5
+    for kind, errs in sorted(census.items()):
+        print(f"true V, median centre, upright failures: {kind:12s} {len(errs):3d}  "
+              f"bottom crossing off by {np.median(errs):.0f} px (median), {min(errs):.0f}-{max(errs):.0f} px")
     for part in ("upright", "rotated"):
         for name in ("comb teeth", "median centre", *names, "ceiling: other rows' V, label midpoint",
                      "ceiling: other rows' V, label bottom"):

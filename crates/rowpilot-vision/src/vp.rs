@@ -31,7 +31,8 @@
 //!    weighted median of its own cells' crossings in shrinking windows (`center_median`), which a big leaf or
 //!    a weed to one side moves less than the tooth's centroid. Each cell counts by the inverse of its
 //!    crossing's variance (`median_weight`): its crossing is its own x error magnified by
-//!    t = (Y − V_y)/(y − V_y), so a cell weighs 1/t² and the near cells, which V moves least, decide. (With a calibrated camera's ground homography,
+//!    t = (Y − V_y)/(y − V_y), so a cell weighs 1/t² and the near cells, which V moves least, decide (with
+//!    a calibrated camera's horizon the cells weigh their ExG instead: measured better in the simulator). (With a calibrated camera's ground homography,
 //!    `set_ground`, the row nearest the robot on the ground instead.) Optionally (`refine_center`,
 //!    `refine_with_horizon`) it is then refined by a weighted total least squares fit of the plant cells in a
 //!    band around it (the thesis's Method 2 idea, 5.5.1); the refined line replaces the model line only if it
@@ -107,8 +108,11 @@ pub struct VpConfig {
     /// Move the centre row's bottom crossing to the weighted median of the plant cells near it
     /// (`center_median`, before any band fit).
     pub center_median: bool,
-    /// How a plant cell counts in that median.
-    pub median_weight: MedianWeight,
+    /// How a plant cell counts in that median. Unset: `inverse_variance` on photos of an unknown camera, `exg`
+    /// with a known horizon (a calibrated camera, [`VpDetector::set_horizon`]), each measured where it is the
+    /// default: CRDLD photos 67.6 against 66.3 % ([`MedianWeight::InverseVariance`]); in the simulator with
+    /// the robots' cameras `inverse_variance` lost the row on `curved`, Asterix seed 4 (15.6 cm lateral RMS).
+    pub median_weight: Option<MedianWeight>,
     /// How many of the three local refinements of V still use the merged 2×2 cells of the coarse grid search
     /// (the rest use every cell).
     pub coarse_refinements: usize,
@@ -202,7 +206,7 @@ impl Default for VpConfig {
             refine_center: false,
             refine_with_horizon: false,
             center_median: true,
-            median_weight: MedianWeight::InverseVariance,
+            median_weight: None,
             coarse_refinements: 1,
             coarse_spacing_stride: 1,
             starts: 5,
@@ -1298,6 +1302,11 @@ impl VpDetector {
         let nb = (6.0 * reach / BIN).ceil() as usize + 1;
         self.median_hist.clear();
         self.median_hist.resize(nb, 0.0);
+        let weight = self.config.median_weight.unwrap_or(if self.horizon.is_some() {
+            MedianWeight::Exg
+        } else {
+            MedianWeight::InverseVariance
+        });
         for c in &self.fine.cells {
             let dy = c.y as f64 - vy;
             if dy <= 0.02 * span {
@@ -1306,7 +1315,7 @@ impl VpDetector {
             let cxb = vx + (c.x as f64 - vx) * span / dy;
             let b = ((cxb - x0) / BIN).floor();
             if b >= 0.0 && (b as usize) < nb {
-                self.median_hist[b as usize] += match self.config.median_weight {
+                self.median_hist[b as usize] += match weight {
                     MedianWeight::Exg => c.w,
                     MedianWeight::InverseVariance => {
                         let inv_t = (dy / span) as f32;

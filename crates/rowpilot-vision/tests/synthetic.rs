@@ -259,7 +259,7 @@ fn rows_ending_in_view_with_the_horizon_known() {
 
 /// Small plants with gaps, and a weed patch beside the centre row far up the image (where each pixel of x error is magnified 2–3× at the
 /// bottom row) does not pull the centre row's bottom crossing when the cells count by the inverse of their
-/// crossing's variance (`MedianWeight::InverseVariance`, the default); counted by ExG it does.
+/// crossing's variance (`MedianWeight::InverseVariance`, the default without a horizon); counted by ExG it does.
 #[test]
 fn a_far_weed_patch_beside_the_row_does_not_pull_the_centre_row() {
     use rowpilot_vision::vp::MedianWeight;
@@ -277,7 +277,7 @@ fn a_far_weed_patch_beside_the_row_does_not_pull_the_centre_row() {
     }
     let err = |weight| {
         let cfg = VpConfig {
-            median_weight: weight,
+            median_weight: Some(weight),
             ..VpConfig::default()
         };
         let d = VpDetector::new(cfg).detect(RgbView::packed(&img, w, h).unwrap());
