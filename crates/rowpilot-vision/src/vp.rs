@@ -1302,11 +1302,14 @@ impl VpDetector {
         let nb = (6.0 * reach / BIN).ceil() as usize + 1;
         self.median_hist.clear();
         self.median_hist.resize(nb, 0.0);
-        let weight = self.config.median_weight.unwrap_or(if self.horizon.is_some() {
-            MedianWeight::Exg
-        } else {
-            MedianWeight::InverseVariance
-        });
+        let weight = self
+            .config
+            .median_weight
+            .unwrap_or(if self.horizon.is_some() {
+                MedianWeight::Exg
+            } else {
+                MedianWeight::InverseVariance
+            });
         for c in &self.fine.cells {
             let dy = c.y as f64 - vy;
             if dy <= 0.02 * span {

@@ -285,5 +285,8 @@ fn a_far_weed_patch_beside_the_row_does_not_pull_the_centre_row() {
     };
     let (iv, exg) = (err(MedianWeight::InverseVariance), err(MedianWeight::Exg));
     assert!(iv < 3.0, "inverse variance: bottom crossing {iv:.1} px off");
-    assert!(exg > iv + 2.0, "ExG weights: {exg:.1} px off, inverse variance {iv:.1} px");
+    assert!(
+        exg > iv + 2.0,
+        "ExG weights: {exg:.1} px off, inverse variance {iv:.1} px"
+    );
 }
