@@ -32,8 +32,9 @@
 //!    a weed to one side moves less than the tooth's centroid. Each cell counts by the inverse of its
 //!    crossing's variance (`median_weight`): its crossing is its own x error magnified by
 //!    t = (Y − V_y)/(y − V_y), so a cell weighs 1/t² and the near cells, which V moves least, decide (with
-//!    a calibrated camera's horizon the cells weigh their ExG instead: measured better in the simulator). (With a calibrated camera's ground homography,
-//!    `set_ground`, the row nearest the robot on the ground instead.) Optionally (`refine_center`,
+//!    a calibrated camera's horizon the cells weigh their ExG instead: measured better in the simulator).
+//!    (With a calibrated camera's ground homography, `set_ground`, the row nearest the robot on the ground
+//!    instead.) Optionally (`refine_center`,
 //!    `refine_with_horizon`) it is then refined by a weighted total least squares fit of the plant cells in a
 //!    band around it (the thesis's Method 2 idea, 5.5.1); the refined line replaces the model line only if it
 //!    stays within `max_refine_deg` of it. Measured, the free angle of that fit is worse than the line through

@@ -257,9 +257,10 @@ fn rows_ending_in_view_with_the_horizon_known() {
     assert!(det.detect(view).center.is_some());
 }
 
-/// Small plants with gaps, and a weed patch beside the centre row far up the image (where each pixel of x error is magnified 2–3× at the
-/// bottom row) does not pull the centre row's bottom crossing when the cells count by the inverse of their
-/// crossing's variance (`MedianWeight::InverseVariance`, the default without a horizon); counted by ExG it does.
+/// Among small plants with gaps, a weed patch beside the centre row far up the image (where each pixel of x
+/// error is magnified 2–3× at the bottom row) does not pull the centre row's bottom crossing when the cells
+/// count by the inverse of their crossing's variance (`MedianWeight::InverseVariance`); counted by ExG it
+/// does. Unset, the weight is the inverse variance without a horizon and ExG with one.
 #[test]
 fn a_far_weed_patch_beside_the_row_does_not_pull_the_centre_row() {
     use rowpilot_vision::vp::MedianWeight;
@@ -275,15 +276,32 @@ fn a_far_weed_patch_beside_the_row_does_not_pull_the_centre_row() {
             }
         }
     }
-    let err = |weight| {
+    let view = RgbView::packed(&img, w, h).unwrap();
+    let crossing = |weight, horizon: Option<[f64; 3]>| {
         let cfg = VpConfig {
-            median_weight: Some(weight),
+            median_weight: weight,
             ..VpConfig::default()
         };
-        let d = VpDetector::new(cfg).detect(RgbView::packed(&img, w, h).unwrap());
-        (d.center.expect("centre row found").x_at(511.0).unwrap() - 256.0).abs()
+        let mut det = VpDetector::new(cfg);
+        det.set_horizon(horizon);
+        det.detect(view)
+            .center
+            .expect("centre row found")
+            .x_at(511.0)
+            .unwrap()
     };
+    let err = |weight| (crossing(Some(weight), None) - 256.0).abs();
     let (iv, exg) = (err(MedianWeight::InverseVariance), err(MedianWeight::Exg));
+    assert_eq!(
+        crossing(None, None),
+        crossing(Some(MedianWeight::InverseVariance), None)
+    );
+    // The horizon through V (the line y = -120).
+    let horizon = Some([0.0, 1.0, 120.0]);
+    assert_eq!(
+        crossing(None, horizon),
+        crossing(Some(MedianWeight::Exg), horizon)
+    );
     assert!(iv < 3.0, "inverse variance: bottom crossing {iv:.1} px off");
     assert!(
         exg > iv + 2.0,
