@@ -13,8 +13,9 @@ It also prints, with the true V, other estimators of the centre row's bottom cro
 (median by count instead of ExG weight, weights divided by the magnification t or sqrt(t) so near cells count
 more, the mode of a smoothed histogram, a trimmed mean), and two ceilings of any line through a V that the
 labels themselves set: the line from the V of the *other* labelled rows through the centre label's midpoint,
-and the line from that V through the centre label's own bottom crossing (only the angle can fail). If the estimators all sit near
-the median and far below the ceilings, the cells (not the estimator) limit where the centre row can be put.
+and the line from that V through the centre label's own bottom crossing (only the angle can fail). If the
+estimators all sit near the median and far below the ceilings, the cells (not the estimator) limit where the
+centre row can be put.
 """
 import collections
 import glob
@@ -102,22 +103,26 @@ def second_stage(x, y, w, vx, vy):
     if not el:
         return None, None
     c = min(el, key=lambda v: abs(v - 255.5))
-    med, reach = c, s / 3
-    for _ in range(3):
-        m = np.abs(xb - med) <= reach
-        if w[m].sum() <= 0:
-            break
-        o = np.argsort(xb[m])
-        cw = np.cumsum(w[m][o])
-        med = xb[m][o][np.searchsorted(cw, cw[-1] / 2)]
-        reach = max(0.6 * reach, 20)
-    return c, med
+    return c, window_median(xb, w, c, s / 3)
 
 
 def wmedian(v, w):
     o = np.argsort(v)
     cw = np.cumsum(w[o])
     return v[o][np.searchsorted(cw, cw[-1] / 2)]
+
+
+def window_median(xb, w, start, reach):
+    """The weighted median of the crossings `xb` in three shrinking windows (x0.6, never below 20 px) from
+    `start`, as `center_median` in vp.rs."""
+    med = start
+    for _ in range(3):
+        m = np.abs(xb - med) <= reach
+        if w[m].sum() <= 0:
+            break
+        med = wmedian(xb[m], w[m])
+        reach = max(0.6 * reach, 20)
+    return med
 
 
 def crossings(x, y, w, vx, vy, start, reach0=200.0):
@@ -129,14 +134,7 @@ def crossings(x, y, w, vx, vy, start, reach0=200.0):
     out = {}
     for name, ww in (("median by count", np.ones_like(w)), ("median, w/sqrt(t)", w / np.sqrt(t)),
                      ("median, w/t", w / t)):
-        med, reach = start, reach0 / 3
-        for _ in range(3):
-            m = np.abs(xb - med) <= reach
-            if ww[m].sum() <= 0:
-                break
-            med = wmedian(xb[m], ww[m])
-            reach = max(0.6 * reach, 20)
-        out[name] = med
+        out[name] = window_median(xb, ww, start, reach0 / 3)
     m = np.abs(xb - start) <= reach0 / 3
     if m.any():
         grid = np.arange(start - reach0 / 3, start + reach0 / 3, 1.0)
@@ -195,7 +193,8 @@ def main():
                     gap = float(np.median(np.diff(bottoms))) if len(bottoms) > 1 else float("inf")
                     census["wrong tooth" if e > gap / 2 else "crossing off"].append(e)
             for name, c in (("comb teeth", comb), ("median centre", med), *other.items()):
-                ok[(part, name)] += c is not None and abs(c - gxb) <= 20 and abs(angle(v[0], v[1], c, 511) - gt_theta) <= 5
+                ok[(part, name)] += (c is not None and abs(c - gxb) <= 20
+                                     and abs(angle(v[0], v[1], c, 511) - gt_theta) <= 5)
     for kind, errs in sorted(census.items()):
         print(f"true V, median centre, upright failures: {kind:12s} {len(errs):3d}  "
               f"bottom crossing off by {np.median(errs):.0f} px (median), {min(errs):.0f}-{max(errs):.0f} px")
