@@ -103,12 +103,14 @@ impl HsHistogram {
             data,
             table: HsTable(Vec::new()),
         };
-        let mut table = Vec::with_capacity(180 * 256);
+        let mut table = Vec::with_capacity(180 * 256 + 3);
         for h in 0..180u32 {
             for s in 0..256u32 {
                 table.push((hist.value(h as u8, s as u8) * 255.0).round() as u8);
             }
         }
+        // Padding for the 4-byte reads of the AVX2 lookup (`color::hs_lookup_row`).
+        table.extend([0; 3]);
         hist.table = HsTable(table);
         hist
     }
@@ -171,13 +173,9 @@ impl HsHistogram {
     /// table): no division and no float per pixel.
     pub fn backproject(&self, img: RgbView<'_>, out: &mut GrayImage) {
         out.resize(img.width(), img.height());
-        let table = &self.table.0[..180 * 256];
         for y in 0..img.height() {
             let o = &mut out.data[y * img.width()..(y + 1) * img.width()];
-            for (d, p) in o.iter_mut().zip(img.row(y).chunks_exact(3)) {
-                let [h, s, _] = rgb_to_hsv(p[0], p[1], p[2]);
-                *d = table[(h as usize) << 8 | s as usize];
-            }
+            crate::color::hs_lookup_row(img.row(y), &self.table.0, o);
         }
     }
 
