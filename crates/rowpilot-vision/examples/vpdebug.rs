@@ -8,20 +8,30 @@
 use rowpilot_vision::{RgbView, VpConfig, VpDetector};
 
 fn one(d: &mut VpDetector, path: &str, given: [f64; 2]) -> Result<String, String> {
-    let img = image::open(path).map_err(|e| format!("{path}: {e}"))?.to_rgb8();
+    let img = image::open(path)
+        .map_err(|e| format!("{path}: {e}"))?
+        .to_rgb8();
     let (w, h) = (img.width() as usize, img.height() as usize);
     let v = RgbView::packed(img.as_raw(), w, h).map_err(|e| format!("{path}: {e}"))?;
     let det = d.detect(v);
     let at_given = d.score_at(v, given);
     Ok(match det.vanishing_point {
-        Some(vp) => format!("{path} {} {} {} {at_given}", vp[0], vp[1], d.score_at(v, vp)),
+        Some(vp) => format!(
+            "{path} {} {} {} {at_given}",
+            vp[0],
+            vp[1],
+            d.score_at(v, vp)
+        ),
         None => format!("{path} - - - {at_given}"),
     })
 }
 
 fn parse(line: &str) -> Result<(String, [f64; 2]), String> {
     let f: Vec<&str> = line.split_whitespace().collect();
-    let num = |s: &str| s.parse::<f64>().map_err(|e| format!("{line:?}: {s:?}: {e}"));
+    let num = |s: &str| {
+        s.parse::<f64>()
+            .map_err(|e| format!("{line:?}: {s:?}: {e}"))
+    };
     match f.as_slice() {
         [p, x, y] => Ok((p.to_string(), [num(x)?, num(y)?])),
         _ => Err(format!("{line:?}: expected IMAGE VX VY")),
