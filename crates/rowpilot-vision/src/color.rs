@@ -85,41 +85,10 @@ mod avx2 {
     #[target_feature(enable = "avx2")]
     pub(super) unsafe fn hs_lookup(rgb: &[u8], table: &[u8], out: &mut [u8]) -> usize {
         // Per 128-bit lane (four pixels, 12 bytes): R, G and B bytes into the four 32-bit lanes.
-        let pick = |c: i8| {
-            _mm256_setr_epi8(
-                c,
-                -1,
-                -1,
-                -1,
-                c + 3,
-                -1,
-                -1,
-                -1,
-                c + 6,
-                -1,
-                -1,
-                -1,
-                c + 9,
-                -1,
-                -1,
-                -1,
-                c,
-                -1,
-                -1,
-                -1,
-                c + 3,
-                -1,
-                -1,
-                -1,
-                c + 6,
-                -1,
-                -1,
-                -1,
-                c + 9,
-                -1,
-                -1,
-                -1,
-            )
+        let pick = |c: i32| {
+            // Byte c + 3k of the lane into the low byte of 32-bit lane k, zeros above (-1 selects zero).
+            let k = |k: i32| (c + 3 * k) | !0xff;
+            _mm256_setr_epi32(k(0), k(1), k(2), k(3), k(0), k(1), k(2), k(3))
         };
         let (pr, pg, pb) = (pick(0), pick(1), pick(2));
         let half = _mm256_set1_epi32(1 << (HSV_SHIFT - 1));

@@ -417,34 +417,16 @@ mod avx2 {
                             _mm_storeu_si128(o.as_mut_ptr().add(4) as *mut __m128i, o_b);
                             let ld =
                                 |off: i32| (base.add(off as usize) as *const i64).read_unaligned();
-                            let s = stride;
+                            // Four pixels' 8 bytes at offsets o[k..k + 4] + extra, zeroed outside `m`.
+                            let quad = |k: usize, extra: i32, m: __m256i| {
+                                let l = |j: usize| ld(o[k + j] + extra);
+                                _mm256_and_si256(_mm256_set_epi64x(l(3), l(2), l(1), l(0)), m)
+                            };
                             (
-                                _mm256_and_si256(
-                                    _mm256_set_epi64x(ld(o[3]), ld(o[2]), ld(o[1]), ld(o[0])),
-                                    m_a,
-                                ),
-                                _mm256_and_si256(
-                                    _mm256_set_epi64x(ld(o[7]), ld(o[6]), ld(o[5]), ld(o[4])),
-                                    m_b,
-                                ),
-                                _mm256_and_si256(
-                                    _mm256_set_epi64x(
-                                        ld(o[3] + s),
-                                        ld(o[2] + s),
-                                        ld(o[1] + s),
-                                        ld(o[0] + s),
-                                    ),
-                                    m_a,
-                                ),
-                                _mm256_and_si256(
-                                    _mm256_set_epi64x(
-                                        ld(o[7] + s),
-                                        ld(o[6] + s),
-                                        ld(o[5] + s),
-                                        ld(o[4] + s),
-                                    ),
-                                    m_b,
-                                ),
+                                quad(0, 0, m_a),
+                                quad(4, 0, m_b),
+                                quad(0, stride, m_a),
+                                quad(4, stride, m_b),
                             )
                         }
                     };
