@@ -163,8 +163,8 @@ pub fn exg_minus_exr_x5(r: u8, g: u8, b: u8) -> i32 {
 mod tests {
     use super::*;
 
-    /// The AVX2 lookup equals the scalar one on every 24-bit colour, in every position of a group of eight
-    /// (rows of 4096 colours; a table with distinct bytes per (H, S) so any wrong H or S shows).
+    /// The AVX2 lookup equals the scalar one on every 24-bit colour (rows of 4096 colours, so every lane of
+    /// a group of eight is exercised; a table of pseudo-random bytes, so a wrong H or S almost always shows).
     #[test]
     fn dispatched_hs_lookup_equals_the_scalar_loop_on_every_colour() {
         let table: Vec<u8> = (0..180 * 256 + 3)
