@@ -50,6 +50,10 @@ pub fn run(a: &BenchArgs) -> Result<(), Box<dyn std::error::Error>> {
     let mut hough = Hough::default();
     let mut segs = Vec::new();
     let mut vp = VpDetector::new(VpConfig::default());
+    let mut learned = VpDetector::new(VpConfig {
+        evidence: rowpilot_vision::plants::Evidence::Learned,
+        ..VpConfig::default()
+    });
     let hc = HoughConfig {
         theta_bins: 180,
         rho_res: 1.0,
@@ -58,7 +62,7 @@ pub fn run(a: &BenchArgs) -> Result<(), Box<dyn std::error::Error>> {
         max_gap: 10.0,
         seed: 1,
     };
-    let mut times: [Vec<f64>; 7] = Default::default();
+    let mut times: [Vec<f64>; 8] = Default::default();
     for f in &a.frames {
         let img = image::open(f)
             .map_err(|e| format!("{}: {e}", f.display()))?
@@ -80,7 +84,7 @@ pub fn run(a: &BenchArgs) -> Result<(), Box<dyn std::error::Error>> {
         });
         // Its RGB lookup table, built once like the histogram itself.
         let lut = hist.lut();
-        let mut per: [Vec<f64>; 7] = Default::default();
+        let mut per: [Vec<f64>; 8] = Default::default();
         for k in 0..=runs {
             let t0 = Instant::now();
             rowpilot_vision::warp::warp_rgb(view, &h, 640, 480, &mut warped);
@@ -100,6 +104,8 @@ pub fn run(a: &BenchArgs) -> Result<(), Box<dyn std::error::Error>> {
             let t6 = Instant::now();
             lut.backproject(wv, &mut bp_lut);
             let t7 = Instant::now();
+            std::hint::black_box(learned.detect(view));
+            let t8 = Instant::now();
             if k > 0 {
                 for (i, (a, b)) in [
                     (t0, t1),
@@ -109,6 +115,7 @@ pub fn run(a: &BenchArgs) -> Result<(), Box<dyn std::error::Error>> {
                     (t4, t5),
                     (t5, t6),
                     (t6, t7),
+                    (t7, t8),
                 ]
                 .iter()
                 .enumerate()
@@ -117,7 +124,7 @@ pub fn run(a: &BenchArgs) -> Result<(), Box<dyn std::error::Error>> {
                 }
             }
         }
-        for i in 0..7 {
+        for i in 0..8 {
             times[i].push(median(&mut per[i]));
         }
     }
@@ -130,6 +137,7 @@ pub fn run(a: &BenchArgs) -> Result<(), Box<dyn std::error::Error>> {
         "hough_p",
         "ours_total",
         "hsv_backproject_lut",
+        "ours_learned_total",
     ];
     let obj: serde_json::Map<String, serde_json::Value> = names
         .iter()

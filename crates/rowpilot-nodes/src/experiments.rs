@@ -788,6 +788,7 @@ fn exp_8_3(quick: bool) -> Result<Experiment, RunError> {
             Evidence::Exg => "ExG (plants)",
             Evidence::DarkRows => "dark rows (8.1)",
             Evidence::Histogram => "histogram backprojection (5.4)",
+            Evidence::Learned => "learned (rownet)",
         };
         table.rows.push(vec![
             robot.into(),

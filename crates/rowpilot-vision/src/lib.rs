@@ -26,6 +26,7 @@ pub mod morphology;
 pub mod mosaic;
 pub mod pixfmt;
 pub mod plants;
+pub mod rownet;
 mod simd;
 pub mod thesis;
 pub mod threshold;

@@ -24,6 +24,10 @@ pub enum Evidence {
     /// below [`MIN_PROBABILITY`]). Needs a reference histogram ([`ExgGrid::set_histogram`]); without one a
     /// frame has no evidence.
     Histogram,
+    /// Learned (`rownet`): the probability, 0–255, that a crop row's centre line passes through the cell, from
+    /// a small convolutional net over the cell colours, above its Otsu threshold (never below `min_exg`).
+    /// Trained on real sugar-beet photos (CRDLD); the cell should be a 128th of the image side, as trained.
+    Learned,
 }
 
 /// Lowest backprojection threshold (of 255): a cell must be at least this likely to be a row.
@@ -46,6 +50,7 @@ pub struct ExgGrid {
     /// One image row's ExG values ([`ExgGrid::compute`]).
     line: Vec<i16>,
     lut: Option<crate::histogram::HsLut>,
+    net: Option<Box<crate::rownet::RowNet>>,
 }
 
 impl ExgGrid {
@@ -159,6 +164,19 @@ impl ExgGrid {
                     return None;
                 }
                 self.otsu_threshold(MIN_PROBABILITY)
+            }
+            Evidence::Learned => {
+                let weights = match crate::rownet::Weights::embedded() {
+                    Ok(w) => w,
+                    Err(_) => {
+                        self.data.clear();
+                        return None;
+                    }
+                };
+                self.resize(img, cell.max(1));
+                let net = self.net.get_or_insert_with(Default::default);
+                net.run(weights, img, cell, &mut self.data);
+                self.otsu_threshold(min_exg)
             }
             Evidence::DarkRows => {
                 let c = cell.max(1);

@@ -1,0 +1,58 @@
+//! Diagnostic: the learned row evidence of an image, as a PGM of its cells (0–255), for
+//! `tests/bench/rownet_vs_torch.py`, which compares it with the PyTorch net the weights came from.
+//!
+//!     cargo run --release -p rowpilot-vision --example rownet_dump -- IMAGE OUT.pgm [CELL]
+//!
+//! CELL defaults to a 128th of the shorter image side, as the detector's default grid. With `ROWNET_REPS=N`
+//! in the environment it also runs the net N more times and prints the median time per run (ms) to stderr.
+use rowpilot_vision::RgbView;
+use rowpilot_vision::rownet::{RowNet, Weights};
+
+fn run(args: &[String]) -> Result<(), String> {
+    let [input, output, rest @ ..] = args else {
+        return Err("usage: rownet_dump IMAGE OUT.pgm [CELL]".into());
+    };
+    let img = image::open(input)
+        .map_err(|e| format!("{input}: {e}"))?
+        .to_rgb8();
+    let (w, h) = (img.width() as usize, img.height() as usize);
+    let view = RgbView::packed(img.as_raw(), w, h).map_err(|e| format!("{input}: {e}"))?;
+    let cell = match rest {
+        [] => (w.min(h) / 128).max(1),
+        [c, ..] => c.parse().map_err(|e| format!("CELL {c:?}: {e}"))?,
+    };
+    let weights = Weights::embedded()?;
+    let mut out = Vec::new();
+    let mut net = RowNet::default();
+    net.run(weights, view, cell, &mut out);
+    if let Ok(reps) = std::env::var("ROWNET_REPS") {
+        let reps: usize = reps
+            .parse()
+            .map_err(|e| format!("ROWNET_REPS {reps:?}: {e}"))?;
+        let mut ms: Vec<f64> = (0..reps.max(1))
+            .map(|_| {
+                let t = std::time::Instant::now();
+                net.run(weights, view, cell, &mut out);
+                t.elapsed().as_secs_f64() * 1e3
+            })
+            .collect();
+        ms.sort_by(f64::total_cmp);
+        eprintln!(
+            "{input}: {:.3} ms per run (median of {})",
+            ms[ms.len() / 2],
+            ms.len()
+        );
+    }
+    let (gw, gh) = (w / cell, h / cell);
+    let mut pgm = format!("P5\n{gw} {gh}\n255\n").into_bytes();
+    pgm.extend(out.iter().map(|&v| v.clamp(0, 255) as u8));
+    std::fs::write(output, pgm).map_err(|e| format!("{output}: {e}"))
+}
+
+fn main() {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    if let Err(e) = run(&args) {
+        eprintln!("rownet_dump: {e}");
+        std::process::exit(2);
+    }
+}

@@ -1,0 +1,885 @@
+//! Learned row evidence: a small convolutional net that marks, per cell, where a crop row's centre line runs.
+//!
+//! Why: on real photos the plant cells of the excess-green index (thesis 2.4, 5.4) are not where people put the
+//! rows. Big sugar-beet leaves spread to one side, weeds between the rows are as green as the crop, and the
+//! row's line is drawn through the plants' stems. The CRDLD labels say where the lines are; a net trained on
+//! them (`tests/bench/train_rownet.py`, on the tuning half of the split only) learns that mapping from the
+//! colours around a cell. Its output replaces the ExG cell means as the evidence of the vanishing-point detector
+//! (`evidence = "learned"`), which then models the rows as before (all rows through one V, a comb of common
+//! spacing; nothing of the geometry is learned).
+//!
+//! The net (12 740 weights, embedded: `rownet.bin`) works on the grid of cell means, RGB / 255 − 0.5, with the
+//! cell a 128th of the image side (4 px on a 512 × 512 image, as trained):
+//!
+//! ```text
+//! cells W×H×3 ─unshuffle 2→ W/2×H/2×12 ─1×1→16, ReLU ─dw 3×3, ReLU, 1×1, ReLU─┐ a
+//!   a ─avg 2→ ─3×3, ReLU ─3×3 dilated 2, ReLU─┐ b (W/4)
+//!   b ─avg 2→ ─3×3, ReLU ─3×3 dilated 2, ReLU─┐ c (W/8)
+//!   up(c) + b ─3×3, ReLU→ b′;  up(b′) + a ─dw 3×3, ReLU, 1×1, ReLU→ a′
+//!   a′ ─1×1→4 ─shuffle 2→ W×H logits
+//! ```
+//!
+//! (zero padding, nearest-neighbour up-sampling, as PyTorch's `pixel_unshuffle`, `avg_pool2d`, `interpolate`,
+//! `pixel_shuffle`). About 12 million multiply-adds per 512 × 512 image; the cell value is the probability in
+//! 0–255 (by comparing the logit with the 255 logits of the level boundaries: no exponential per cell). A grid
+//! whose sides are not multiples of 8 is cropped to the largest that is (the rest of its cells: 0).
+//!
+//! Numbers: the hot loops are compiled a second time with AVX2 and FMA and chosen at run time; the fused
+//! multiply-adds round differently from the baseline build's separate multiply and add, so the two builds
+//! agree to about 1e-5 in the logits, not bit for bit (each is deterministic on its own).
+
+use crate::image::RgbView;
+use std::sync::OnceLock;
+
+/// Channels of every hidden layer.
+const C: usize = 16;
+/// The embedded weights (`tests/bench/train_rownet.py` writes them).
+static WEIGHTS: &[u8] = include_bytes!("rownet.bin");
+
+/// One layer's weights, laid out for the loops below: `w[tap][ci][co]` (taps row-major over the 3 × 3 window;
+/// one tap for 1 × 1), or `w[tap][c]` for a depthwise layer.
+#[derive(Clone, Debug, Default)]
+struct Layer {
+    w: Vec<f32>,
+    b: Vec<f32>,
+}
+
+/// The net's weights.
+#[derive(Clone, Debug, Default)]
+pub struct Weights {
+    p1: Layer,
+    c2dw: Layer,
+    c2pw: Layer,
+    c3: Layer,
+    c4: Layer,
+    c5: Layer,
+    c6: Layer,
+    c7: Layer,
+    c8dw: Layer,
+    c8pw: Layer,
+    out: Layer,
+}
+
+/// Reads little-endian f32s from the weight file.
+struct Reader<'a> {
+    bytes: &'a [u8],
+}
+
+impl Reader<'_> {
+    fn take(&mut self, n: usize) -> Result<Vec<f32>, String> {
+        if self.bytes.len() < 4 * n {
+            return Err(format!(
+                "rownet weights: {} bytes left, {} needed",
+                self.bytes.len(),
+                4 * n
+            ));
+        }
+        let (head, rest) = self.bytes.split_at(4 * n);
+        self.bytes = rest;
+        Ok(head
+            .chunks_exact(4)
+            .map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]]))
+            .collect())
+    }
+
+    /// A convolution stored as PyTorch stores it, `[co][ci][ky][kx]`, re-laid out to `[tap][ci][co]`.
+    fn conv(&mut self, ci: usize, co: usize, taps: usize) -> Result<Layer, String> {
+        let src = self.take(co * ci * taps)?;
+        let b = self.take(co)?;
+        let mut w = vec![0.0; src.len()];
+        for o in 0..co {
+            for i in 0..ci {
+                for t in 0..taps {
+                    w[(t * ci + i) * co + o] = src[(o * ci + i) * taps + t];
+                }
+            }
+        }
+        Ok(Layer { w, b })
+    }
+
+    /// A depthwise 3 × 3 convolution, `[c][1][ky][kx]` → `[tap][c]`.
+    fn depthwise(&mut self, c: usize) -> Result<Layer, String> {
+        let src = self.take(c * 9)?;
+        let b = self.take(c)?;
+        let mut w = vec![0.0; src.len()];
+        for ch in 0..c {
+            for t in 0..9 {
+                w[t * c + ch] = src[ch * 9 + t];
+            }
+        }
+        Ok(Layer { w, b })
+    }
+}
+
+impl Weights {
+    /// Parses a weight file (`RWN1`, then the layers in the training script's order).
+    pub fn from_bytes(bytes: &[u8]) -> Result<Weights, String> {
+        let Some(rest) = bytes.strip_prefix(b"RWN1") else {
+            return Err("rownet weights: not a RWN1 file".into());
+        };
+        let mut r = Reader { bytes: rest };
+        let w = Weights {
+            p1: r.conv(12, C, 1)?,
+            c2dw: r.depthwise(C)?,
+            c2pw: r.conv(C, C, 1)?,
+            c3: r.conv(C, C, 9)?,
+            c4: r.conv(C, C, 9)?,
+            c5: r.conv(C, C, 9)?,
+            c6: r.conv(C, C, 9)?,
+            c7: r.conv(C, C, 9)?,
+            c8dw: r.depthwise(C)?,
+            c8pw: r.conv(C, C, 1)?,
+            out: r.conv(C, 4, 1)?,
+        };
+        if !r.bytes.is_empty() {
+            return Err(format!(
+                "rownet weights: {} bytes after the last layer",
+                r.bytes.len()
+            ));
+        }
+        if [&w.p1, &w.c3, &w.out]
+            .iter()
+            .any(|l| l.w.iter().chain(&l.b).any(|v| !v.is_finite()))
+        {
+            return Err("rownet weights: not finite".into());
+        }
+        Ok(w)
+    }
+
+    /// The embedded weights, parsed once per process.
+    pub fn embedded() -> Result<&'static Weights, String> {
+        static PARSED: OnceLock<Result<Weights, String>> = OnceLock::new();
+        PARSED
+            .get_or_init(|| Weights::from_bytes(WEIGHTS))
+            .as_ref()
+            .map_err(Clone::clone)
+    }
+}
+
+/// The net with its buffers, reused between frames (nothing is allocated once the image size is steady).
+#[derive(Clone, Debug, Default)]
+pub struct RowNet {
+    sums: Vec<u32>,
+    x0: Vec<f32>,
+    a: Vec<f32>,
+    t: Vec<f32>,
+    b: Vec<f32>,
+    tb: Vec<f32>,
+    c: Vec<f32>,
+    tc: Vec<f32>,
+    o: Vec<f32>,
+    line: Vec<u16>,
+    levels: Option<Box<Levels>>,
+}
+
+impl RowNet {
+    /// Runs the net on `img` with `cell`-pixel cells: `out` (row-major, `gw × gh` = the image's whole cells)
+    /// gets each cell's row probability in 0–255.
+    pub fn run(&mut self, w: &Weights, img: RgbView<'_>, cell: usize, out: &mut Vec<i32>) {
+        let cell = cell.max(1);
+        let (gw, gh) = (img.width() / cell, img.height() / cell);
+        out.clear();
+        out.resize(gw * gh, 0);
+        let (nw, nh) = (gw & !7, gh & !7);
+        if nw == 0 || nh == 0 {
+            return;
+        }
+        self.input(img, cell, nw, nh);
+        forward(self, w, nw / 2, nh / 2);
+        let (hw, hh) = (nw / 2, nh / 2);
+        let levels = self.levels.get_or_insert_with(|| Box::new(Levels::new()));
+        for y in 0..hh {
+            for x in 0..hw {
+                let o = &self.o[(y * hw + x) * 4..][..4];
+                for i in 0..2 {
+                    for j in 0..2 {
+                        let l = o[i * 2 + j];
+                        out[(2 * y + i) * gw + 2 * x + j] = levels.level(l) as i32;
+                    }
+                }
+            }
+        }
+    }
+
+    /// Cell means of R, G, B (the `nw × nh` top-left cells), scaled to [−0.5, 0.5] and pixel-unshuffled by 2
+    /// into `x0` (`nw/2 × nh/2 × 12`, channel = colour · 4 + row offset · 2 + column offset). A cell's rows are
+    /// added per byte column first (u16: up to 257 rows of 255), then per cell (`cell_sums`).
+    fn input(&mut self, img: RgbView<'_>, cell: usize, nw: usize, nh: usize) {
+        let hw = nw / 2;
+        let n = 3 * nw * cell;
+        // All of x0 is written below; line and sums are cleared per cell row.
+        self.x0.resize(hw * (nh / 2) * 12, 0.0);
+        self.line.resize(n, 0);
+        self.sums.resize(3 * nw, 0);
+        let scale = 1.0 / (255.0 * (cell * cell) as f32);
+        let rows_per_pass = 257.min(cell);
+        for gy in 0..nh {
+            self.sums.fill(0);
+            let mut dy = 0;
+            while dy < cell {
+                let pass = rows_per_pass.min(cell - dy);
+                self.line.fill(0);
+                for r in dy..dy + pass {
+                    add_row(&mut self.line, &img.row(gy * cell + r)[..n]);
+                }
+                cell_sums(&mut self.sums, &self.line, cell);
+                dy += pass;
+            }
+            let (y, i) = (gy / 2, gy % 2);
+            for gx in 0..nw {
+                let (x, j) = (gx / 2, gx % 2);
+                let dst = &mut self.x0[(y * hw + x) * 12..][..12];
+                let src = &self.sums[gx * 3..][..3];
+                for ch in 0..3 {
+                    dst[ch * 4 + i * 2 + j] = src[ch] as f32 * scale - 0.5;
+                }
+            }
+        }
+    }
+}
+
+/// `line[k] += row[k]` (the compiler vectorises it; an AVX2 copy where the CPU has it).
+fn add_row(line: &mut [u16], row: &[u8]) {
+    crate::simd::dispatch_avx2!(add_row_impl, (line: &mut [u16], row: &[u8]))
+}
+
+#[inline(always)]
+fn add_row_impl(line: &mut [u16], row: &[u8]) {
+    for (l, &b) in line.iter_mut().zip(row) {
+        *l += b as u16;
+    }
+}
+
+/// `sums[3g + c] += Σ_{m < cell} line[3(g·cell + m) + c]`: each cell's column sums added per colour; the
+/// common cell sizes with the cell's length known to the compiler (unrolled).
+fn cell_sums(sums: &mut [u32], line: &[u16], cell: usize) {
+    fn fixed<const K: usize>(sums: &mut [u32], line: &[u16]) {
+        for (s, q) in sums.chunks_exact_mut(3).zip(line.chunks_exact(3 * K)) {
+            let (mut r, mut g, mut b) = (0u32, 0u32, 0u32);
+            for p in q.chunks_exact(3) {
+                r += p[0] as u32;
+                g += p[1] as u32;
+                b += p[2] as u32;
+            }
+            s[0] += r;
+            s[1] += g;
+            s[2] += b;
+        }
+    }
+    match cell {
+        2 => fixed::<2>(sums, line),
+        3 => fixed::<3>(sums, line),
+        4 => fixed::<4>(sums, line),
+        5 => fixed::<5>(sums, line),
+        6 => fixed::<6>(sums, line),
+        8 => fixed::<8>(sums, line),
+        _ => {
+            for (s, q) in sums.chunks_exact_mut(3).zip(line.chunks_exact(3 * cell)) {
+                for p in q.chunks_exact(3) {
+                    s[0] += p[0] as u32;
+                    s[1] += p[1] as u32;
+                    s[2] += p[2] as u32;
+                }
+            }
+        }
+    }
+}
+
+/// The probability level, 0–255 (round(255 · sigmoid(l))), of a logit, exactly, without an exponential: the
+/// 255 level boundaries in logit space, and a table over [−`SPAN`, `SPAN`] fine enough that a bin holds at
+/// most one boundary (boundaries are nearest at p = ½, 4/255 apart in logit; the bins are 16/4096).
+#[derive(Clone, Debug, Default)]
+struct Levels {
+    bounds: Vec<f32>,
+    table: Vec<u8>,
+}
+
+const SPAN: f32 = 8.0;
+const BINS: usize = 4096;
+
+impl Levels {
+    fn new() -> Levels {
+        // The logit at which the probability rounds up to level k (k = 1..=255).
+        let bounds: Vec<f32> = (1..=255)
+            .map(|k| {
+                let p = (k as f64 - 0.5) / 255.0;
+                (p / (1.0 - p)).ln() as f32
+            })
+            .collect();
+        let table = (0..BINS)
+            .map(|b| {
+                let lo = -SPAN + b as f32 * (2.0 * SPAN / BINS as f32);
+                bounds.partition_point(|&x| x <= lo) as u8
+            })
+            .collect();
+        let mut bounds = bounds;
+        bounds.push(f32::INFINITY);
+        Levels { bounds, table }
+    }
+
+    /// Branch-free: the logit clamped into the table's span (NaN → its lower end), the bin's level at its
+    /// lower edge, plus one if the bin's boundary lies at or below the logit (`bounds` ends in +∞).
+    #[inline]
+    #[allow(clippy::manual_clamp)] // `clamp` would keep a NaN; max/min turn it into −SPAN (level 0).
+    fn level(&self, l: f32) -> u8 {
+        let c = l.max(-SPAN).min(SPAN);
+        let b = (((c + SPAN) * (BINS as f32 / (2.0 * SPAN))) as usize).min(BINS - 1);
+        let k = self.table[b];
+        k + (self.bounds[k as usize] <= c) as u8
+    }
+}
+
+/// The layers (see the module doc) on the unshuffled input `x0` of `w × h`; the logits end in `net.o`.
+fn forward(net: &mut RowNet, wt: &Weights, w: usize, h: usize) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        #[target_feature(enable = "avx2,fma")]
+        fn with_fma(net: &mut RowNet, wt: &Weights, w: usize, h: usize) {
+            forward_impl::<true>(net, wt, w, h)
+        }
+        if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
+        {
+            // SAFETY: the CPU supports AVX2 and FMA (checked just above), the only requirement of
+            // `with_fma`'s target features.
+            return unsafe { with_fma(net, wt, w, h) };
+        }
+    }
+    forward_impl::<false>(net, wt, w, h)
+}
+
+#[inline(always)]
+fn forward_impl<const F: bool>(net: &mut RowNet, wt: &Weights, w: usize, h: usize) {
+    let n = w * h;
+    let (w2, h2, w4, h4) = (w / 2, h / 2, w / 4, h / 4);
+    // Every layer writes all of its output: the buffers are only sized (no clearing per frame).
+    for v in [&mut net.a, &mut net.t] {
+        v.resize(n * C, 0.0);
+    }
+    for v in [&mut net.b, &mut net.tb] {
+        v.resize(w2 * h2 * C, 0.0);
+    }
+    for v in [&mut net.c, &mut net.tc] {
+        v.resize(w4 * h4 * C, 0.0);
+    }
+    net.o.resize(n * 4, 0.0);
+    // Level 1 (W/2).
+    pointwise::<F, 12, C>(&net.x0, &wt.p1, &mut net.t, true);
+    depthwise::<F>(&net.t, w, h, &wt.c2dw, &mut net.a);
+    pointwise::<F, C, C>(&net.a, &wt.c2pw, &mut net.t, true);
+    std::mem::swap(&mut net.a, &mut net.t);
+    // Level 2 (W/4).
+    avg_pool(&net.a, w, h, &mut net.tb);
+    conv3::<F>(&net.tb, w2, h2, 1, &wt.c3, &mut net.b);
+    conv3::<F>(&net.b, w2, h2, 2, &wt.c4, &mut net.tb);
+    std::mem::swap(&mut net.b, &mut net.tb);
+    // Level 3 (W/8).
+    avg_pool(&net.b, w2, h2, &mut net.tc);
+    conv3::<F>(&net.tc, w4, h4, 1, &wt.c5, &mut net.c);
+    conv3::<F>(&net.c, w4, h4, 2, &wt.c6, &mut net.tc);
+    // Up to level 2, then 1.
+    upsample_add(&net.tc, w4, h4, &net.b, &mut net.tb);
+    conv3::<F>(&net.tb, w2, h2, 1, &wt.c7, &mut net.b);
+    upsample_add(&net.b, w2, h2, &net.a, &mut net.t);
+    depthwise::<F>(&net.t, w, h, &wt.c8dw, &mut net.a);
+    pointwise::<F, C, C>(&net.a, &wt.c8pw, &mut net.t, true);
+    pointwise::<F, C, 4>(&net.t, &wt.out, &mut net.o, false);
+}
+
+#[inline(always)]
+fn madd<const F: bool>(a: f32, b: f32, c: f32) -> f32 {
+    if F { a.mul_add(b, c) } else { a * b + c }
+}
+
+/// 1 × 1 convolution, `CI` → `CO` channels per pixel.
+#[inline(always)]
+fn pointwise<const F: bool, const CI: usize, const CO: usize>(
+    inp: &[f32],
+    l: &Layer,
+    out: &mut [f32],
+    relu: bool,
+) {
+    let wt = &l.w[..CI * CO];
+    for (px, o) in inp.chunks_exact(CI).zip(out.chunks_exact_mut(CO)) {
+        let mut acc = [0.0f32; CO];
+        acc.copy_from_slice(&l.b[..CO]);
+        for (ci, &v) in px.iter().enumerate() {
+            let wr = &wt[ci * CO..][..CO];
+            for co in 0..CO {
+                acc[co] = madd::<F>(v, wr[co], acc[co]);
+            }
+        }
+        for co in 0..CO {
+            o[co] = if relu { acc[co].max(0.0) } else { acc[co] };
+        }
+    }
+}
+
+/// Depthwise 3 × 3 convolution (zero padding) followed by ReLU; the interior without bounds checks.
+#[inline(always)]
+fn depthwise<const F: bool>(inp: &[f32], w: usize, h: usize, l: &Layer, out: &mut [f32]) {
+    for y in 0..h {
+        if y == 0 || y + 1 == h || w < 3 {
+            for x in 0..w {
+                depthwise_edge::<F>(inp, w, h, l, x, y, out);
+            }
+            continue;
+        }
+        depthwise_edge::<F>(inp, w, h, l, 0, y, out);
+        for x in 1..w - 1 {
+            let mut acc = [0.0f32; C];
+            acc.copy_from_slice(&l.b[..C]);
+            for ky in 0..3 {
+                let row = &inp[((y + ky - 1) * w + x - 1) * C..][..3 * C];
+                for kx in 0..3 {
+                    let px = &row[kx * C..][..C];
+                    let wr = &l.w[(ky * 3 + kx) * C..][..C];
+                    for c in 0..C {
+                        acc[c] = madd::<F>(px[c], wr[c], acc[c]);
+                    }
+                }
+            }
+            let o = &mut out[(y * w + x) * C..][..C];
+            for c in 0..C {
+                o[c] = acc[c].max(0.0);
+            }
+        }
+        depthwise_edge::<F>(inp, w, h, l, w - 1, y, out);
+    }
+}
+
+/// One pixel of [`depthwise`] near the border (taps outside are zero). A function, not a closure, so that it
+/// is compiled inside the AVX2 + FMA copy (a closure would not inherit its target features, and `mul_add`
+/// would become a library call).
+#[inline(always)]
+fn depthwise_edge<const F: bool>(
+    inp: &[f32],
+    w: usize,
+    h: usize,
+    l: &Layer,
+    x: usize,
+    y: usize,
+    out: &mut [f32],
+) {
+    let mut acc = [0.0f32; C];
+    acc.copy_from_slice(&l.b[..C]);
+    for ky in 0..3 {
+        let Some(yy) = (y + ky).checked_sub(1).filter(|&v| v < h) else {
+            continue;
+        };
+        for kx in 0..3 {
+            let Some(xx) = (x + kx).checked_sub(1).filter(|&v| v < w) else {
+                continue;
+            };
+            let px = &inp[(yy * w + xx) * C..][..C];
+            let wr = &l.w[(ky * 3 + kx) * C..][..C];
+            for c in 0..C {
+                acc[c] = madd::<F>(px[c], wr[c], acc[c]);
+            }
+        }
+    }
+    let o = &mut out[(y * w + x) * C..][..C];
+    for c in 0..C {
+        o[c] = acc[c].max(0.0);
+    }
+}
+
+/// Full 3 × 3 convolution, `C` → `C` channels, dilation `dil` (zero padding), followed by ReLU. Four pixels at
+/// a time where all four have their whole window inside, so that each weight row loaded serves four.
+#[inline(always)]
+fn conv3<const F: bool>(inp: &[f32], w: usize, h: usize, dil: usize, l: &Layer, out: &mut [f32]) {
+    for y in 0..h {
+        let inner_y = y >= dil && y + dil < h;
+        let mut x = 0;
+        while x < w {
+            if F && inner_y && x >= dil && x + 3 + dil < w {
+                #[cfg(target_arch = "x86_64")]
+                {
+                    // SAFETY: F is true only inside `forward`'s AVX2 + FMA copy, which runs only on CPUs
+                    // with both; the block's window lies inside `inp` and its output inside `out`
+                    // (checked by the slicing in `conv3_block4_fma`).
+                    unsafe { conv3_block4_fma(inp, w, dil, l, x, y, out) };
+                    x += 4;
+                    continue;
+                }
+            }
+            if inner_y && x >= dil && x + 1 + dil < w {
+                conv3_block::<F, 2>(inp, w, dil, l, x, y, out);
+                x += 2;
+            } else {
+                conv3_edge::<F>(inp, w, h, dil, l, x, y, out);
+                x += 1;
+            }
+        }
+    }
+}
+
+/// `NP` neighbouring pixels (x..x + NP, y) of [`conv3`] whose windows lie inside the image.
+#[inline(always)]
+fn conv3_block<const F: bool, const NP: usize>(
+    inp: &[f32],
+    w: usize,
+    dil: usize,
+    l: &Layer,
+    x: usize,
+    y: usize,
+    out: &mut [f32],
+) {
+    let mut acc = [[0.0f32; C]; NP];
+    for a in acc.iter_mut() {
+        a.copy_from_slice(&l.b[..C]);
+    }
+    for ky in 0..3 {
+        let yy = y + ky * dil - dil;
+        for kx in 0..3 {
+            let xx = x + kx * dil - dil;
+            let px = &inp[(yy * w + xx) * C..][..NP * C];
+            let wt = &l.w[(ky * 3 + kx) * C * C..][..C * C];
+            for ci in 0..C {
+                let wr = &wt[ci * C..][..C];
+                for p in 0..NP {
+                    let v = px[p * C + ci];
+                    for co in 0..C {
+                        acc[p][co] = madd::<F>(v, wr[co], acc[p][co]);
+                    }
+                }
+            }
+        }
+    }
+    let o = &mut out[(y * w + x) * C..][..NP * C];
+    for p in 0..NP {
+        for co in 0..C {
+            o[p * C + co] = acc[p][co].max(0.0);
+        }
+    }
+}
+
+/// Four pixels of [`conv3`] in AVX2 + FMA: 8 accumulators (4 pixels × 16 channels), each weight row loaded
+/// once for the four; the same sums in the same order as [`conv3_block`] with fused multiply-adds.
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+unsafe fn conv3_block4_fma(
+    inp: &[f32],
+    w: usize,
+    dil: usize,
+    l: &Layer,
+    x: usize,
+    y: usize,
+    out: &mut [f32],
+) {
+    use std::arch::x86_64::*;
+    let o = &mut out[(y * w + x) * C..][..4 * C];
+    // SAFETY (all intrinsics): the caller guarantees AVX2 and FMA; every load and store below is from or
+    // to a slice checked to hold the 16 floats it touches.
+    unsafe {
+        let b0 = _mm256_loadu_ps(l.b[..8].as_ptr());
+        let b1 = _mm256_loadu_ps(l.b[8..16].as_ptr());
+        let mut acc = [b0, b1, b0, b1, b0, b1, b0, b1];
+        for ky in 0..3 {
+            let yy = y + ky * dil - dil;
+            for kx in 0..3 {
+                let xx = x + kx * dil - dil;
+                let px = &inp[(yy * w + xx) * C..][..4 * C];
+                let wt = &l.w[(ky * 3 + kx) * C * C..][..C * C];
+                for ci in 0..C {
+                    let w0 = _mm256_loadu_ps(wt[ci * C..][..8].as_ptr());
+                    let w1 = _mm256_loadu_ps(wt[ci * C + 8..][..8].as_ptr());
+                    for p in 0..4 {
+                        let v = _mm256_set1_ps(px[p * C + ci]);
+                        acc[2 * p] = _mm256_fmadd_ps(v, w0, acc[2 * p]);
+                        acc[2 * p + 1] = _mm256_fmadd_ps(v, w1, acc[2 * p + 1]);
+                    }
+                }
+            }
+        }
+        let z = _mm256_setzero_ps();
+        for (k, a) in acc.iter().enumerate() {
+            _mm256_storeu_ps(o[k * 8..][..8].as_mut_ptr(), _mm256_max_ps(*a, z));
+        }
+    }
+}
+
+/// One pixel of [`conv3`] near the border (taps outside are zero).
+#[inline(always)]
+#[allow(clippy::too_many_arguments)] // a kernel: the image, the layer and the pixel, all needed
+fn conv3_edge<const F: bool>(
+    inp: &[f32],
+    w: usize,
+    h: usize,
+    dil: usize,
+    l: &Layer,
+    x: usize,
+    y: usize,
+    out: &mut [f32],
+) {
+    let mut acc = [0.0f32; C];
+    acc.copy_from_slice(&l.b[..C]);
+    for ky in 0..3 {
+        let Some(yy) = (y + ky * dil).checked_sub(dil).filter(|&v| v < h) else {
+            continue;
+        };
+        for kx in 0..3 {
+            let Some(xx) = (x + kx * dil).checked_sub(dil).filter(|&v| v < w) else {
+                continue;
+            };
+            let px = &inp[(yy * w + xx) * C..][..C];
+            let wt = &l.w[(ky * 3 + kx) * C * C..][..C * C];
+            for ci in 0..C {
+                let wr = &wt[ci * C..][..C];
+                let v = px[ci];
+                for co in 0..C {
+                    acc[co] = madd::<F>(v, wr[co], acc[co]);
+                }
+            }
+        }
+    }
+    let o = &mut out[(y * w + x) * C..][..C];
+    for co in 0..C {
+        o[co] = acc[co].max(0.0);
+    }
+}
+
+/// 2 × 2 average pooling (`w`, `h` even).
+fn avg_pool(inp: &[f32], w: usize, h: usize, out: &mut [f32]) {
+    let w2 = w / 2;
+    for y in 0..h / 2 {
+        for x in 0..w2 {
+            let o = &mut out[(y * w2 + x) * C..][..C];
+            let at = |yy: usize, xx: usize| &inp[(yy * w + xx) * C..][..C];
+            let (p, q, r, s) = (
+                at(2 * y, 2 * x),
+                at(2 * y, 2 * x + 1),
+                at(2 * y + 1, 2 * x),
+                at(2 * y + 1, 2 * x + 1),
+            );
+            for c in 0..C {
+                o[c] = (p[c] + q[c] + r[c] + s[c]) * 0.25;
+            }
+        }
+    }
+}
+
+/// `out` = nearest-neighbour up-sampling by 2 of `low` (`w × h`) + `skip` (`2w × 2h`).
+fn upsample_add(low: &[f32], w: usize, h: usize, skip: &[f32], out: &mut [f32]) {
+    let w2 = 2 * w;
+    for y in 0..2 * h {
+        for x in 0..w2 {
+            let l = &low[((y / 2) * w + x / 2) * C..][..C];
+            let s = &skip[(y * w2 + x) * C..][..C];
+            let o = &mut out[(y * w2 + x) * C..][..C];
+            for c in 0..C {
+                o[c] = l[c] + s[c];
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A naive reference of the whole net, written from the module doc's diagram (HWC, no blocking, no
+    /// dispatch): the optimised layers must compute the same logits.
+    fn reference(wt: &Weights, x0: &[f32], w: usize, h: usize) -> Vec<f32> {
+        #[allow(clippy::too_many_arguments)]
+        fn conv(
+            inp: &[f32],
+            w: usize,
+            h: usize,
+            ci: usize,
+            co: usize,
+            k: usize,
+            dil: usize,
+            l: &Layer,
+            relu: bool,
+        ) -> Vec<f32> {
+            let mut out = vec![0.0; w * h * co];
+            let r = (k / 2) as isize * dil as isize;
+            for y in 0..h {
+                for x in 0..w {
+                    for o in 0..co {
+                        let mut s = l.b[o] as f64;
+                        for ky in 0..k {
+                            for kx in 0..k {
+                                let yy = y as isize + (ky * dil) as isize - r;
+                                let xx = x as isize + (kx * dil) as isize - r;
+                                if yy < 0 || xx < 0 || yy >= h as isize || xx >= w as isize {
+                                    continue;
+                                }
+                                for i in 0..ci {
+                                    s += inp[(yy as usize * w + xx as usize) * ci + i] as f64
+                                        * l.w[((ky * k + kx) * ci + i) * co + o] as f64;
+                                }
+                            }
+                        }
+                        out[(y * w + x) * co + o] = if relu { s.max(0.0) } else { s } as f32;
+                    }
+                }
+            }
+            out
+        }
+        fn dw(inp: &[f32], w: usize, h: usize, l: &Layer) -> Vec<f32> {
+            let mut out = vec![0.0; w * h * C];
+            for y in 0..h as isize {
+                for x in 0..w as isize {
+                    for c in 0..C {
+                        let mut s = l.b[c] as f64;
+                        for t in 0..9isize {
+                            let (yy, xx) = (y + t / 3 - 1, x + t % 3 - 1);
+                            if yy < 0 || xx < 0 || yy >= h as isize || xx >= w as isize {
+                                continue;
+                            }
+                            s += inp[(yy as usize * w + xx as usize) * C + c] as f64
+                                * l.w[t as usize * C + c] as f64;
+                        }
+                        out[(y as usize * w + x as usize) * C + c] = s.max(0.0) as f32;
+                    }
+                }
+            }
+            out
+        }
+        let pool = |inp: &[f32], w: usize, h: usize| {
+            let mut o = vec![0.0; w * h * C / 4];
+            avg_pool(inp, w, h, &mut o);
+            o
+        };
+        let up = |low: &[f32], w: usize, h: usize, skip: &[f32]| {
+            let mut o = vec![0.0; skip.len()];
+            upsample_add(low, w, h, skip, &mut o);
+            o
+        };
+        let a = conv(x0, w, h, 12, C, 1, 1, &wt.p1, true);
+        let a = conv(&dw(&a, w, h, &wt.c2dw), w, h, C, C, 1, 1, &wt.c2pw, true);
+        let (w2, h2, w4, h4) = (w / 2, h / 2, w / 4, h / 4);
+        let b = conv(&pool(&a, w, h), w2, h2, C, C, 3, 1, &wt.c3, true);
+        let b = conv(&b, w2, h2, C, C, 3, 2, &wt.c4, true);
+        let c = conv(&pool(&b, w2, h2), w4, h4, C, C, 3, 1, &wt.c5, true);
+        let c = conv(&c, w4, h4, C, C, 3, 2, &wt.c6, true);
+        let b = conv(&up(&c, w4, h4, &b), w2, h2, C, C, 3, 1, &wt.c7, true);
+        let a = dw(&up(&b, w2, h2, &a), w, h, &wt.c8dw);
+        let a = conv(&a, w, h, C, C, 1, 1, &wt.c8pw, true);
+        conv(&a, w, h, C, 4, 1, 1, &wt.out, false)
+    }
+
+    fn lcg(seed: &mut u64) -> f32 {
+        *seed = seed
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        ((*seed >> 40) as f32 / (1u64 << 24) as f32) - 0.5
+    }
+
+    #[test]
+    fn embedded_weights_parse_and_bad_files_are_errors() {
+        let w = Weights::embedded().expect("the embedded weights parse");
+        assert_eq!(w.c3.w.len(), 9 * C * C);
+        assert!(Weights::from_bytes(b"").is_err());
+        assert!(Weights::from_bytes(b"RWN2").is_err());
+        assert!(Weights::from_bytes(&WEIGHTS[..WEIGHTS.len() - 4]).is_err());
+        let mut long = WEIGHTS.to_vec();
+        long.extend_from_slice(&[0; 4]);
+        assert!(Weights::from_bytes(&long).is_err());
+        let mut nan = WEIGHTS.to_vec();
+        nan[4..8].copy_from_slice(&f32::NAN.to_le_bytes());
+        assert!(Weights::from_bytes(&nan).is_err());
+    }
+
+    /// Both builds (the dispatched one, AVX2 + FMA where the CPU has it, and the baseline one) give the
+    /// reference's logits on a random input with the embedded weights, including the borders and an odd
+    /// number of columns at the coarsest level (12 × 20 half-resolution cells → 3 × 5).
+    #[test]
+    fn optimised_layers_equal_the_naive_reference() {
+        let wt = Weights::embedded().unwrap();
+        let (w, h) = (12, 20);
+        let mut seed = 7u64;
+        let mut net = RowNet {
+            x0: (0..w * h * 12).map(|_| lcg(&mut seed)).collect(),
+            ..Default::default()
+        };
+        let want = reference(wt, &net.x0, w, h);
+        forward(&mut net, wt, w, h);
+        let fast = net.o.clone();
+        forward_impl::<false>(&mut net, wt, w, h);
+        for (got, name) in [(&fast, "dispatched"), (&net.o, "baseline")] {
+            let worst = got
+                .iter()
+                .zip(&want)
+                .map(|(a, b)| (a - b).abs())
+                .fold(0.0f32, f32::max);
+            assert!(worst < 1e-3, "{name}: worst logit difference {worst}");
+        }
+    }
+
+    /// The cell means and the unshuffle: a 16 × 8 image of 2-px cells, each cell one colour.
+    #[test]
+    fn input_cells_are_means_in_unshuffled_order() {
+        let (w, h, cell) = (16, 16, 2);
+        let mut px = vec![0u8; w * h * 3];
+        for y in 0..h {
+            for x in 0..w {
+                let (gx, gy) = (x / cell, y / cell);
+                let p = &mut px[(y * w + x) * 3..][..3];
+                p[0] = (gx * 30) as u8;
+                p[1] = (gy * 30) as u8;
+                p[2] = if (x + y) % 2 == 0 { 100 } else { 200 };
+            }
+        }
+        let img = RgbView::new(&px, w, h, w * 3).unwrap();
+        let mut net = RowNet::default();
+        net.input(img, cell, 8, 8);
+        // Half-resolution cell (x = 1, y = 2) holds cells gx 2..4, gy 4..6.
+        let at = &net.x0[(2 * 4 + 1) * 12..][..12];
+        for i in 0..2 {
+            for j in 0..2 {
+                let (gx, gy) = (2 + j, 4 + i);
+                let k = i * 2 + j;
+                assert!((at[k] - ((gx * 30) as f32 / 255.0 - 0.5)).abs() < 1e-6);
+                assert!((at[4 + k] - ((gy * 30) as f32 / 255.0 - 0.5)).abs() < 1e-6);
+                assert!((at[8 + k] - (150.0 / 255.0 - 0.5)).abs() < 1e-6);
+            }
+        }
+    }
+
+    /// The table lookup equals the binary search over the boundaries (and round(255 · sigmoid)) everywhere,
+    /// including exactly at each boundary and beyond the table's span.
+    #[test]
+    fn probability_levels_equal_the_rounded_sigmoid() {
+        let lv = Levels::new();
+        let search = |l: f32| lv.bounds[..255].partition_point(|&b| b <= l) as u8;
+        let mut seed = 3u64;
+        let mut probes: Vec<f32> = (0..200_000).map(|_| 24.0 * lcg(&mut seed)).collect();
+        for &b in &lv.bounds[..255] {
+            probes.extend([
+                b,
+                f32::from_bits(b.to_bits() - 1),
+                f32::from_bits(b.to_bits() + 1),
+            ]);
+        }
+        probes.extend([-1e9, 1e9, -SPAN, SPAN, 0.0]);
+        for l in probes {
+            assert_eq!(lv.level(l), search(l), "logit {l}");
+            let p = 1.0 / (1.0 + (-(l as f64)).exp());
+            let r = (255.0 * p).round();
+            // Away from the rounding ties the level is the rounded probability.
+            if ((255.0 * p).fract() - 0.5).abs() > 1e-3 {
+                assert_eq!(lv.level(l) as f64, r, "logit {l}");
+            }
+        }
+        assert_eq!(lv.level(f32::NAN), 0);
+    }
+
+    #[test]
+    fn grids_too_small_for_the_net_give_zeros_and_odd_sizes_crop() {
+        let wt = Weights::embedded().unwrap();
+        let mut net = RowNet::default();
+        let mut out = Vec::new();
+        let px = vec![90u8; 30 * 21 * 3];
+        let img = RgbView::new(&px, 30, 21, 90).unwrap();
+        net.run(wt, img, 4, &mut out);
+        assert_eq!(out, vec![0; 7 * 5]);
+        let px = vec![90u8; 37 * 35 * 3];
+        let img = RgbView::new(&px, 37, 35, 111).unwrap();
+        net.run(wt, img, 1, &mut out);
+        assert_eq!(out.len(), 37 * 35);
+        assert!(out.iter().all(|&v| (0..=255).contains(&v)));
+        assert!(out[32..37].iter().all(|&v| v == 0) && out[32 * 37..].iter().all(|&v| v == 0));
+    }
+}

@@ -1,0 +1,72 @@
+#!/usr/bin/env python3
+"""Checks the Rust net (crates/rowpilot-vision/src/rownet.rs) against the PyTorch net its weights came from.
+
+Loads `rownet.bin` into the training script's `RowNet`, runs both on the same decoded pixels (each image is
+written as a PNG first, so both read identical RGB), and prints the largest and mean difference of the cell
+probabilities in levels of 255.
+
+    cargo build --release -p rowpilot-vision --example rownet_dump
+    python3 tests/bench/rownet_vs_torch.py IMAGE...
+
+Needs numpy, opencv-python-headless and torch.
+"""
+import os, subprocess, sys, tempfile
+
+import cv2
+import numpy as np
+import torch
+
+sys.path.insert(0, os.path.dirname(__file__))
+from train_rownet import RowNet, tensors  # noqa: E402
+
+ROOT = os.path.join(os.path.dirname(__file__), "../..")
+
+
+def load(path):
+    net = RowNet()
+    data = open(path, "rb").read()
+    assert data[:4] == b"RWN1", "not a RWN1 file"
+    off = 4
+    with torch.no_grad():
+        for t in tensors(net):
+            n = t.size
+            vals = np.frombuffer(data, "<f4", n, off).reshape(t.shape)
+            off += 4 * n
+            # tensors() yields detached views of the parameters: write through them.
+            t[...] = vals
+    assert off == len(data), "trailing bytes"
+    return net.eval()
+
+
+def main():
+    net = load(os.path.join(ROOT, "crates/rowpilot-vision/src/rownet.bin"))
+    exe = os.path.join(ROOT, "target/release/examples/rownet_dump")
+    worst = 0
+    means = []
+    with tempfile.TemporaryDirectory() as tmp:
+        for path in sys.argv[1:]:
+            bgr = cv2.imread(path)
+            h, w = bgr.shape[:2]
+            cell = max(min(w, h) // 128, 1)
+            gw, gh = w // cell, h // cell
+            png = os.path.join(tmp, "in.png")
+            cv2.imwrite(png, bgr)
+            pgm = os.path.join(tmp, "out.pgm")
+            subprocess.run([exe, png, pgm, str(cell)], check=True)
+            ours = cv2.imread(pgm, cv2.IMREAD_UNCHANGED).astype(np.int32)
+            nw, nh = gw & ~7, gh & ~7
+            rgb = bgr[: nh * cell, : nw * cell, ::-1].astype(np.float32)
+            cells = rgb.reshape(nh, cell, nw, cell, 3).mean(axis=(1, 3)) / 255.0 - 0.5
+            x = torch.tensor(cells).permute(2, 0, 1)[None].contiguous()
+            with torch.no_grad():
+                p = torch.sigmoid(net(x))[0, 0].numpy()
+            ref = np.rint(p * 255).astype(np.int32)
+            d = np.abs(ours[:nh, :nw] - ref)
+            worst = max(worst, int(d.max()))
+            means.append(float(d.mean()))
+            print(f"{path}: max {d.max()} mean {d.mean():.4f} levels", flush=True)
+    print(f"all: max {worst}, mean {np.mean(means):.4f} levels of 255 over {len(means)} images")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,126 @@
+#!/usr/bin/env python3
+"""Trains rowpilot's learned row evidence (`evidence = "learned"`, crates/rowpilot-vision/src/rownet.rs) and
+writes its weights, `crates/rowpilot-vision/src/rownet.bin`.
+
+The net sees the cell means of the image (4 x 4 px cells of a 512 x 512 CRDLD image, RGB / 255 - 0.5) and
+predicts, per cell, whether a labelled crop-row centre line passes through it (the label image's lines,
+area-resized to the cell grid, as soft targets). It is trained on the **tuning half only** (even indices); the
+odd half stays for validation, as for every other choice of the detector.
+
+    python3 tests/bench/train_rownet.py ../shared/data/crdld-train [--epochs 150] [--out PATH]
+
+Needs numpy, opencv-python-headless and torch (CPU). Deterministic for a given torch build and thread count
+(seed 0, two threads). The architecture must match rownet.rs: a small U-Net-like net at 64 x 64 / 32 x 32 /
+16 x 16 (16 channels), pixel-unshuffled input, pixel-shuffled output.
+"""
+import argparse, os, struct, time
+
+import cv2
+import numpy as np
+import torch
+import torch.nn as nn
+import torch.nn.functional as F
+
+C = 16
+
+
+class DwPw(nn.Module):
+    """Depthwise 3 x 3, ReLU, pointwise 1 x 1 (the two layers at 64 x 64, where a full 3 x 3 costs most)."""
+
+    def __init__(self, c):
+        super().__init__()
+        self.dw = nn.Conv2d(c, c, 3, padding=1, groups=c)
+        self.pw = nn.Conv2d(c, c, 1)
+
+    def forward(self, x):
+        return self.pw(F.relu(self.dw(x)))
+
+
+class RowNet(nn.Module):
+    def __init__(self, c=C):
+        super().__init__()
+        self.p1 = nn.Conv2d(12, c, 1)
+        self.c2 = DwPw(c)
+        self.c3 = nn.Conv2d(c, c, 3, padding=1)
+        self.c4 = nn.Conv2d(c, c, 3, padding=2, dilation=2)
+        self.c5 = nn.Conv2d(c, c, 3, padding=1)
+        self.c6 = nn.Conv2d(c, c, 3, padding=2, dilation=2)
+        self.c7 = nn.Conv2d(c, c, 3, padding=1)
+        self.c8 = DwPw(c)
+        self.out = nn.Conv2d(c, 4, 1)
+
+    def forward(self, x):
+        x = F.pixel_unshuffle(x, 2)
+        a = F.relu(self.c2(F.relu(self.p1(x))))
+        b = F.avg_pool2d(a, 2)
+        b = F.relu(self.c4(F.relu(self.c3(b))))
+        c = F.avg_pool2d(b, 2)
+        c = F.relu(self.c6(F.relu(self.c5(c))))
+        b = F.relu(self.c7(F.interpolate(c, scale_factor=2, mode="nearest") + b))
+        a = F.relu(self.c8(F.interpolate(b, scale_factor=2, mode="nearest") + a))
+        return F.pixel_shuffle(self.out(a), 2)
+
+
+def tensors(net):
+    """The weights in rownet.rs's order."""
+    m = net
+    order = [m.p1, m.c2.dw, m.c2.pw, m.c3, m.c4, m.c5, m.c6, m.c7, m.c8.dw, m.c8.pw, m.out]
+    for layer in order:
+        yield layer.weight.detach().numpy()
+        yield layer.bias.detach().numpy()
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("data", help="crdld-train directory (image/, label/)")
+    ap.add_argument("--epochs", type=int, default=150)
+    ap.add_argument("--out", default=os.path.join(os.path.dirname(__file__), "../../crates/rowpilot-vision/src/rownet.bin"))
+    a = ap.parse_args()
+    torch.manual_seed(0)
+    np.random.seed(0)
+    torch.set_num_threads(2)
+    xs, ys = [], []
+    n = len([f for f in os.listdir(os.path.join(a.data, "image")) if f.endswith(".jpg")])
+    for i in range(0, n, 2):  # the tuning half only
+        im = cv2.imread(os.path.join(a.data, "image", f"{i}.jpg"))[:, :, ::-1]
+        lab = cv2.imread(os.path.join(a.data, "label", f"{i}.jpg"), 0)
+        xs.append(cv2.resize(im, (128, 128), interpolation=cv2.INTER_AREA))
+        ys.append(cv2.resize((lab > 128).astype(np.float32), (128, 128), interpolation=cv2.INTER_AREA))
+    X = torch.tensor(np.stack(xs).astype(np.float32) / 255.0 - 0.5).permute(0, 3, 1, 2).contiguous()
+    Y = torch.tensor(np.stack(ys))[:, None]
+    net = RowNet()
+    print("parameters", sum(p.numel() for p in net.parameters()), "images", len(X))
+    batch = 16
+    steps = a.epochs * ((len(X) + batch - 1) // batch)
+    opt = torch.optim.Adam(net.parameters(), lr=3e-3)
+    sched = torch.optim.lr_scheduler.OneCycleLR(opt, max_lr=3e-3, total_steps=steps)
+    pw = torch.tensor(3.0)
+    t0 = time.time()
+    for ep in range(a.epochs):
+        net.train()
+        perm = torch.randperm(len(X))
+        total = 0.0
+        for i in range(0, len(perm), batch):
+            idx = perm[i : i + batch]
+            x, y = X[idx].clone(), Y[idx].clone()
+            flip = torch.rand(len(idx)) < 0.5  # mirrored fields are fields
+            x[flip], y[flip] = x[flip].flip(-1), y[flip].flip(-1)
+            gain = 1 + 0.3 * (torch.rand(len(idx), 1, 1, 1) - 0.5)  # brighter and darker days
+            x = (x + 0.5) * gain - 0.5
+            loss = F.binary_cross_entropy_with_logits(net(x), y, pos_weight=pw)
+            opt.zero_grad()
+            loss.backward()
+            opt.step()
+            sched.step()
+            total += loss.item() * len(idx)
+        if ep % 10 == 9 or ep == a.epochs - 1:
+            print(f"epoch {ep + 1}: loss {total / len(X):.4f} ({time.time() - t0:.0f} s)", flush=True)
+    with open(a.out, "wb") as f:
+        f.write(b"RWN1")
+        for t in tensors(net):
+            f.write(np.ascontiguousarray(t, dtype="<f4").tobytes())
+    print("wrote", a.out)
+
+
+if __name__ == "__main__":
+    main()
