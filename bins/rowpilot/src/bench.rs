@@ -49,7 +49,11 @@ pub fn run(a: &BenchArgs) -> Result<(), Box<dyn std::error::Error>> {
     let mut morph = Morphology::default();
     let mut hough = Hough::default();
     let mut segs = Vec::new();
-    let mut vp = VpDetector::new(VpConfig::default());
+    // Our detector with ExG evidence (the robot's), and with the learned evidence (the default on photos).
+    let mut vp = VpDetector::new(VpConfig {
+        evidence: rowpilot_vision::plants::Evidence::Exg,
+        ..VpConfig::default()
+    });
     let mut learned = VpDetector::new(VpConfig {
         evidence: rowpilot_vision::plants::Evidence::Learned,
         ..VpConfig::default()

@@ -789,6 +789,7 @@ fn exp_8_3(quick: bool) -> Result<Experiment, RunError> {
             Evidence::DarkRows => "dark rows (8.1)",
             Evidence::Histogram => "histogram backprojection (5.4)",
             Evidence::Learned => "learned (rownet)",
+            Evidence::Auto => "auto (ExG with the camera's horizon)",
         };
         table.rows.push(vec![
             robot.into(),

@@ -94,7 +94,12 @@ impl Default for VisionConfig {
     fn default() -> Self {
         VisionConfig {
             method: VisionMethod::Ours,
-            vp: VpConfig::default(),
+            // ExG, measured on the simulated fields; the learned evidence (`rownet`, trained on real
+            // sugar-beet photos) is the detector's default only on photos of an unknown camera.
+            vp: VpConfig {
+                evidence: rowpilot_vision::plants::Evidence::Exg,
+                ..VpConfig::default()
+            },
             thesis: rowpilot_vision::thesis::ThesisConfig::default(),
             min_quality: 0.05,
             min_row_length_m: None,

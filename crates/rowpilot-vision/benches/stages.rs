@@ -6,6 +6,7 @@ use nalgebra::Matrix3;
 use rowpilot_vision::geometry::Homography;
 use rowpilot_vision::histogram::HsHistogram;
 use rowpilot_vision::hough::{Hough, HoughConfig};
+use rowpilot_vision::plants::Evidence;
 use rowpilot_vision::{
     Detection, GrayImage, Morphology, RgbView, ThesisConfig, ThesisDetector, ThesisMethod,
     VpConfig, VpDetector,
@@ -38,9 +39,20 @@ fn stages(c: &mut Criterion) {
     let data = frame(w, h);
     let img = RgbView::packed(&data, w, h).unwrap();
     let mut g = c.benchmark_group("vision_640x480");
-    let mut vp = VpDetector::new(VpConfig::default());
+    let mut vp = VpDetector::new(VpConfig {
+        evidence: Evidence::Exg,
+        ..VpConfig::default()
+    });
     let mut out = Detection::default();
     g.bench_function("ours_detect", |b| b.iter(|| vp.detect_into(img, &mut out)));
+    // The default on photos of an unknown camera: the learned evidence (rownet).
+    let mut learned = VpDetector::new(VpConfig {
+        evidence: Evidence::Learned,
+        ..VpConfig::default()
+    });
+    g.bench_function("ours_learned_detect", |b| {
+        b.iter(|| learned.detect_into(img, &mut out))
+    });
     for (name, m) in [
         ("method1", ThesisMethod::Method1),
         ("method2", ThesisMethod::Method2),

@@ -24,7 +24,9 @@ fn run(args: &[String]) -> Result<(), String> {
     let weights = Weights::embedded()?;
     let mut out = Vec::new();
     let mut net = RowNet::default();
-    net.run(weights, view, cell, &mut out);
+    if !net.run(weights, view, cell, &mut out) {
+        eprintln!("{input}: nothing to see (one colour, or too small for the net): all cells 0");
+    }
     if let Ok(reps) = std::env::var("ROWNET_REPS") {
         let reps: usize = reps
             .parse()
@@ -32,7 +34,7 @@ fn run(args: &[String]) -> Result<(), String> {
         let mut ms: Vec<f64> = (0..reps.max(1))
             .map(|_| {
                 let t = std::time::Instant::now();
-                net.run(weights, view, cell, &mut out);
+                std::hint::black_box(net.run(weights, view, cell, &mut out));
                 t.elapsed().as_secs_f64() * 1e3
             })
             .collect();

@@ -17,6 +17,11 @@ pub enum Evidence {
     /// Green plants: cell mean of ExG = 2G − R − B above its Otsu threshold.
     #[default]
     Exg,
+    /// The vanishing-point detector's default: [`Evidence::Learned`] on photos of an unknown camera, and
+    /// [`Evidence::Exg`] with a calibrated camera's horizon (the robot, the simulator), each measured where it
+    /// is the default (CRDLD photos: 71.1 against 67.6 %; the simulator's rendered fields are not what the net
+    /// was trained on). Elsewhere (the thesis's detectors, [`ExgGrid::evidence`]) it means `Exg`.
+    Auto,
     /// Dark furrows (8.1, thesis 8.3): a cell whose grey mean is below the mean of a large box around it by
     /// more than the offset C_o. For fields with almost no plants.
     DarkRows,
@@ -154,7 +159,7 @@ impl ExgGrid {
         dark_offset: f64,
     ) -> Option<i32> {
         match evidence {
-            Evidence::Exg => {
+            Evidence::Exg | Evidence::Auto => {
                 self.compute(img, cell);
                 self.otsu_threshold(min_exg)
             }
@@ -175,7 +180,9 @@ impl ExgGrid {
                 };
                 self.resize(img, cell.max(1));
                 let net = self.net.get_or_insert_with(Default::default);
-                net.run(weights, img, cell, &mut self.data);
+                if !net.run(weights, img, cell, &mut self.data) {
+                    return None;
+                }
                 self.otsu_threshold(min_exg)
             }
             Evidence::DarkRows => {

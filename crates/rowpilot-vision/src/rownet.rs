@@ -174,17 +174,18 @@ pub struct RowNet {
 
 impl RowNet {
     /// Runs the net on `img` with `cell`-pixel cells: `out` (row-major, `gw × gh` = the image's whole cells)
-    /// gets each cell's row probability in 0–255.
-    pub fn run(&mut self, w: &Weights, img: RgbView<'_>, cell: usize, out: &mut Vec<i32>) {
+    /// gets each cell's row probability in 0–255. Returns `false`, with every cell 0, when there is nothing to
+    /// see: a grid too small for the net, or cells all of one colour (then the net's output would only be
+    /// its zero padding's border pattern).
+    pub fn run(&mut self, w: &Weights, img: RgbView<'_>, cell: usize, out: &mut Vec<i32>) -> bool {
         let cell = cell.max(1);
         let (gw, gh) = (img.width() / cell, img.height() / cell);
         out.clear();
         out.resize(gw * gh, 0);
         let (nw, nh) = (gw & !7, gh & !7);
-        if nw == 0 || nh == 0 {
-            return;
+        if nw == 0 || nh == 0 || !self.input(img, cell, nw, nh) {
+            return false;
         }
-        self.input(img, cell, nw, nh);
         forward(self, w, nw / 2, nh / 2);
         let (hw, hh) = (nw / 2, nh / 2);
         let levels = self.levels.get_or_insert_with(|| Box::new(Levels::new()));
@@ -199,12 +200,14 @@ impl RowNet {
                 }
             }
         }
+        true
     }
 
     /// Cell means of R, G, B (the `nw × nh` top-left cells), scaled to [−0.5, 0.5] and pixel-unshuffled by 2
     /// into `x0` (`nw/2 × nh/2 × 12`, channel = colour · 4 + row offset · 2 + column offset). A cell's rows are
-    /// added per byte column first (u16: up to 257 rows of 255), then per cell (`cell_sums`).
-    fn input(&mut self, img: RgbView<'_>, cell: usize, nw: usize, nh: usize) {
+    /// added per byte column first (u16: up to 257 rows of 255), then per cell (`cell_sums`). `false` if all
+    /// cells have the same sums (one colour).
+    fn input(&mut self, img: RgbView<'_>, cell: usize, nw: usize, nh: usize) -> bool {
         let hw = nw / 2;
         let n = 3 * nw * cell;
         // All of x0 is written below; line and sums are cleared per cell row.
@@ -213,6 +216,8 @@ impl RowNet {
         self.sums.resize(3 * nw, 0);
         let scale = 1.0 / (255.0 * (cell * cell) as f32);
         let rows_per_pass = 257.min(cell);
+        let mut first = None;
+        let mut varied = false;
         for gy in 0..nh {
             self.sums.fill(0);
             let mut dy = 0;
@@ -225,6 +230,8 @@ impl RowNet {
                 cell_sums(&mut self.sums, &self.line, cell);
                 dy += pass;
             }
+            let f = *first.get_or_insert([self.sums[0], self.sums[1], self.sums[2]]);
+            varied |= self.sums.chunks_exact(3).any(|s| s != f);
             let (y, i) = (gy / 2, gy % 2);
             for gx in 0..nw {
                 let (x, j) = (gx / 2, gx % 2);
@@ -235,6 +242,7 @@ impl RowNet {
                 }
             }
         }
+        varied
     }
 }
 
@@ -824,7 +832,7 @@ mod tests {
         }
         let img = RgbView::new(&px, w, h, w * 3).unwrap();
         let mut net = RowNet::default();
-        net.input(img, cell, 8, 8);
+        assert!(net.input(img, cell, 8, 8));
         // Half-resolution cell (x = 1, y = 2) holds cells gx 2..4, gy 4..6.
         let at = &net.x0[(2 * 4 + 1) * 12..][..12];
         for i in 0..2 {
@@ -873,11 +881,17 @@ mod tests {
         let mut out = Vec::new();
         let px = vec![90u8; 30 * 21 * 3];
         let img = RgbView::new(&px, 30, 21, 90).unwrap();
-        net.run(wt, img, 4, &mut out);
+        assert!(!net.run(wt, img, 4, &mut out));
         assert_eq!(out, vec![0; 7 * 5]);
+        // One colour: nothing to see.
         let px = vec![90u8; 37 * 35 * 3];
         let img = RgbView::new(&px, 37, 35, 111).unwrap();
-        net.run(wt, img, 1, &mut out);
+        assert!(!net.run(wt, img, 1, &mut out));
+        assert!(out.iter().all(|&v| v == 0));
+        // Odd sizes crop to multiples of 8 cells.
+        let px: Vec<u8> = (0..37 * 35 * 3).map(|k| (k * 7 % 251) as u8).collect();
+        let img = RgbView::new(&px, 37, 35, 111).unwrap();
+        assert!(net.run(wt, img, 1, &mut out));
         assert_eq!(out.len(), 37 * 35);
         assert!(out.iter().all(|&v| (0..=255).contains(&v)));
         assert!(out[32..37].iter().all(|&v| v == 0) && out[32 * 37..].iter().all(|&v| v == 0));

@@ -7,7 +7,10 @@
 //!
 //! 1. **Plants.** The image is reduced to cells of `cell × cell` pixels; a cell's excess green ExG = 2G − R − B
 //!    (colour.rs) is its mean. Cells above the Otsu threshold of the ExG histogram (never below
-//!    `min_exg`) are plant evidence, weighted by how far above.
+//!    `min_exg`) are plant evidence, weighted by how far above. On photos of an unknown camera the default
+//!    evidence is instead the row probability of a small learned net (`rownet.rs`, `evidence = "learned"`),
+//!    thresholded and weighted the same way: it marks where the rows' centre lines run rather than where
+//!    anything is green.
 //! 2. **Vanishing point.** For a candidate V every plant cell (x, y) below V is projected along the ray from V
 //!    to the bottom image row: x_b = V_x + (x − V_x)(Y − V_y)/(y − V_y). When V is right, the cells of one row
 //!    all land on the same x_b, and the rows land at a common spacing (parallel rows at equal spacing on the
@@ -44,7 +47,7 @@
 
 use crate::image::RgbView;
 use crate::lines::{Segment, fit_tls};
-use crate::plants::ExgGrid;
+use crate::plants::{Evidence, ExgGrid};
 
 /// Parameters of the vanishing-point detector. Lengths are in pixels of the input image unless noted.
 /// In a configuration file every key is optional (the defaults below) and unknown keys are errors.
@@ -129,8 +132,10 @@ pub struct VpConfig {
     pub coarse_block: usize,
     /// The coarse search's intercept histogram has bins this many times wider (half the Fourier work at 2).
     pub coarse_bin_factor: usize,
-    /// What marks a row: `exg` (green plants, default), `histogram` (backprojection of the reference histogram
-    /// given to `set_histogram`, 2.5/5.4) or `dark_rows` (furrows, eq. 8.1, thesis 8.3).
+    /// What marks a row: `auto` (default: `learned` on photos of an unknown camera, `exg` with a calibrated
+    /// camera's horizon), `exg` (green plants), `learned` (the row probability of a small net trained on real
+    /// sugar-beet photos, `rownet`), `histogram` (backprojection of the reference histogram given to
+    /// `set_histogram`, 2.5/5.4) or `dark_rows` (furrows, eq. 8.1, thesis 8.3).
     pub evidence: crate::plants::Evidence,
     /// Dark rows: the box of the adaptive mean, as a fraction of the shorter side.
     pub dark_kernel_frac: f64,
@@ -214,7 +219,7 @@ impl Default for VpConfig {
             fine_reach: 1,
             coarse_block: 3,
             coarse_bin_factor: 2,
-            evidence: crate::plants::Evidence::Exg,
+            evidence: crate::plants::Evidence::Auto,
             dark_kernel_frac: 0.3,
             dark_offset: 14.0,
         }
@@ -1025,10 +1030,15 @@ impl VpDetector {
         self.coarse.clear();
         let c = &self.config;
         // No split between plants and soil (a one-coloured image): nothing to detect.
+        let evidence = match c.evidence {
+            Evidence::Auto if self.horizon.is_some() => Evidence::Exg,
+            Evidence::Auto => Evidence::Learned,
+            e => e,
+        };
         let Some(t) = self.grid.evidence(
             img,
             cell,
-            c.evidence,
+            evidence,
             c.min_exg,
             c.dark_kernel_frac,
             c.dark_offset,

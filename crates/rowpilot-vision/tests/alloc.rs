@@ -1,5 +1,6 @@
 //! The detector allocates nothing per frame after warm-up (buffers are reused).
 
+use rowpilot_vision::plants::Evidence;
 use rowpilot_vision::{
     Detection, RgbView, ThesisConfig, ThesisDetector, ThesisMethod, VpConfig, VpDetector,
 };
@@ -51,24 +52,38 @@ fn frame(w: usize, h: usize, shift: f64) -> Vec<u8> {
 fn no_allocation_per_frame_after_warm_up() {
     let (w, h) = (640, 480);
     let frames: Vec<Vec<u8>> = (0..4).map(|k| frame(w, h, k as f64 * 5.0)).collect();
-    let mut det = VpDetector::new(VpConfig::default());
     let mut thesis = ThesisDetector::new(ThesisMethod::Method2, ThesisConfig::default());
     let mut out = Detection::default();
     let mut out2 = Detection::default();
-    // Warm up on the workload so every buffer has its final size.
-    for f in &frames {
-        det.detect_into(RgbView::packed(f, w, h).unwrap(), &mut out);
-        thesis.detect_into(RgbView::packed(f, w, h).unwrap(), &mut out2);
-    }
-    let before = ALLOCS.load(Ordering::Relaxed);
-    for _ in 0..3 {
+    // Our detector with each evidence that has buffers of its own (the learned net's layers).
+    for evidence in [Evidence::Exg, Evidence::Learned] {
+        let mut det = VpDetector::new(VpConfig {
+            evidence,
+            ..VpConfig::default()
+        });
+        // Warm up on the workload so every buffer has its final size.
         for f in &frames {
             det.detect_into(RgbView::packed(f, w, h).unwrap(), &mut out);
         }
+        let before = ALLOCS.load(Ordering::Relaxed);
+        for _ in 0..3 {
+            for f in &frames {
+                det.detect_into(RgbView::packed(f, w, h).unwrap(), &mut out);
+            }
+        }
+        let after = ALLOCS.load(Ordering::Relaxed);
+        if evidence == Evidence::Exg {
+            assert!(out.center.is_some());
+        }
+        assert_eq!(
+            after - before,
+            0,
+            "{evidence:?}: allocations per 12 frames after warm-up"
+        );
     }
-    let after = ALLOCS.load(Ordering::Relaxed);
-    assert!(out.center.is_some());
-    assert_eq!(after - before, 0, "allocations per 12 frames after warm-up");
+    for f in &frames {
+        thesis.detect_into(RgbView::packed(f, w, h).unwrap(), &mut out2);
+    }
     let before = ALLOCS.load(Ordering::Relaxed);
     for _ in 0..3 {
         for f in &frames {

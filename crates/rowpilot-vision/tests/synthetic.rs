@@ -1,5 +1,6 @@
 //! The vanishing-point detector on synthetic fields with known rows, and on degenerate images.
 
+use rowpilot_vision::plants::Evidence;
 use rowpilot_vision::{RgbView, VpConfig, VpDetector};
 
 /// A field: soil with speckle, rows of plant blobs along lines from `vp` through the bottom-row intercepts.
@@ -57,7 +58,10 @@ fn field(
     img
 }
 
+/// The detector with `evidence` on a synthetic field: the centre row within 4 px at the bottom and 1.5°.
+#[allow(clippy::too_many_arguments)]
 fn check(
+    evidence: Evidence,
     w: usize,
     h: usize,
     vp: [f64; 2],
@@ -67,7 +71,10 @@ fn check(
     want_xb: f64,
 ) {
     let img = field(w, h, vp, xbs, gap_every, weeds, 7);
-    let mut det = VpDetector::new(VpConfig::default());
+    let mut det = VpDetector::new(VpConfig {
+        evidence,
+        ..VpConfig::default()
+    });
     let d = det.detect(RgbView::packed(&img, w, h).unwrap());
     let c = d.center.expect("centre row found");
     let bottom = h as f64 - 1.0;
@@ -90,6 +97,7 @@ fn check(
 #[test]
 fn straight_rows_converging_ahead() {
     check(
+        Evidence::Exg,
         512,
         512,
         [256.0, -120.0],
@@ -102,12 +110,22 @@ fn straight_rows_converging_ahead() {
 
 #[test]
 fn rows_seen_at_an_angle() {
-    check(512, 512, [520.0, -80.0], &[40.0, 200.0, 360.0], 0, 0, 200.0);
+    check(
+        Evidence::Exg,
+        512,
+        512,
+        [520.0, -80.0],
+        &[40.0, 200.0, 360.0],
+        0,
+        0,
+        200.0,
+    );
 }
 
 #[test]
 fn gaps_and_weeds_between_rows() {
     check(
+        Evidence::Exg,
         640,
         480,
         [330.0, -150.0],
@@ -115,6 +133,33 @@ fn gaps_and_weeds_between_rows() {
         4,
         40,
         320.0,
+    );
+}
+
+/// The default evidence on photos of an unknown camera is the learned one (`rownet`), trained on real
+/// sugar-beet photos only; on these rendered rows (plain green discs on speckled soil) it finds the centre row
+/// as the ExG evidence does.
+#[test]
+fn learned_evidence_on_synthetic_rows() {
+    check(
+        Evidence::Auto,
+        512,
+        512,
+        [256.0, -120.0],
+        &[86.0, 256.0, 426.0],
+        0,
+        0,
+        256.0,
+    );
+    check(
+        Evidence::Learned,
+        512,
+        512,
+        [520.0, -80.0],
+        &[40.0, 200.0, 360.0],
+        0,
+        0,
+        200.0,
     );
 }
 
