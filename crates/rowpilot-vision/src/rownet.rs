@@ -434,22 +434,18 @@ fn depthwise<const F: bool>(inp: &[f32], w: usize, h: usize, l: &Layer, out: &mu
         }
         depthwise_edge::<F>(inp, w, h, l, 0, y, out);
         for x in 1..w - 1 {
-            let mut acc = [0.0f32; C];
-            acc.copy_from_slice(&l.b[..C]);
+            let mut acc = bias(l);
             for ky in 0..3 {
                 let row = &inp[((y + ky - 1) * w + x - 1) * C..][..3 * C];
                 for kx in 0..3 {
-                    let px = &row[kx * C..][..C];
-                    let wr = &l.w[(ky * 3 + kx) * C..][..C];
-                    for c in 0..C {
-                        acc[c] = madd::<F>(px[c], wr[c], acc[c]);
-                    }
+                    depthwise_tap::<F>(
+                        &mut acc,
+                        &row[kx * C..][..C],
+                        &l.w[(ky * 3 + kx) * C..][..C],
+                    );
                 }
             }
-            let o = &mut out[(y * w + x) * C..][..C];
-            for c in 0..C {
-                o[c] = acc[c].max(0.0);
-            }
+            store_relu(&mut out[(y * w + x) * C..][..C], &acc);
         }
         depthwise_edge::<F>(inp, w, h, l, w - 1, y, out);
     }
@@ -468,24 +464,49 @@ fn depthwise_edge<const F: bool>(
     y: usize,
     out: &mut [f32],
 ) {
+    let mut acc = bias(l);
+    for (t, at) in taps_inside(x, y, w, h, 1) {
+        depthwise_tap::<F>(&mut acc, &inp[at * C..][..C], &l.w[t * C..][..C]);
+    }
+    store_relu(&mut out[(y * w + x) * C..][..C], &acc);
+}
+
+/// The taps of the 3 × 3 window (dilation `dil`) around (x, y) that lie inside a `w × h` image, as (tap =
+/// ky · 3 + kx, pixel index); the zero padding is the taps left out.
+#[inline(always)]
+fn taps_inside(
+    x: usize,
+    y: usize,
+    w: usize,
+    h: usize,
+    dil: usize,
+) -> impl Iterator<Item = (usize, usize)> {
+    (0..9).filter_map(move |t| {
+        let yy = (y + (t / 3) * dil).checked_sub(dil).filter(|&v| v < h)?;
+        let xx = (x + (t % 3) * dil).checked_sub(dil).filter(|&v| v < w)?;
+        Some((t, yy * w + xx))
+    })
+}
+
+/// The layer's biases, the accumulators' start.
+#[inline(always)]
+fn bias(l: &Layer) -> [f32; C] {
     let mut acc = [0.0f32; C];
     acc.copy_from_slice(&l.b[..C]);
-    for ky in 0..3 {
-        let Some(yy) = (y + ky).checked_sub(1).filter(|&v| v < h) else {
-            continue;
-        };
-        for kx in 0..3 {
-            let Some(xx) = (x + kx).checked_sub(1).filter(|&v| v < w) else {
-                continue;
-            };
-            let px = &inp[(yy * w + xx) * C..][..C];
-            let wr = &l.w[(ky * 3 + kx) * C..][..C];
-            for c in 0..C {
-                acc[c] = madd::<F>(px[c], wr[c], acc[c]);
-            }
-        }
+    acc
+}
+
+/// One tap of a depthwise convolution: `acc[c] += px[c] · wr[c]`.
+#[inline(always)]
+fn depthwise_tap<const F: bool>(acc: &mut [f32; C], px: &[f32], wr: &[f32]) {
+    for c in 0..C {
+        acc[c] = madd::<F>(px[c], wr[c], acc[c]);
     }
-    let o = &mut out[(y * w + x) * C..][..C];
+}
+
+/// `o = max(acc, 0)`.
+#[inline(always)]
+fn store_relu(o: &mut [f32], acc: &[f32; C]) {
     for c in 0..C {
         o[c] = acc[c].max(0.0);
     }
@@ -619,31 +640,19 @@ fn conv3_edge<const F: bool>(
     y: usize,
     out: &mut [f32],
 ) {
-    let mut acc = [0.0f32; C];
-    acc.copy_from_slice(&l.b[..C]);
-    for ky in 0..3 {
-        let Some(yy) = (y + ky * dil).checked_sub(dil).filter(|&v| v < h) else {
-            continue;
-        };
-        for kx in 0..3 {
-            let Some(xx) = (x + kx * dil).checked_sub(dil).filter(|&v| v < w) else {
-                continue;
-            };
-            let px = &inp[(yy * w + xx) * C..][..C];
-            let wt = &l.w[(ky * 3 + kx) * C * C..][..C * C];
-            for ci in 0..C {
-                let wr = &wt[ci * C..][..C];
-                let v = px[ci];
-                for co in 0..C {
-                    acc[co] = madd::<F>(v, wr[co], acc[co]);
-                }
+    let mut acc = bias(l);
+    for (t, at) in taps_inside(x, y, w, h, dil) {
+        let px = &inp[at * C..][..C];
+        let wt = &l.w[t * C * C..][..C * C];
+        for ci in 0..C {
+            let wr = &wt[ci * C..][..C];
+            let v = px[ci];
+            for co in 0..C {
+                acc[co] = madd::<F>(v, wr[co], acc[co]);
             }
         }
     }
-    let o = &mut out[(y * w + x) * C..][..C];
-    for co in 0..C {
-        o[co] = acc[co].max(0.0);
-    }
+    store_relu(&mut out[(y * w + x) * C..][..C], &acc);
 }
 
 /// 2 × 2 average pooling (`w`, `h` even).
