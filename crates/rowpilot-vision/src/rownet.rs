@@ -307,33 +307,32 @@ const BINS: usize = 4096;
 
 impl Levels {
     fn new() -> Levels {
-        // The logit at which the probability rounds up to level k (k = 1..=255).
-        let bounds: Vec<f32> = (1..=255)
-            .map(|k| {
-                let p = (k as f64 - 0.5) / 255.0;
-                (p / (1.0 - p)).ln() as f32
-            })
-            .collect();
+        // bounds[k]: the logit at which the probability rounds up to level k (k = 1..=255), between −∞ and +∞.
+        let mut bounds: Vec<f32> = vec![f32::NEG_INFINITY];
+        bounds.extend((1..=255).map(|k| {
+            let p = (k as f64 - 0.5) / 255.0;
+            (p / (1.0 - p)).ln() as f32
+        }));
+        bounds.push(f32::INFINITY);
         let table = (0..BINS)
             .map(|b| {
                 let lo = -SPAN + b as f32 * (2.0 * SPAN / BINS as f32);
-                bounds.partition_point(|&x| x <= lo) as u8
+                (bounds[1..256].partition_point(|&x| x <= lo)) as u8
             })
             .collect();
-        let mut bounds = bounds;
-        bounds.push(f32::INFINITY);
         Levels { bounds, table }
     }
 
     /// Branch-free: the logit clamped into the table's span (NaN → its lower end), the bin's level at its
-    /// lower edge, plus one if the bin's boundary lies at or below the logit (`bounds` ends in +∞).
+    /// lower edge, then one up if the next level's boundary lies at or below the logit, one down if the level's
+    /// own lies above it (the bin index is rounded, so a logit just below a bin's edge can land in it).
     #[inline]
     #[allow(clippy::manual_clamp)] // `clamp` would keep a NaN; max/min turn it into −SPAN (level 0).
     fn level(&self, l: f32) -> u8 {
         let c = l.max(-SPAN).min(SPAN);
         let b = (((c + SPAN) * (BINS as f32 / (2.0 * SPAN))) as usize).min(BINS - 1);
-        let k = self.table[b];
-        k + (self.bounds[k as usize] <= c) as u8
+        let k = self.table[b] as usize;
+        (k + (self.bounds[k + 1] <= c) as usize - (self.bounds[k] > c) as usize) as u8
     }
 }
 
@@ -860,15 +859,12 @@ mod tests {
     #[test]
     fn probability_levels_equal_the_rounded_sigmoid() {
         let lv = Levels::new();
-        let search = |l: f32| lv.bounds[..255].partition_point(|&b| b <= l) as u8;
+        let search = |l: f32| lv.bounds[1..256].partition_point(|&b| b <= l) as u8;
         let mut seed = 3u64;
         let mut probes: Vec<f32> = (0..200_000).map(|_| 24.0 * lcg(&mut seed)).collect();
-        for &b in &lv.bounds[..255] {
-            probes.extend([
-                b,
-                f32::from_bits(b.to_bits() - 1),
-                f32::from_bits(b.to_bits() + 1),
-            ]);
+        for &b in &lv.bounds[1..256] {
+            // Each boundary (one is exactly 0: p = ½) and its neighbouring floats.
+            probes.extend([b, b.next_down(), b.next_up()]);
         }
         probes.extend([-1e9, 1e9, -SPAN, SPAN, 0.0]);
         for l in probes {
