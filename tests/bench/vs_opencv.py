@@ -94,6 +94,10 @@ def main():
     print(f"{'thesis pipeline':<18}{total_cv:>11.3f}{total_ours:>13.3f}{total_cv / total_ours:>9.2f}x")
     print(f"{'rowpilot ours':<18}{'':>11}{ours['ours_total']:>13.3f}{total_cv / ours['ours_total']:>9.2f}x"
           "  (our whole detector against OpenCV's thesis pipeline)")
+    if "ours_learned_total" in ours:
+        ol = ours["ours_learned_total"]
+        print(f"{'ours, learned':<18}{'':>11}{ol:>13.3f}{total_cv / ol:>9.2f}x"
+              "  (with the learned evidence, the default on photos)")
     if "hsv_backproject_lut" in ours:
         lut = ours["hsv_backproject_lut"]
         print(f"{'backproject, LUT':<18}{cvm['hsv_backproject']:>11.3f}{lut:>13.3f}{cvm['hsv_backproject'] / lut:>9.2f}x"
