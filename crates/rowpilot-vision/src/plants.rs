@@ -171,15 +171,14 @@ impl ExgGrid {
                 self.otsu_threshold(MIN_PROBABILITY)
             }
             Evidence::Learned => {
-                let weights = match crate::rownet::Weights::embedded() {
-                    Ok(w) => w,
-                    Err(_) => {
-                        self.data.clear();
-                        return None;
-                    }
-                };
+                // The embedded weights parse (tested); should they not, there is no evidence, as when the
+                // net sees nothing (one colour, too small).
                 self.resize(img, cell.max(1));
                 let net = self.net.get_or_insert_with(Default::default);
+                let Ok(weights) = crate::rownet::Weights::embedded() else {
+                    self.data.clear();
+                    return None;
+                };
                 if !net.run(weights, img, cell, &mut self.data) {
                     return None;
                 }
