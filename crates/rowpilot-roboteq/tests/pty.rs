@@ -483,12 +483,20 @@ fn r19_soak() {
         let mut saw_stale = false;
         // Garbling is random per byte (bit flips, drops, inserts at 4e-3 per byte of the replies), and a hit
         // on a digit can still parse: on a loaded machine one second once gave no malformed line at all
-        // (CI, session 10). The garbling phase lasts until one is seen, at most 5 s; the others 1 s.
-        let garbled = |l: &mut Live| l.d().stats().malformed > before.malformed;
+        // (CI, session 10). NAKs and lost replies are random per line, and a loaded machine sends fewer
+        // lines: one CI second once gave no retry (session 14). These two phases last until their fault has
+        // been seen, at most 5 s; the others 1 s.
+        let seen = |l: &mut Live| {
+            let s = *l.d().stats();
+            match phase {
+                0 => s.malformed > before.malformed,
+                1 => s.retries > before.retries,
+                _ => true,
+            }
+        };
         loop {
             let t = t_fault.elapsed();
-            if t >= Duration::from_millis(1000)
-                && (phase != 0 || garbled(&mut live) || t >= Duration::from_secs(5))
+            if t >= Duration::from_millis(1000) && (seen(&mut live) || t >= Duration::from_secs(5))
             {
                 break;
             }
@@ -505,7 +513,14 @@ fn r19_soak() {
         let after = *live.d().stats();
         match phase {
             0 => assert!(after.malformed > before.malformed, "garbling not detected"),
-            1 => assert!(after.retries > before.retries, "NAKs not retried"),
+            1 => assert!(
+                after.retries > before.retries,
+                "NAKs not retried: {} lines, {} NAKs, {} timeouts in {:?}",
+                after.lines - before.lines,
+                after.naks - before.naks,
+                after.timeouts - before.timeouts,
+                t_fault.elapsed()
+            ),
             2 => assert!(
                 after.disconnects > before.disconnects,
                 "unplug not detected"
