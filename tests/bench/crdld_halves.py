@@ -29,6 +29,11 @@ groups = {
     "upright (|gt angle| <= 15°)": [r for r in rows if r["gt_theta"] not in ("", "nan") and abs(float(r["gt_theta"])) <= 15],
     "rotated (|gt angle| > 15°)": [r for r in rows if r["gt_theta"] not in ("", "nan") and abs(float(r["gt_theta"])) > 15],
 }
+# The upright crops of each half: the learned evidence was trained on the even half, so its upright score mixes
+# images it was trained on; the odd half's is the one to compare.
+upright = groups["upright (|gt angle| <= 15°)"]
+groups["upright, tuning half"] = [r for r in upright if int(r["image"]) % 2 == 0]
+groups["upright, validation half"] = [r for r in upright if int(r["image"]) % 2 == 1]
 for name, g in groups.items():
     p, n = rate(g)
     print(f"{name:32s} {p:5.1f} %  ({n} images)")

@@ -9,7 +9,10 @@ detector:
   * shadows:      images where more than 15 % of the pixels are dark (grey < 50) next to bright soil
                   (grey > 150 on another 15 %): hard shadow edges.
 
-    python3 tests/bench/crdld_hard.py NAME=per_image.csv [NAME=per_image.csv ...]
+    python3 tests/bench/crdld_hard.py [--half even|odd] NAME=per_image.csv [NAME=per_image.csv ...]
+
+`--half odd` keeps the validation half only (odd indices; the quarters are still those of the whole split), the
+part no choice of the detector and no training of the learned evidence has seen.
 """
 import csv
 import os
@@ -39,8 +42,14 @@ def ok(row):
 
 
 def main():
-    runs = [a.split("=", 1) for a in sys.argv[1:]]
-    if not runs:
+    args = sys.argv[1:]
+    half = None
+    if args[:1] == ["--half"]:
+        if len(args) < 2 or args[1] not in ("even", "odd"):
+            sys.exit("--half takes even or odd")
+        half, args = args[1], args[2:]
+    runs = [a.split("=", 1) for a in args]
+    if not runs or any(len(r) != 2 for r in runs):
         sys.exit(__doc__)
     tables = {name: {r["image"]: r for r in csv.DictReader(open(path))} for name, path in runs}
     stems = sorted(next(iter(tables.values())), key=int)
@@ -53,6 +62,9 @@ def main():
         "dense cover (most cover, 1/4)": [s for s in stems if feats[s][0] >= hi],
         "shadows (dark and bright soil)": [s for s in stems if feats[s][1] > 0.15 and feats[s][2] > 0.15],
     }
+    if half is not None:
+        parity = 1 if half == "odd" else 0
+        groups = {g: [s for s in m if int(s) % 2 == parity] for g, m in groups.items()}
     print("| images | n | " + " | ".join(name for name, _ in runs) + " |")
     print("|---|---|" + "---|" * len(runs))
     for g, members in groups.items():
