@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Scores `rowpilot detect` on the CRDLD training split with the shared evaluator.
-# Usage: tests/bench/crdld.sh [extra rowpilot-detect args, e.g. --config vision.toml]
+# Usage: [CRDLD_CSV=per_image.csv] tests/bench/crdld.sh [extra rowpilot-detect args, e.g. --config vision.toml]
+# CRDLD_CSV keeps the evaluator's per-image table (e.g. for tests/bench/crdld_cv.py).
 # Needs numpy and opencv-python-headless for the evaluator (measurement tooling only); they are installed into a
 # private venv on first use. The images are never copied into the repository.
 set -euo pipefail
@@ -17,4 +18,5 @@ pred="$(mktemp -d)"
 "$venv/bin/python" tests/bench/crdld_halves.py "$pred/per_image.csv"
 # The hardest images (small crops, dense cover, shadows), measured from the images themselves.
 "$venv/bin/python" tests/bench/crdld_hard.py "this run=$pred/per_image.csv"
+if [ -n "${CRDLD_CSV:-}" ]; then cp "$pred/per_image.csv" "$CRDLD_CSV"; fi
 rm -rf "$pred"

@@ -7,7 +7,11 @@ predicts, per cell, whether a labelled crop-row centre line passes through it (t
 area-resized to the cell grid, as soft targets). It is trained on the **tuning half only** (even indices); the
 odd half stays for validation, as for every other choice of the detector.
 
-    python3 tests/bench/train_rownet.py ../shared/data/crdld-train [--epochs 150] [--out PATH]
+    python3 tests/bench/train_rownet.py ../shared/data/crdld-train [--epochs 150] [--out PATH] [--half even|odd]
+
+`--half odd` trains the same recipe on the validation half instead (the shipped weights are `even`): scored on
+the even half, it gives the other fold of a two-fold cross-validation, so that every image is scored by a net
+that has not seen it (README: "cross-validated").
 
 Needs numpy, opencv-python-headless and torch (CPU). Deterministic for a given torch build and thread count
 (seed 0, two threads). The architecture must match rownet.rs: a small U-Net-like net at 64 x 64 / 32 x 32 /
@@ -74,6 +78,7 @@ def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("data", help="crdld-train directory (image/, label/)")
     ap.add_argument("--epochs", type=int, default=150)
+    ap.add_argument("--half", choices=("even", "odd"), default="even", help="the half to train on")
     ap.add_argument("--out", default=os.path.join(os.path.dirname(__file__), "../../crates/rowpilot-vision/src/rownet.bin"))
     a = ap.parse_args()
     torch.manual_seed(0)
@@ -81,7 +86,7 @@ def main():
     torch.set_num_threads(2)
     xs, ys = [], []
     n = len([f for f in os.listdir(os.path.join(a.data, "image")) if f.endswith(".jpg")])
-    for i in range(0, n, 2):  # the tuning half only
+    for i in range(0 if a.half == "even" else 1, n, 2):  # one half only (the tuning half by default)
         im = cv2.imread(os.path.join(a.data, "image", f"{i}.jpg"))[:, :, ::-1]
         lab = cv2.imread(os.path.join(a.data, "label", f"{i}.jpg"), 0)
         xs.append(cv2.resize(im, (128, 128), interpolation=cv2.INTER_AREA))
