@@ -5,6 +5,7 @@
 # Needs numpy and opencv-python-headless for the evaluator (measurement tooling only); they are installed into a
 # private venv on first use. The images are never copied into the repository.
 set -euo pipefail
+csv_out="${CRDLD_CSV:+$(realpath -m "$CRDLD_CSV")}"   # relative to the caller's directory
 cd "$(dirname "$0")/../.."
 data=../shared/data/crdld-train
 venv="${TMPDIR:-/tmp}/rowpilot-bench-venv"
@@ -18,5 +19,5 @@ pred="$(mktemp -d)"
 "$venv/bin/python" tests/bench/crdld_halves.py "$pred/per_image.csv"
 # The hardest images (small crops, dense cover, shadows), measured from the images themselves.
 "$venv/bin/python" tests/bench/crdld_hard.py "this run=$pred/per_image.csv"
-if [ -n "${CRDLD_CSV:-}" ]; then cp "$pred/per_image.csv" "$CRDLD_CSV"; fi
+if [ -n "$csv_out" ]; then cp "$pred/per_image.csv" "$csv_out"; fi
 rm -rf "$pred"
