@@ -33,6 +33,17 @@ def main():
         w.writeheader()
         w.writerows(rows)
     print(f"{len(rows)} images: odd from {even_trained}, even from {odd_trained} -> {out}")
+    # The centre-row criteria on the merged table, as crdld_eval.py counts them (a missed image fails all).
+    def within(r, a_max, x_max):
+        try:
+            return r["detected"] == "True" and float(r["d_theta"]) <= a_max and float(r["d_bottom"]) <= x_max
+        except ValueError:
+            return False
+
+    n = len(rows)
+    for name, a_max, x_max in (("success@(5 deg, 20 px)", 5, 20), ("within 5 deg", 5, 1e9),
+                               ("within 20 px at the bottom", 1e9, 20)):
+        print(f"{name:28s} {100 * sum(within(r, a_max, x_max) for r in rows) / n:5.1f} %")
 
 
 if __name__ == "__main__":
