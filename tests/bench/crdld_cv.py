@@ -1,45 +1,55 @@
 #!/usr/bin/env python3
-"""Two-fold cross-validation of the learned evidence: one per-image table in which every image was scored by a
-net that has not seen it.
+"""Cross-validation of the learned evidence: one per-image table in which every image was scored by a net that
+has not seen it.
 
-The shipped net (`rownet.bin`) is trained on the even half, so its scores on the odd half are unseen; the same
-recipe trained on the odd half (`train_rownet.py --half odd`) scores the even half. This takes the odd rows of
-the first table and the even rows of the second and writes them as one table, which `crdld_halves.py` and
-`crdld_hard.py` read like any other:
+    python3 tests/bench/crdld_cv.py OUT.csv TABLE_0 ... TABLE_{K-1}
 
-    CRDLD_CSV=shipped.csv tests/bench/crdld.sh
-    python3 tests/bench/train_rownet.py ../shared/data/crdld-train --half odd   # overwrites rownet.bin
-    CRDLD_CSV=oddfold.csv tests/bench/crdld.sh
-    git checkout crates/rowpilot-vision/src/rownet.bin
-    python3 tests/bench/crdld_cv.py shipped.csv oddfold.csv cv.csv
-    python3 tests/bench/crdld_halves.py cv.csv; python3 tests/bench/crdld_hard.py "cross-validated=cv.csv"
+With K tables (K folds), image i is taken from TABLE_{i % K}, which must come from a net trained without the
+images i % K == k: for two folds the nets of `train_rownet.py --half odd` (TABLE_0) and `--half even`
+(TABLE_1); for four, those of `--leave-out-quarter 0 ... 3`. Each table is `crdld.sh`'s per-image table with
+that net built in (train_rownet.py writes crates/rowpilot-vision/src/rownet.bin unless --out is given):
+
+    for q in 0 1 2 3; do
+        python3 tests/bench/train_rownet.py ../shared/data/crdld-train --leave-out-quarter $q
+        CRDLD_CSV=q$q.csv tests/bench/crdld.sh
+    done
+    git checkout crates/rowpilot-vision/src/rownet.bin     # the shipped net (trained on all images) back
+    python3 tests/bench/crdld_cv.py cv4.csv q0.csv q1.csv q2.csv q3.csv
+    python3 tests/bench/crdld_halves.py cv4.csv; python3 tests/bench/crdld_hard.py "4-fold=cv4.csv"
+
+The merged table is read by `crdld_halves.py` and `crdld_hard.py` like any other.
 """
 import csv
 import sys
 
 
+def within(r, a_max, x_max):
+    """The centre-row criteria as crdld_eval.py counts them (a missed image fails all)."""
+    try:
+        return r["detected"] == "True" and float(r["d_theta"]) <= a_max and float(r["d_bottom"]) <= x_max
+    except ValueError:
+        return False
+
+
 def main():
-    if len(sys.argv) != 4:
+    if len(sys.argv) < 4:
         sys.exit(__doc__)
-    even_trained, odd_trained, out = sys.argv[1:]
-    a = {r["image"]: r for r in csv.DictReader(open(even_trained))}
-    b = {r["image"]: r for r in csv.DictReader(open(odd_trained))}
-    if set(a) != set(b):
-        sys.exit("the two tables do not hold the same images")
-    fields = list(next(iter(a.values())).keys())
-    rows = [(a if int(s) % 2 == 1 else b)[s] for s in sorted(a, key=int)]
+    out, names = sys.argv[1], sys.argv[2:]
+    if not out.endswith(".csv"):
+        sys.exit(f"the output table {out} should end in .csv (the first argument is the output)")
+    tables = [{r["image"]: r for r in csv.DictReader(open(n))} for n in names]
+    for n, t in zip(names, tables):
+        if set(t) != set(tables[0]):
+            sys.exit(f"{n} does not hold the same images as {names[0]}")
+    k = len(tables)
+    fields = list(next(iter(tables[0].values())).keys())
+    rows = [tables[int(s) % k][s] for s in sorted(tables[0], key=int)]
     with open(out, "w", newline="") as f:
         w = csv.DictWriter(f, fieldnames=fields)
         w.writeheader()
         w.writerows(rows)
-    print(f"{len(rows)} images: odd from {even_trained}, even from {odd_trained} -> {out}")
-    # The centre-row criteria on the merged table, as crdld_eval.py counts them (a missed image fails all).
-    def within(r, a_max, x_max):
-        try:
-            return r["detected"] == "True" and float(r["d_theta"]) <= a_max and float(r["d_bottom"]) <= x_max
-        except ValueError:
-            return False
-
+    print(f"{len(rows)} images, {k} folds: " + ", ".join(f"i % {k} == {j} from {n}" for j, n in enumerate(names))
+          + f" -> {out}")
     n = len(rows)
     for name, a_max, x_max in (("success@(5 deg, 20 px)", 5, 20), ("within 5 deg", 5, 1e9),
                                ("within 20 px at the bottom", 1e9, 20)):

@@ -34,6 +34,10 @@ groups = {
 upright = groups["upright (|gt angle| <= 15°)"]
 groups["upright, tuning half"] = [r for r in upright if int(r["image"]) % 2 == 0]
 groups["upright, validation half"] = [r for r in upright if int(r["image"]) % 2 == 1]
+# Quarters (i % 4), for the data-scaling check of the learned evidence (train_rownet.py --leave-out-quarter).
+for q in range(4):
+    groups[f"quarter {q} (i % 4 == {q})"] = [r for r in rows if int(r["image"]) % 4 == q]
+    groups[f"upright, quarter {q}"] = [r for r in upright if int(r["image"]) % 4 == q]
 for name, g in groups.items():
     p, n = rate(g)
     print(f"{name:32s} {p:5.1f} %  ({n} images)")

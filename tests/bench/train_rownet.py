@@ -4,14 +4,16 @@ writes its weights, `crates/rowpilot-vision/src/rownet.bin`.
 
 The net sees the cell means of the image (4 x 4 px cells of a 512 x 512 CRDLD image, RGB / 255 - 0.5) and
 predicts, per cell, whether a labelled crop-row centre line passes through it (the label image's lines,
-area-resized to the cell grid, as soft targets). It is trained on the **tuning half only** (even indices); the
-odd half stays for validation, as for every other choice of the detector.
+area-resized to the cell grid, as soft targets). The shipped weights are trained on **all 750 images** (the
+default, `--half all`, since session 15); the recipe is judged only by cross-validation, on images the net
+being scored has not seen (README, "cross-validated"; `crdld_cv.py`):
 
-    python3 tests/bench/train_rownet.py ../shared/data/crdld-train [--epochs 150] [--out PATH] [--half even|odd]
+    python3 tests/bench/train_rownet.py ../shared/data/crdld-train [--epochs 150] [--out PATH]
+        [--half all|even|odd | --leave-out-quarter Q]
 
-`--half odd` trains the same recipe on the validation half instead (the shipped weights are `even`): scored on
-the even half, it gives the other fold of a two-fold cross-validation, so that every image is scored by a net
-that has not seen it (README: "cross-validated").
+`--half even` / `--half odd` train on one half (two-fold cross-validation; the first shipped net, session 13,
+was `--half even`); `--leave-out-quarter Q` trains on the three quarters i % 4 != Q (four-fold, 562 images per
+net, the closest to the shipped net that can still be scored on unseen images).
 
 Needs numpy, opencv-python-headless and torch (CPU). Deterministic for a given torch build and thread count
 (seed 0, two threads). The architecture must match rownet.rs: a small U-Net-like net at 64 x 64 / 32 x 32 /
@@ -78,15 +80,23 @@ def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("data", help="crdld-train directory (image/, label/)")
     ap.add_argument("--epochs", type=int, default=150)
-    ap.add_argument("--half", choices=("even", "odd"), default="even", help="the half to train on")
-    ap.add_argument("--out", default=os.path.join(os.path.dirname(__file__), "../../crates/rowpilot-vision/src/rownet.bin"))
+    ap.add_argument("--half", choices=("all", "even", "odd"), default="all", help="the images to train on")
+    ap.add_argument("--leave-out-quarter", type=int, choices=(0, 1, 2, 3), default=None, metavar="Q",
+                    help="train on the three quarters i %% 4 != Q instead of --half (a data-scaling check)")
+    ap.add_argument("--out", default=os.path.join(os.path.dirname(__file__),
+                                                  "../../crates/rowpilot-vision/src/rownet.bin"))
     a = ap.parse_args()
     torch.manual_seed(0)
     np.random.seed(0)
     torch.set_num_threads(2)
     xs, ys = [], []
     n = len([f for f in os.listdir(os.path.join(a.data, "image")) if f.endswith(".jpg")])
-    for i in range(0 if a.half == "even" else 1, n, 2):  # one half only (the tuning half by default)
+    if a.leave_out_quarter is not None:
+        train = [i for i in range(n) if i % 4 != a.leave_out_quarter]
+    else:
+        first, step = {"even": (0, 2), "odd": (1, 2), "all": (0, 1)}[a.half]
+        train = range(first, n, step)
+    for i in train:
         im = cv2.imread(os.path.join(a.data, "image", f"{i}.jpg"))[:, :, ::-1]
         lab = cv2.imread(os.path.join(a.data, "label", f"{i}.jpg"), 0)
         xs.append(cv2.resize(im, (128, 128), interpolation=cv2.INTER_AREA))

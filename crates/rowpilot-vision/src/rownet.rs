@@ -3,10 +3,11 @@
 //! Why: on real photos the plant cells of the excess-green index (thesis 2.4, 5.4) are not where people put the
 //! rows. Big sugar-beet leaves spread to one side, weeds between the rows are as green as the crop, and the
 //! row's line is drawn through the plants' stems. The CRDLD labels say where the lines are; a net trained on
-//! them (`tests/bench/train_rownet.py`, on the tuning half of the split only) learns that mapping from the
-//! colours around a cell. Its output replaces the ExG cell means as the evidence of the vanishing-point detector
-//! (`evidence = "learned"`), which then models the rows as before (all rows through one V, a comb of common
-//! spacing; nothing of the geometry is learned).
+//! them (`tests/bench/train_rownet.py`, on all 750 CRDLD training images; the recipe cross-validated on images
+//! each scoring net has not seen, README) learns that mapping from the colours around a cell. Its output
+//! replaces the ExG cell means as the evidence of the vanishing-point detector (`evidence = "learned"`), which
+//! then models the rows as before (all rows through one V, a comb of common spacing; nothing of the geometry is
+//! learned).
 //!
 //! The net (12 740 weights, embedded: `rownet.bin`) works on the grid of cell means, RGB / 255 − 0.5, with the
 //! cell a 128th of the image side (4 px on a 512 × 512 image, as trained):

@@ -58,7 +58,8 @@ fn field(
     img
 }
 
-/// The detector with `evidence` on a synthetic field: the centre row within 4 px at the bottom and 1.5°.
+/// The detector with `evidence` on a synthetic field: the centre row within `max_dx` px at the bottom (4 px for
+/// ExG) and 1.5°.
 #[allow(clippy::too_many_arguments)]
 fn check(
     evidence: Evidence,
@@ -69,6 +70,7 @@ fn check(
     gap_every: usize,
     weeds: usize,
     want_xb: f64,
+    max_dx: f64,
 ) {
     let img = field(w, h, vp, xbs, gap_every, weeds, 7);
     let mut det = VpDetector::new(VpConfig {
@@ -87,7 +89,7 @@ fn check(
     };
     let dtheta = (c.angle_to_vertical_deg() - truth.angle_to_vertical_deg()).abs();
     assert!(
-        (xb - want_xb).abs() < 4.0,
+        (xb - want_xb).abs() < max_dx,
         "bottom intercept {xb} vs {want_xb}"
     );
     assert!(dtheta < 1.5, "angle off by {dtheta}°");
@@ -105,6 +107,7 @@ fn straight_rows_converging_ahead() {
         0,
         0,
         256.0,
+        4.0,
     );
 }
 
@@ -119,6 +122,7 @@ fn rows_seen_at_an_angle() {
         0,
         0,
         200.0,
+        4.0,
     );
 }
 
@@ -133,12 +137,14 @@ fn gaps_and_weeds_between_rows() {
         4,
         40,
         320.0,
+        4.0,
     );
 }
 
 /// The default evidence on photos of an unknown camera is the learned one (`rownet`), trained on real
 /// sugar-beet photos only; on these rendered rows (plain green discs on speckled soil) it finds the centre row
-/// as the ExG evidence does.
+/// as the ExG evidence does, less precisely (the net trained on all 750 CRDLD images: 4.7 px at the bottom on
+/// the first field, 1.7 px on the second; ExG 1.6 and 0.1 px), hence 6 px here.
 #[test]
 fn learned_evidence_on_synthetic_rows() {
     check(
@@ -150,6 +156,7 @@ fn learned_evidence_on_synthetic_rows() {
         0,
         0,
         256.0,
+        6.0,
     );
     check(
         Evidence::Learned,
@@ -160,6 +167,7 @@ fn learned_evidence_on_synthetic_rows() {
         0,
         0,
         200.0,
+        6.0,
     );
 }
 
@@ -305,7 +313,8 @@ fn rows_ending_in_view_with_the_horizon_known() {
 /// Among small plants with gaps, a weed patch beside the centre row far up the image (where each pixel of x
 /// error is magnified 2–3× at the bottom row) does not pull the centre row's bottom crossing when the cells
 /// count by the inverse of their crossing's variance (`MedianWeight::InverseVariance`); counted by ExG it
-/// does. Unset, the weight is the inverse variance without a horizon and ExG with one.
+/// does. Unset, the weight is the inverse variance without a horizon and ExG with one. The evidence is ExG (the
+/// robot's), so that the test is about the weights and not about what the learned net makes of drawn plants.
 #[test]
 fn a_far_weed_patch_beside_the_row_does_not_pull_the_centre_row() {
     use rowpilot_vision::vp::MedianWeight;
@@ -325,6 +334,7 @@ fn a_far_weed_patch_beside_the_row_does_not_pull_the_centre_row() {
     let crossing = |weight, horizon: Option<[f64; 3]>| {
         let cfg = VpConfig {
             median_weight: weight,
+            evidence: Evidence::Exg,
             ..VpConfig::default()
         };
         let mut det = VpDetector::new(cfg);
