@@ -2,7 +2,7 @@
 """Cross-validation of the learned evidence: one per-image table in which every image was scored by a net that
 has not seen it.
 
-    python3 tests/bench/crdld_cv.py OUT.csv TABLE_0 ... TABLE_{K-1}
+    python3 tests/bench/crdld_cv.py [--blocked] OUT.csv TABLE_0 ... TABLE_{K-1}
 
 With K tables (K folds), image i is taken from TABLE_{i % K}, which must come from a net trained without the
 images i % K == k: for two folds the nets of `train_rownet.py --half odd` (TABLE_0) and `--half even`
@@ -16,6 +16,10 @@ that net built in (train_rownet.py writes crates/rowpilot-vision/src/rownet.bin 
     git checkout crates/rowpilot-vision/src/rownet.bin     # the shipped net (trained on all images) back
     python3 tests/bench/crdld_cv.py cv4.csv q0.csv q1.csv q2.csv q3.csv
     python3 tests/bench/crdld_halves.py cv4.csv; python3 tests/bench/crdld_hard.py "4-fold=cv4.csv"
+
+With `--blocked`, image i of n is taken from TABLE_{i * K // n} (contiguous blocks of indices, the nets of
+`train_rownet.py --leave-out-block 0 ... 3`): neighbouring indices often come from the same field, so the
+interleaved folds share fields between training and scoring, the blocked ones mostly do not.
 
 The merged table is read by `crdld_halves.py` and `crdld_hard.py` like any other.
 """
@@ -32,9 +36,13 @@ def within(r, a_max, x_max):
 
 
 def main():
-    if len(sys.argv) < 4:
+    args = sys.argv[1:]
+    blocked = args[:1] == ["--blocked"]
+    if blocked:
+        args = args[1:]
+    if len(args) < 3:
         sys.exit(__doc__)
-    out, names = sys.argv[1], sys.argv[2:]
+    out, names = args[0], args[1:]
     if not out.endswith(".csv"):
         sys.exit(f"the output table {out} should end in .csv (the first argument is the output)")
     tables = [{r["image"]: r for r in csv.DictReader(open(n))} for n in names]
@@ -43,14 +51,16 @@ def main():
             sys.exit(f"{n} does not hold the same images as {names[0]}")
     k = len(tables)
     fields = list(next(iter(tables[0].values())).keys())
-    rows = [tables[int(s) % k][s] for s in sorted(tables[0], key=int)]
+    n = len(tables[0])
+    fold = (lambda i: i * k // n) if blocked else (lambda i: i % k)
+    rows = [tables[fold(int(s))][s] for s in sorted(tables[0], key=int)]
     with open(out, "w", newline="") as f:
         w = csv.DictWriter(f, fieldnames=fields)
         w.writeheader()
         w.writerows(rows)
-    print(f"{len(rows)} images, {k} folds: " + ", ".join(f"i % {k} == {j} from {n}" for j, n in enumerate(names))
-          + f" -> {out}")
-    n = len(rows)
+    which = "i * {k} // {n} == {j}" if blocked else "i % {k} == {j}"
+    print(f"{n} images, {k} {'blocked ' if blocked else ''}folds: "
+          + ", ".join(which.format(k=k, n=n, j=j) + f" from {t}" for j, t in enumerate(names)) + f" -> {out}")
     for name, a_max, x_max in (("success@(5 deg, 20 px)", 5, 20), ("within 5 deg", 5, 1e9),
                                ("within 20 px at the bottom", 1e9, 20)):
         print(f"{name:28s} {100 * sum(within(r, a_max, x_max) for r in rows) / n:5.1f} %")

@@ -38,6 +38,9 @@ groups["upright, validation half"] = [r for r in upright if int(r["image"]) % 2 
 for q in range(4):
     groups[f"quarter {q} (i % 4 == {q})"] = [r for r in rows if int(r["image"]) % 4 == q]
     groups[f"upright, quarter {q}"] = [r for r in upright if int(r["image"]) % 4 == q]
+# Contiguous blocks of indices (train_rownet.py --leave-out-block): neighbouring images often share a field.
+for b in range(4):
+    groups[f"block {b} (i * 4 // n == {b})"] = [r for r in rows if int(r["image"]) * 4 // len(rows) == b]
 for name, g in groups.items():
     p, n = rate(g)
     print(f"{name:32s} {p:5.1f} %  ({n} images)")

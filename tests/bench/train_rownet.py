@@ -13,7 +13,10 @@ being scored has not seen (README, "cross-validated"; `crdld_cv.py`):
 
 `--half even` / `--half odd` train on one half (two-fold cross-validation; the first shipped net, session 13,
 was `--half even`); `--leave-out-quarter Q` trains on the three quarters i % 4 != Q (four-fold, 562 images per
-net, the closest to the shipped net that can still be scored on unseen images).
+net, the closest to the shipped net that can still be scored on unseen images). Neighbouring indices often
+come from the same field (65 % of the images' nearest neighbours in colour are within 5 indices), so the
+interleaved folds share fields between training and scoring; `--leave-out-block B` leaves out the B-th of four
+contiguous blocks of indices instead (blocked cross-validation: mostly fields the net has not seen).
 
 Needs numpy, opencv-python-headless and torch (CPU). Deterministic for a given torch build and thread count
 (seed 0, two threads). The architecture must match rownet.rs: a small U-Net-like net at 64 x 64 / 32 x 32 /
@@ -82,10 +85,14 @@ def main():
     ap.add_argument("--epochs", type=int, default=150)
     ap.add_argument("--half", choices=("all", "even", "odd"), default="all", help="the images to train on")
     ap.add_argument("--leave-out-quarter", type=int, choices=(0, 1, 2, 3), default=None, metavar="Q",
-                    help="train on the three quarters i %% 4 != Q instead of --half (a data-scaling check)")
+                    help="train on the three quarters i %% 4 != Q instead of --half (four-fold cross-validation)")
+    ap.add_argument("--leave-out-block", type=int, choices=(0, 1, 2, 3), default=None, metavar="B",
+                    help="train without the B-th of four contiguous blocks of indices (blocked cross-validation)")
     ap.add_argument("--out", default=os.path.join(os.path.dirname(__file__),
                                                   "../../crates/rowpilot-vision/src/rownet.bin"))
     a = ap.parse_args()
+    if a.leave_out_quarter is not None and a.leave_out_block is not None:
+        ap.error("--leave-out-quarter and --leave-out-block exclude each other")
     torch.manual_seed(0)
     np.random.seed(0)
     torch.set_num_threads(2)
@@ -93,6 +100,8 @@ def main():
     n = len([f for f in os.listdir(os.path.join(a.data, "image")) if f.endswith(".jpg")])
     if a.leave_out_quarter is not None:
         train = [i for i in range(n) if i % 4 != a.leave_out_quarter]
+    elif a.leave_out_block is not None:
+        train = [i for i in range(n) if i * 4 // n != a.leave_out_block]
     else:
         first, step = {"even": (0, 2), "odd": (1, 2), "all": (0, 1)}[a.half]
         train = range(first, n, step)
