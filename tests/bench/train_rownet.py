@@ -9,14 +9,15 @@ default, `--half all`, since session 15); the recipe is judged only by cross-val
 being scored has not seen (README, "cross-validated"; `crdld_cv.py`):
 
     python3 tests/bench/train_rownet.py ../shared/data/crdld-train [--epochs 150] [--out PATH]
-        [--half all|even|odd | --leave-out-quarter Q]
+        [--half all|even|odd | --leave-out-quarter Q | --leave-out-block B]
 
 `--half even` / `--half odd` train on one half (two-fold cross-validation; the first shipped net, session 13,
 was `--half even`); `--leave-out-quarter Q` trains on the three quarters i % 4 != Q (four-fold, 562 images per
 net, the closest to the shipped net that can still be scored on unseen images). Neighbouring indices often
-come from the same field (65 % of the images' nearest neighbours in colour are within 5 indices), so the
-interleaved folds share fields between training and scoring; `--leave-out-block B` leaves out the B-th of four
-contiguous blocks of indices instead (blocked cross-validation: mostly fields the net has not seen).
+come from the same field (65 % of the images' nearest neighbours in colour are within 5 indices:
+`crdld_neighbours.py`), so the interleaved folds share fields between training and scoring; `--leave-out-block
+B` leaves out the B-th of four contiguous blocks of indices instead (blocked cross-validation: mostly fields
+the net has not seen).
 
 Needs numpy, opencv-python-headless and torch (CPU). Deterministic for a given torch build and thread count
 (seed 0, two threads). The architecture must match rownet.rs: a small U-Net-like net at 64 x 64 / 32 x 32 /
