@@ -159,6 +159,8 @@ fn detect_one(
         "time_ms": ms,
         "quality": d.quality,
         "vanishing_point": d.vanishing_point,
+        "evidence": d.evidence.map(|e| e.name()),
+        "comb": d.comb,
     });
     let path = out.join(format!("{stem}.json"));
     std::fs::write(&path, json.to_string()).map_err(|e| format!("{}: {e}", path.display()))?;

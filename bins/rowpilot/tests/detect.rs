@@ -43,6 +43,8 @@ fn writes_rows_center_and_time_in_the_evaluator_format() {
         serde_json::from_slice(&std::fs::read(out.join("field.json")).unwrap()).unwrap();
     assert!(v["time_ms"].as_f64().unwrap() >= 0.0);
     assert!(!v["rows"].as_array().unwrap().is_empty());
+    // The default evidence on photos keeps ExG on a clean drawn field.
+    assert_eq!(v["evidence"], "exg");
     let c: Vec<f64> = v["center"]
         .as_array()
         .unwrap()
@@ -92,6 +94,41 @@ fn unreadable_inputs_are_named_and_fail_when_nothing_is_readable() {
         .output()
         .unwrap();
     assert!(!r.status.success());
+}
+
+/// `exg_or_learned` with a trust that never holds asks the net, and the JSON says so; a trust of the wrong
+/// length is an error naming the key.
+#[test]
+fn the_json_names_the_evidence_and_exg_trust_is_checked() {
+    let dir = tempfile::tempdir().unwrap();
+    write_field(&dir.path().join("f.png"));
+    let cfg = dir.path().join("vision.toml");
+    let run = |text: &str| {
+        std::fs::write(&cfg, text).unwrap();
+        Command::new(ROWPILOT)
+            .arg("detect")
+            .arg(dir.path().join("f.png"))
+            .args([
+                "--out",
+                dir.path().join("o").to_str().unwrap(),
+                "--config",
+                cfg.to_str().unwrap(),
+            ])
+            .output()
+            .unwrap()
+    };
+    let r = run("evidence = \"exg_or_learned\"\nexg_trust = [0.0, 0.0, -1.0]\n");
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    let v: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(dir.path().join("o/f.json")).unwrap()).unwrap();
+    assert_eq!(v["evidence"], "learned");
+    let r = run("exg_trust = [1.0, 2.0]\n");
+    assert!(!r.status.success());
+    let e = String::from_utf8_lossy(&r.stderr);
+    assert!(
+        e.contains("vision.toml:1:") && e.contains("exg_trust"),
+        "{e}"
+    );
 }
 
 #[test]

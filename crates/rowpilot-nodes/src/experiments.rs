@@ -790,6 +790,7 @@ fn exp_8_3(quick: bool) -> Result<Experiment, RunError> {
             Evidence::Histogram => "histogram backprojection (5.4)",
             Evidence::Learned => "learned (rownet)",
             Evidence::Auto => "auto (ExG with the camera's horizon)",
+            Evidence::ExgOrLearned => "ExG, learned where ExG is weak",
         };
         table.rows.push(vec![
             robot.into(),

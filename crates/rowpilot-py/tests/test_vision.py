@@ -30,6 +30,8 @@ def test_numpy_detection_equals_the_cli(tmp_path, cli, method):
     got = vision.detect(img, method=method)
     assert got["rows"] == ref["rows"]
     assert got["center"] == ref["center"]
+    assert got["evidence"] == ref["evidence"] and got["comb"] == ref["comb"]
+    assert (got["evidence"] is None) == (method != "ours")
 
 
 def test_config_dict_and_toml_text_agree():

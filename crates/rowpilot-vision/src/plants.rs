@@ -17,11 +17,15 @@ pub enum Evidence {
     /// Green plants: cell mean of ExG = 2G − R − B above its Otsu threshold.
     #[default]
     Exg,
-    /// The vanishing-point detector's default: [`Evidence::Learned`] on photos of an unknown camera, and
+    /// The vanishing-point detector's default: [`Evidence::ExgOrLearned`] on photos of an unknown camera, and
     /// [`Evidence::Exg`] with a calibrated camera's horizon (the robot, the simulator), each measured where it
-    /// is the default (CRDLD photos: 71.1 against 67.6 %; the simulator's rendered fields are not what the net
-    /// was trained on). Elsewhere (the thesis's detectors, [`ExgGrid::evidence`]) it means `Exg`.
+    /// is the default (CRDLD photos, blocked cross-validation: 70.4 against 68.0 % learned and 67.6 % ExG;
+    /// the simulator's rendered fields are not what the net was trained on). Elsewhere (the thesis's
+    /// detectors, [`ExgGrid::evidence`]) it means `Exg`.
     Auto,
+    /// The vanishing-point detector runs with [`Evidence::Exg`] and keeps that detection when it is strong
+    /// (`VpConfig::exg_trust`), otherwise runs again with [`Evidence::Learned`]. Elsewhere it means `Exg`.
+    ExgOrLearned,
     /// Dark furrows (8.1, thesis 8.3): a cell whose grey mean is below the mean of a large box around it by
     /// more than the offset C_o. For fields with almost no plants.
     DarkRows,
@@ -33,6 +37,20 @@ pub enum Evidence {
     /// a small convolutional net over the cell colours, above its Otsu threshold (never below `min_exg`).
     /// Trained on real sugar-beet photos (CRDLD); the cell should be a 128th of the image side, as trained.
     Learned,
+}
+
+impl Evidence {
+    /// The name used in configuration files (`evidence = "…"`).
+    pub fn name(self) -> &'static str {
+        match self {
+            Evidence::Exg => "exg",
+            Evidence::Auto => "auto",
+            Evidence::ExgOrLearned => "exg_or_learned",
+            Evidence::DarkRows => "dark_rows",
+            Evidence::Histogram => "histogram",
+            Evidence::Learned => "learned",
+        }
+    }
 }
 
 /// Lowest backprojection threshold (of 255): a cell must be at least this likely to be a row.
@@ -159,7 +177,7 @@ impl ExgGrid {
         dark_offset: f64,
     ) -> Option<i32> {
         match evidence {
-            Evidence::Exg | Evidence::Auto => {
+            Evidence::Exg | Evidence::Auto | Evidence::ExgOrLearned => {
                 self.compute(img, cell);
                 self.otsu_threshold(min_exg)
             }

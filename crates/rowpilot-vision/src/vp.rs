@@ -7,10 +7,13 @@
 //!
 //! 1. **Plants.** The image is reduced to cells of `cell × cell` pixels; a cell's excess green ExG = 2G − R − B
 //!    (colour.rs) is its mean. Cells above the Otsu threshold of the ExG histogram (never below
-//!    `min_exg`) are plant evidence, weighted by how far above. On photos of an unknown camera the default
-//!    evidence is instead the row probability of a small learned net (`rownet.rs`, `evidence = "learned"`),
-//!    thresholded and weighted the same way: it marks where the rows' centre lines run rather than where
-//!    anything is green.
+//!    `min_exg`) are plant evidence, weighted by how far above. The other evidence is the row probability of
+//!    a small learned net (`rownet.rs`, `evidence = "learned"`), thresholded and weighted the same way: it
+//!    marks where the rows' centre lines run rather than where anything is green. On photos of an unknown
+//!    camera the default (`exg_or_learned`) detects with ExG and keeps that detection when its comb is strong
+//!    and the centre row one of its main teeth (`exg_trust`: a·S + b·T + c > 0, S the score of step 2, T the
+//!    centre tooth's mass over the strongest tooth's, step 3); otherwise it detects again with the net. Each
+//!    wins where the other fails: ExG on clean fields of small plants, the net in dense cover and weeds.
 //! 2. **Vanishing point.** For a candidate V every plant cell (x, y) below V is projected along the ray from V
 //!    to the bottom image row: x_b = V_x + (x − V_x)(Y − V_y)/(y − V_y). When V is right, the cells of one row
 //!    all land on the same x_b, and the rows land at a common spacing (parallel rows at equal spacing on the
@@ -132,11 +135,19 @@ pub struct VpConfig {
     pub coarse_block: usize,
     /// The coarse search's intercept histogram has bins this many times wider (half the Fourier work at 2).
     pub coarse_bin_factor: usize,
-    /// What marks a row: `auto` (default: `learned` on photos of an unknown camera, `exg` with a calibrated
-    /// camera's horizon), `exg` (green plants), `learned` (the row probability of a small net trained on real
-    /// sugar-beet photos, `rownet`), `histogram` (backprojection of the reference histogram given to
+    /// What marks a row: `auto` (default: `exg_or_learned` on photos of an unknown camera, `exg` with a
+    /// calibrated camera's horizon), `exg` (green plants), `learned` (the row probability of a small net
+    /// trained on real sugar-beet photos, `rownet`), `exg_or_learned` (ExG, and the learned net where ExG's
+    /// detection is weak, see `exg_trust`), `histogram` (backprojection of the reference histogram given to
     /// `set_histogram`, 2.5/5.4) or `dark_rows` (furrows, eq. 8.1, thesis 8.3).
     pub evidence: crate::plants::Evidence,
+    /// `exg_or_learned`: the ExG detection is kept when a·S + b·T + c > 0 for `[a, b, c]`, where S is its
+    /// periodicity score (|Z|/Σw of the winning vanishing point, unclamped) and T the centre row's share of
+    /// the comb: its tooth's mass over the strongest tooth's; otherwise the learned evidence runs. A logistic
+    /// regression of "ExG right" on (S, T) over the CRDLD images where ExG and the blocked-fold nets disagree
+    /// (`tests/bench/crdld_select.py`): a strong comb whose centre row is one of its main teeth is a field ExG
+    /// sees cleanly; a weak comb or a faint centre row is dense cover, weeds or shadow, where the net is better.
+    pub exg_trust: [f64; 3],
     /// Dark rows: the box of the adaptive mean, as a fraction of the shorter side.
     pub dark_kernel_frac: f64,
     /// Dark rows: C_o of (8.1), grey levels a cell must be darker than its surroundings by. 14, measured on
@@ -220,6 +231,7 @@ impl Default for VpConfig {
             coarse_block: 3,
             coarse_bin_factor: 2,
             evidence: crate::plants::Evidence::Auto,
+            exg_trust: [1.42, 1.69, -2.98],
             dark_kernel_frac: 0.3,
             dark_offset: 14.0,
         }
@@ -240,6 +252,11 @@ pub struct Detection {
     /// Image rows [far, near] between which the centre row has plant evidence (the nearest 90 % of its
     /// cells; our detector only): how much of the row is really seen, e.g. when its end is in view.
     pub center_extent: Option<[f64; 2]>,
+    /// The evidence the detection was made with (our detector only; with `exg_or_learned` the one kept).
+    pub evidence: Option<Evidence>,
+    /// With a centre row (our detector only): [S, T] of `VpConfig::exg_trust` for this detection's evidence,
+    /// the unclamped periodicity score and the centre row's tooth mass over the strongest tooth's.
+    pub comb: Option<[f64; 2]>,
 }
 
 #[derive(Clone, Copy, Debug, Default)]
@@ -746,6 +763,40 @@ impl VpDetector {
     /// Detects the rows in `img` into `out`, reusing its row buffer: after the first frame of a size this
     /// allocates nothing.
     pub fn detect_into(&mut self, img: RgbView<'_>, out: &mut Detection) {
+        match self.resolved_evidence() {
+            Evidence::ExgOrLearned => {
+                let [a, b, c] = self.config.exg_trust;
+                let trusted = self
+                    .detect_with(img, Evidence::Exg, out)
+                    .is_some_and(|[s, t]| a * s + b * t + c > 0.0);
+                if !trusted {
+                    self.detect_with(img, Evidence::Learned, out);
+                }
+            }
+            e => {
+                self.detect_with(img, e, out);
+            }
+        }
+    }
+
+    /// The evidence `detect_into` uses: `auto` resolved by whether the camera is calibrated.
+    fn resolved_evidence(&self) -> Evidence {
+        match self.config.evidence {
+            Evidence::Auto if self.horizon.is_some() => Evidence::Exg,
+            Evidence::Auto => Evidence::ExgOrLearned,
+            e => e,
+        }
+    }
+
+    /// One detection with `evidence` (not `auto` or `exg_or_learned`); returns `out.comb`.
+    fn detect_with(
+        &mut self,
+        img: RgbView<'_>,
+        evidence: Evidence,
+        out: &mut Detection,
+    ) -> Option<[f64; 2]> {
+        out.evidence = Some(evidence);
+        out.comb = None;
         out.rows.clear();
         out.center = None;
         out.vanishing_point = None;
@@ -753,9 +804,9 @@ impl VpDetector {
         out.center_extent = None;
         let (w, h) = (img.width(), img.height());
         let cell = cell_size(w, h, self.config.cells_across);
-        self.plant_cells(img, cell);
+        self.plant_cells(img, cell, evidence);
         if self.fine.cells.len() < 8 {
-            return;
+            return None;
         }
         let fr = Frame::new(w, h, self.config.bin_frac);
         self.table.prepare(&fr, &self.config);
@@ -768,16 +819,14 @@ impl VpDetector {
             Some(l) => self.search_on_horizon(&fr, l, total),
             None => self.search_plane(&fr, total),
         };
-        let Some((score, vp)) = best else {
-            return;
-        };
+        let (score, vp) = best?;
         self.score(&fr, vp, total);
         match cfg.rows {
             VpRows::Peaks => self.find_peaks(&fr),
             VpRows::Comb => self.comb_rows(&fr),
         }
         if self.peaks.is_empty() {
-            return;
+            return None;
         }
         let spacing = median_gap(&self.peaks, &mut self.gaps).unwrap_or(fr.w / 6.0);
         out.rows
@@ -798,6 +847,15 @@ impl VpDetector {
                 .map(|(xb, _)| xb),
             None => eligible.min_by(|a, b| (a - xc).abs().total_cmp(&(b - xc).abs())),
         };
+        let strongest = self.peaks.iter().map(|p| p.1).fold(0.0f32, f32::max);
+        let tooth = center_xb.and_then(|xb0| {
+            let m = self.peaks.iter().find(|p| p.0 == xb0)?.1;
+            Some(if strongest > 0.0 {
+                (m / strongest) as f64
+            } else {
+                0.0
+            })
+        });
         out.center = center_xb.map(|xb0| {
             let xb = if self.config.center_median {
                 let xb = self.center_median(&fr, vp, xb0, spacing);
@@ -821,6 +879,8 @@ impl VpDetector {
         });
         out.vanishing_point = Some(vp);
         out.quality = (score as f64).clamp(0.0, 1.0);
+        out.comb = tooth.map(|t| [score as f64, t]);
+        out.comb
     }
 
     /// V on the horizon `l` at angle ψ from the vertical through the bottom centre (`None` if the ray from
@@ -1016,7 +1076,11 @@ impl VpDetector {
     pub fn score_at(&mut self, img: RgbView<'_>, vp: [f64; 2]) -> f32 {
         let (w, h) = (img.width(), img.height());
         let cell = cell_size(w, h, self.config.cells_across);
-        self.plant_cells(img, cell);
+        let evidence = match self.resolved_evidence() {
+            Evidence::ExgOrLearned => Evidence::Exg,
+            e => e,
+        };
+        self.plant_cells(img, cell, evidence);
         let fr = Frame::new(w, h, self.config.bin_frac);
         self.table.prepare(&fr, &self.config);
         self.coarse_table
@@ -1025,16 +1089,11 @@ impl VpDetector {
         self.score(&fr, vp, total)
     }
 
-    fn plant_cells(&mut self, img: RgbView<'_>, cell: usize) {
+    fn plant_cells(&mut self, img: RgbView<'_>, cell: usize, evidence: Evidence) {
         self.fine.clear();
         self.coarse.clear();
         let c = &self.config;
         // No split between plants and soil (a one-coloured image): nothing to detect.
-        let evidence = match c.evidence {
-            Evidence::Auto if self.horizon.is_some() => Evidence::Exg,
-            Evidence::Auto => Evidence::Learned,
-            e => e,
-        };
         let Some(t) = self.grid.evidence(
             img,
             cell,

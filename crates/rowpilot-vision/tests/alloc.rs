@@ -56,7 +56,7 @@ fn no_allocation_per_frame_after_warm_up() {
     let mut out = Detection::default();
     let mut out2 = Detection::default();
     // Our detector with each evidence that has buffers of its own (the learned net's layers).
-    for evidence in [Evidence::Exg, Evidence::Learned] {
+    for evidence in [Evidence::Exg, Evidence::Learned, Evidence::ExgOrLearned] {
         let mut det = VpDetector::new(VpConfig {
             evidence,
             ..VpConfig::default()

@@ -141,14 +141,13 @@ fn gaps_and_weeds_between_rows() {
     );
 }
 
-/// The default evidence on photos of an unknown camera is the learned one (`rownet`), trained on real
-/// sugar-beet photos only; on these rendered rows (plain green discs on speckled soil) it finds the centre row
-/// as the ExG evidence does, less precisely (the net trained on all 750 CRDLD images: 4.7 px at the bottom on
+/// The learned evidence (`rownet`), trained on real sugar-beet photos only; on these rendered rows (plain green
+/// discs on speckled soil) it finds the centre row as the ExG evidence does, less precisely (the net trained on all 750 CRDLD images: 4.7 px at the bottom on
 /// the first field, 1.7 px on the second; ExG 1.6 and 0.1 px), hence 6 px here.
 #[test]
 fn learned_evidence_on_synthetic_rows() {
     check(
-        Evidence::Auto,
+        Evidence::Learned,
         512,
         512,
         [256.0, -120.0],
@@ -362,4 +361,47 @@ fn a_far_weed_patch_beside_the_row_does_not_pull_the_centre_row() {
         exg > iv + 2.0,
         "ExG weights: {exg:.1} px off, inverse variance {iv:.1} px"
     );
+}
+
+/// The default on photos of an unknown camera (`exg_or_learned`): on a clean field ExG's comb is strong and
+/// its detection is kept unchanged; buried in weeds (3000 blobs) it is weak and the learned evidence's
+/// detection comes out unchanged instead.
+#[test]
+fn exg_or_learned_keeps_a_strong_exg_detection_and_otherwise_asks_the_net() {
+    let (w, h) = (512, 512);
+    let only = |evidence| {
+        VpDetector::new(VpConfig {
+            evidence,
+            ..VpConfig::default()
+        })
+    };
+    let mut default = VpDetector::new(VpConfig::default());
+    assert_eq!(default.config.evidence, Evidence::Auto);
+    for (weeds, kept) in [(0, Evidence::Exg), (3000, Evidence::Learned)] {
+        let img = field(w, h, [256.0, -120.0], &[86.0, 256.0, 426.0], 0, weeds, 7);
+        let view = RgbView::packed(&img, w, h).unwrap();
+        let d = default.detect(view);
+        assert_eq!(d.evidence, Some(kept), "{weeds} weeds");
+        assert_eq!(d, only(kept).detect(view), "{weeds} weeds");
+        assert!(d.center.is_some(), "{weeds} weeds");
+    }
+    // A trust that always (never) holds keeps ExG (asks the net) on either field.
+    for (trust, kept) in [
+        ([0.0, 0.0, 1.0], Evidence::Exg),
+        ([0.0, 0.0, -1.0], Evidence::Learned),
+    ] {
+        let mut det = VpDetector::new(VpConfig {
+            exg_trust: trust,
+            ..VpConfig::default()
+        });
+        for weeds in [0, 3000] {
+            let img = field(w, h, [256.0, -120.0], &[86.0, 256.0, 426.0], 0, weeds, 7);
+            let view = RgbView::packed(&img, w, h).unwrap();
+            assert_eq!(
+                det.detect(view).evidence,
+                Some(kept),
+                "{trust:?}, {weeds} weeds"
+            );
+        }
+    }
 }

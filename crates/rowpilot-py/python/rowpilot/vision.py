@@ -34,7 +34,9 @@ def detect(
     """Detect the crop rows of an (H, W, 3) uint8 RGB image.
 
     Returns ``{"rows": [[x1, y1, x2, y2], ...], "center": [x1, y1, x2, y2] | None, "quality", "vanishing_point",
-    "time_ms"}`` in the image's pixels, the same as ``rowpilot detect`` writes. ``method`` is ``"ours"``
+    "evidence", "comb", "time_ms"}`` in the image's pixels, the same as ``rowpilot detect`` writes
+    (``evidence``: what the detection used, e.g. ``"exg"`` or ``"learned"``; ``comb``: its periodicity score
+    and centre-row tooth share, the inputs of ``exg_trust``; both ``None`` for the thesis's methods). ``method`` is ``"ours"``
     (vanishing-point model), ``"1"`` or ``"2"`` (the thesis's methods); ``config`` is TOML text or a flat dict
     of the detector's keys. The GIL is released while the detector runs.
     """
