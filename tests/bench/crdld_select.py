@@ -16,10 +16,12 @@ block (`crdld_cv.py --blocked`, the nets of `train_rownet.py --leave-out-block 0
     (learned.csv: see crdld_cv.py, with --blocked)
     python3 tests/bench/crdld_select.py exg exg.csv learned.csv
 
-The fit: a logistic regression (L2, strength C on standardised features, as scikit-learn's default solver
-minimises ½|w|² + C Σ log-loss) of "ExG is right" on (S, T), over the images where exactly one of the two is
-right. It prints [a, b, c] for `exg_trust` (ExG kept when a·S + b·T + c > 0), the rule's success on all images,
-and its success when each of the 4 index blocks is decided by a rule fitted on the other three. Needs numpy.
+The fit: for each cover limit L (`exg_max_cover`: at ExG cover ≥ L the net runs at once), a logistic regression
+(L2, strength C on standardised features, as scikit-learn's default solver minimises ½|w|² + C Σ log-loss) of
+"ExG is right" on (S, T) over the images below L where exactly one of the two is right; the L (and its rule)
+with the best success wins. It prints [a, b, c] for `exg_trust` (ExG kept when a·S + b·T + c > 0) and L, the
+rule's success on all images, its success when each of the 4 index blocks is decided by a limit and rule
+fitted on the other three, and the success of VpConfig's defaults. Needs numpy.
 """
 import csv
 import json
@@ -27,6 +29,9 @@ import os
 import sys
 
 import numpy as np
+
+# VpConfig's defaults: exg_trust, exg_max_cover.
+DEFAULT = ([1.08, 1.69, -2.25], 0.19)
 
 
 def within(r):
@@ -74,37 +79,52 @@ def main():
     up = np.array([r["gt_theta"] not in ("", "nan") and abs(float(r["gt_theta"])) <= 15 for r in te])
     feats = np.zeros((n, 2))
     has = np.zeros(n, bool)
+    cover = np.zeros(n)
     for k, r in enumerate(te):
         j = json.load(open(os.path.join(exg_dir, f"{r['image']}.json")))
+        cover[k] = j["cover"]
         if j.get("comb") is not None:
             feats[k], has[k] = j["comb"], True
     differ = se != sl
 
-    def rule(w, b):
-        return has & (feats @ w + b > 0)
+    def rule(w, b, thr):
+        return has & (cover < thr) & (feats @ w + b > 0)
 
-    def report(name, keep):
+    def choose(sel):
+        """The cover limit and the rule fitted below it that score best on the images `sel`."""
+        best = None
+        for thr in list(np.round(np.arange(0.10, 0.405, 0.01), 2)) + [np.inf]:
+            tr = sel & differ & has & (cover < thr)
+            if tr.sum() < 20 or len(set(se[tr])) < 2:
+                continue
+            w, b = fit(feats[tr], se[tr].astype(float), c)
+            score = np.where(rule(w, b, thr), se, sl)[sel].mean()
+            if best is None or score > best[0] + 1e-12:
+                best = (score, thr, w, b)
+        return best[1:]
+
+    def report(name, keep, direct=None):
         s = np.where(keep, se, sl)
-        print(f"{name:34s} {100 * s.mean():5.1f} %  upright {100 * s[up].mean():5.1f} %  "
-              f"rotated {100 * s[~up].mean():5.1f} %  ExG kept on {100 * keep.mean():4.1f} %")
+        extra = f", net at once on {100 * direct.mean():4.1f} %" if direct is not None else ""
+        print(f"{name:40s} {100 * s.mean():5.1f} %  upright {100 * s[up].mean():5.1f} %  "
+              f"rotated {100 * s[~up].mean():5.1f} %  ExG kept on {100 * keep.mean():4.1f} %{extra}")
 
     print(f"{n} images; ExG right on {se.sum()}, learned on {sl.sum()}, exactly one on {differ.sum()}")
     report("ExG only", np.ones(n, bool))
     report("learned only", np.zeros(n, bool))
-    report("oracle (the right one if any)", se & ~sl | se & sl)
-    w, b = fit(feats[differ & has], se[differ & has].astype(float), c)
-    print(f"exg_trust = [{w[0]:.2f}, {w[1]:.2f}, {b:.2f}]   (C = {c})")
-    report("that rule, on all images", rule(w, b))
+    report("oracle (the right one if any)", se)
+    thr, w, b = choose(np.ones(n, bool))
+    print(f"exg_trust = [{w[0]:.2f}, {w[1]:.2f}, {b:.2f}], exg_max_cover = {thr}   (C = {c})")
+    report("that rule, on all images", rule(w, b, thr), cover >= thr)
     blk = np.arange(n) * 4 // n
     keep = np.zeros(n, bool)
     for k in range(4):
-        tr = differ & has & (blk != k)
-        wk, bk = fit(feats[tr], se[tr].astype(float), c)
-        keep[blk == k] = rule(wk, bk)[blk == k]
-        print(f"  fitted without block {k}: [{wk[0]:.2f}, {wk[1]:.2f}, {bk:.2f}]")
+        tk, wk, bk = choose(blk != k)
+        keep[blk == k] = rule(wk, bk, tk)[blk == k]
+        print(f"  fitted without block {k}: [{wk[0]:.2f}, {wk[1]:.2f}, {bk:.2f}], cover < {tk}")
     report("each block by the other three", keep)
-    w0 = np.array([1.42, 1.69])
-    report("the default [1.42, 1.69, -2.98]", rule(w0, -2.98))
+    report(f"the default {DEFAULT}", rule(np.array(DEFAULT[0][:2]), DEFAULT[0][2], DEFAULT[1]),
+           cover >= DEFAULT[1])
 
 
 if __name__ == "__main__":

@@ -161,6 +161,7 @@ fn detect_one(
         "vanishing_point": d.vanishing_point,
         "evidence": d.evidence.map(|e| e.name()),
         "comb": d.comb,
+        "cover": d.cover,
     });
     let path = out.join(format!("{stem}.json"));
     std::fs::write(&path, json.to_string()).map_err(|e| format!("{}: {e}", path.display()))?;

@@ -122,6 +122,7 @@ fn the_json_names_the_evidence_and_exg_trust_is_checked() {
     let v: serde_json::Value =
         serde_json::from_slice(&std::fs::read(dir.path().join("o/f.json")).unwrap()).unwrap();
     assert_eq!(v["evidence"], "learned");
+    assert!((0.0..=1.0).contains(&v["cover"].as_f64().unwrap()), "{v}");
     let r = run("exg_trust = [1.0, 2.0]\n");
     assert!(!r.status.success());
     let e = String::from_utf8_lossy(&r.stderr);

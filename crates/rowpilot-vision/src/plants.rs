@@ -19,12 +19,13 @@ pub enum Evidence {
     Exg,
     /// The vanishing-point detector's default: [`Evidence::ExgOrLearned`] on photos of an unknown camera, and
     /// [`Evidence::Exg`] with a calibrated camera's horizon (the robot, the simulator), each measured where it
-    /// is the default (CRDLD photos, blocked cross-validation: 70.4 against 68.0 % learned and 67.6 % ExG;
+    /// is the default (CRDLD photos, blocked cross-validation: 70.7 against 68.0 % learned and 67.6 % ExG;
     /// the simulator's rendered fields are not what the net was trained on). Elsewhere (the thesis's
     /// detectors, [`ExgGrid::evidence`]) it means `Exg`.
     Auto,
     /// The vanishing-point detector runs with [`Evidence::Exg`] and keeps that detection when it is strong
-    /// (`VpConfig::exg_trust`), otherwise runs again with [`Evidence::Learned`]. Elsewhere it means `Exg`.
+    /// (`VpConfig::exg_trust`), otherwise runs again with [`Evidence::Learned`]; when ExG's plants cover too
+    /// much of the image (`VpConfig::exg_max_cover`) it runs with the net at once. Elsewhere it means `Exg`.
     ExgOrLearned,
     /// Dark furrows (8.1, thesis 8.3): a cell whose grey mean is below the mean of a large box around it by
     /// more than the offset C_o. For fields with almost no plants.

@@ -144,10 +144,17 @@ pub struct VpConfig {
     /// `exg_or_learned`: the ExG detection is kept when a·S + b·T + c > 0 for `[a, b, c]`, where S is its
     /// periodicity score (|Z|/Σw of the winning vanishing point, unclamped) and T the centre row's share of
     /// the comb: its tooth's mass over the strongest tooth's; otherwise the learned evidence runs. A logistic
-    /// regression of "ExG right" on (S, T) over the CRDLD images where ExG and the blocked-fold nets disagree
-    /// (`tests/bench/crdld_select.py`): a strong comb whose centre row is one of its main teeth is a field ExG
-    /// sees cleanly; a weak comb or a faint centre row is dense cover, weeds or shadow, where the net is better.
+    /// regression of "ExG right" on (S, T) over the CRDLD images below `exg_max_cover` where ExG and the
+    /// blocked-fold nets disagree (`tests/bench/crdld_select.py`): a strong comb whose centre row is one of its
+    /// main teeth is a field ExG sees cleanly; a weak comb or a faint centre row is weeds, shadow or a skipped
+    /// row, where the net is better. Cross-validated over the four index blocks: 70.7 % against 68.0 % for
+    /// the net alone and 67.6 % for ExG alone.
     pub exg_trust: [f64; 3],
+    /// `exg_or_learned`: when ExG's plant cells cover at least this fraction of the voting cells (dense cover,
+    /// weeds), the learned evidence runs at once, without an ExG detection; fitted with `exg_trust`. On the
+    /// CRDLD images 38.5 % go to the net at once, 51.9 % keep ExG and 9.6 % run both (the detector then takes
+    /// ExG's and the net's time: 2.5–3 ms on one core; 1.4–1.5 ms mean over the 750 images).
+    pub exg_max_cover: f64,
     /// Dark rows: the box of the adaptive mean, as a fraction of the shorter side.
     pub dark_kernel_frac: f64,
     /// Dark rows: C_o of (8.1), grey levels a cell must be darker than its surroundings by. 14, measured on
@@ -231,7 +238,8 @@ impl Default for VpConfig {
             coarse_block: 3,
             coarse_bin_factor: 2,
             evidence: crate::plants::Evidence::Auto,
-            exg_trust: [1.42, 1.69, -2.98],
+            exg_trust: [1.08, 1.69, -2.25],
+            exg_max_cover: 0.19,
             dark_kernel_frac: 0.3,
             dark_offset: 14.0,
         }
@@ -254,6 +262,8 @@ pub struct Detection {
     pub center_extent: Option<[f64; 2]>,
     /// The evidence the detection was made with (our detector only; with `exg_or_learned` the one kept).
     pub evidence: Option<Evidence>,
+    /// The fraction of the voting cells (below `top_skip`) that were plant cells (our detector only).
+    pub cover: f64,
     /// With a centre row (our detector only): [S, T] of `VpConfig::exg_trust` for this detection's evidence,
     /// the unclamped periodicity score and the centre row's tooth mass over the strongest tooth's.
     pub comb: Option<[f64; 2]>,
@@ -767,14 +777,14 @@ impl VpDetector {
             Evidence::ExgOrLearned => {
                 let [a, b, c] = self.config.exg_trust;
                 let trusted = self
-                    .detect_with(img, Evidence::Exg, out)
+                    .detect_with(img, Evidence::Exg, out, self.config.exg_max_cover)
                     .is_some_and(|[s, t]| a * s + b * t + c > 0.0);
                 if !trusted {
-                    self.detect_with(img, Evidence::Learned, out);
+                    self.detect_with(img, Evidence::Learned, out, f64::INFINITY);
                 }
             }
             e => {
-                self.detect_with(img, e, out);
+                self.detect_with(img, e, out, f64::INFINITY);
             }
         }
     }
@@ -788,12 +798,14 @@ impl VpDetector {
         }
     }
 
-    /// One detection with `evidence` (not `auto` or `exg_or_learned`); returns `out.comb`.
+    /// One detection with `evidence` (not `auto` or `exg_or_learned`); returns `out.comb`. Stops after the
+    /// plant cells (no rows) when they cover at least `max_cover` of the voting cells.
     fn detect_with(
         &mut self,
         img: RgbView<'_>,
         evidence: Evidence,
         out: &mut Detection,
+        max_cover: f64,
     ) -> Option<[f64; 2]> {
         out.evidence = Some(evidence);
         out.comb = None;
@@ -804,8 +816,8 @@ impl VpDetector {
         out.center_extent = None;
         let (w, h) = (img.width(), img.height());
         let cell = cell_size(w, h, self.config.cells_across);
-        self.plant_cells(img, cell, evidence);
-        if self.fine.cells.len() < 8 {
+        out.cover = self.plant_cells(img, cell, evidence);
+        if self.fine.cells.len() < 8 || out.cover >= max_cover {
             return None;
         }
         let fr = Frame::new(w, h, self.config.bin_frac);
@@ -1089,7 +1101,9 @@ impl VpDetector {
         self.score(&fr, vp, total)
     }
 
-    fn plant_cells(&mut self, img: RgbView<'_>, cell: usize, evidence: Evidence) {
+    /// Fills the fine and coarse cell sets with the plant cells of `evidence`; returns their cover, the
+    /// fraction of the voting cells that are plant cells (0 without evidence).
+    fn plant_cells(&mut self, img: RgbView<'_>, cell: usize, evidence: Evidence) -> f64 {
         self.fine.clear();
         self.coarse.clear();
         let c = &self.config;
@@ -1102,7 +1116,7 @@ impl VpDetector {
             c.dark_kernel_frac,
             c.dark_offset,
         ) else {
-            return;
+            return 0.0;
         };
         let (gw, gh) = (self.grid.width, self.grid.height);
         let c = cell as f32;
@@ -1123,10 +1137,12 @@ impl VpDetector {
         }
         // Plants everywhere is no row structure either (and would make every bin a peak).
         let voting = (gh - gy0.min(gh)) * gw;
-        if self.fine.cells.len() as f64 > self.config.max_cover * voting as f64 {
+        let cover = self.fine.cells.len() as f64 / voting.max(1) as f64;
+        if cover > self.config.max_cover {
             self.fine.clear();
         }
         self.group_cells(t, gy0, c);
+        cover
     }
 
     /// Fills the coarse set: m × m blocks of the plant cells (m = `coarse_block`; weights summed, x weighted,

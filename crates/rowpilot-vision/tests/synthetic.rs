@@ -364,8 +364,8 @@ fn a_far_weed_patch_beside_the_row_does_not_pull_the_centre_row() {
 }
 
 /// The default on photos of an unknown camera (`exg_or_learned`): on a clean field ExG's comb is strong and
-/// its detection is kept unchanged; buried in weeds (3000 blobs) it is weak and the learned evidence's
-/// detection comes out unchanged instead.
+/// its detection is kept unchanged; buried in weeds (3000 blobs) ExG's plants cover more than `exg_max_cover`
+/// and the learned evidence's detection comes out unchanged instead. Below that cover the rule decides.
 #[test]
 fn exg_or_learned_keeps_a_strong_exg_detection_and_otherwise_asks_the_net() {
     let (w, h) = (512, 512);
@@ -384,14 +384,22 @@ fn exg_or_learned_keeps_a_strong_exg_detection_and_otherwise_asks_the_net() {
         assert_eq!(d.evidence, Some(kept), "{weeds} weeds");
         assert_eq!(d, only(kept).detect(view), "{weeds} weeds");
         assert!(d.center.is_some(), "{weeds} weeds");
+        let cover = only(Evidence::Exg).detect(view).cover;
+        let limit = default.config.exg_max_cover;
+        assert_eq!(
+            cover >= limit,
+            weeds > 0,
+            "{weeds} weeds: ExG cover {cover}"
+        );
     }
-    // A trust that always (never) holds keeps ExG (asks the net) on either field.
+    // Without the cover limit, a trust that always (never) holds keeps ExG (asks the net) on either field.
     for (trust, kept) in [
         ([0.0, 0.0, 1.0], Evidence::Exg),
         ([0.0, 0.0, -1.0], Evidence::Learned),
     ] {
         let mut det = VpDetector::new(VpConfig {
             exg_trust: trust,
+            exg_max_cover: f64::INFINITY,
             ..VpConfig::default()
         });
         for weeds in [0, 3000] {
