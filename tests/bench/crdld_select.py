@@ -2,7 +2,7 @@
 """Fits `exg_trust`, the rule by which the default evidence on photos (`exg_or_learned`) keeps ExG's detection or
 asks the learned net, and scores it with the images of each block left out of the fit.
 
-    python3 tests/bench/crdld_select.py EXG_DIR EXG.csv LEARNED.csv [C]
+    python3 tests/bench/crdld_select.py EXG_DIR EXG.csv LEARNED.csv [C] [--out OUT.csv]
 
 EXG_DIR holds `rowpilot detect`'s JSON files of the CRDLD images with `evidence = "exg"` (each has "comb": [S, T],
 the unclamped periodicity score and the centre row's tooth share); EXG.csv is the evaluator's per-image table of
@@ -21,7 +21,9 @@ The fit: for each cover limit L (`exg_max_cover`: at ExG cover ≥ L the net run
 "ExG is right" on (S, T) over the images below L where exactly one of the two is right; the L (and its rule)
 with the best success wins. It prints [a, b, c] for `exg_trust` (ExG kept when a·S + b·T + c > 0) and L, the
 rule's success on all images, its success when each of the 4 index blocks is decided by a limit and rule
-fitted on the other three, and the success of VpConfig's defaults. Needs numpy.
+fitted on the other three, and the success of VpConfig's defaults. With --out, writes the per-image table of
+that cross-validated choice (each image's row from EXG.csv or LEARNED.csv) for crdld_halves.py and
+crdld_hard.py. Needs numpy.
 """
 import csv
 import json
@@ -66,10 +68,18 @@ def fit(x, y, c):
 
 
 def main():
-    if len(sys.argv) not in (4, 5):
+    args = sys.argv[1:]
+    out = None
+    if "--out" in args:
+        k = args.index("--out")
+        if k + 1 >= len(args):
+            sys.exit(__doc__)
+        out = args[k + 1]
+        del args[k:k + 2]
+    if len(args) not in (3, 4):
         sys.exit(__doc__)
-    exg_dir, exg_csv, learned_csv = sys.argv[1:4]
-    c = float(sys.argv[4]) if len(sys.argv) == 5 else 0.3
+    exg_dir, exg_csv, learned_csv = args[:3]
+    c = float(args[3]) if len(args) == 4 else 0.3
     te, tl = table(exg_csv), table(learned_csv)
     if [r["image"] for r in te] != [r["image"] for r in tl]:
         sys.exit(f"{exg_csv} and {learned_csv} do not hold the same images")
@@ -123,6 +133,11 @@ def main():
         keep[blk == k] = rule(wk, bk, tk)[blk == k]
         print(f"  fitted without block {k}: [{wk[0]:.2f}, {wk[1]:.2f}, {bk:.2f}], cover < {tk}")
     report("each block by the other three", keep)
+    if out:
+        with open(out, "w", newline="") as f:
+            w = csv.DictWriter(f, fieldnames=list(te[0].keys()))
+            w.writeheader()
+            w.writerows(te[k] if keep[k] else tl[k] for k in range(n))
     report(f"the default {DEFAULT}", rule(np.array(DEFAULT[0][:2]), DEFAULT[0][2], DEFAULT[1]),
            cover >= DEFAULT[1])
 

@@ -97,7 +97,7 @@ def main():
     if "ours_learned_total" in ours:
         ol = ours["ours_learned_total"]
         print(f"{'ours, learned':<18}{'':>11}{ol:>13.3f}{total_cv / ol:>9.2f}x"
-              "  (with the learned evidence, the default on photos)")
+              "  (the net alone; the default on photos runs it where ExG is weak)")
     if "hsv_backproject_lut" in ours:
         lut = ours["hsv_backproject_lut"]
         print(f"{'backproject, LUT':<18}{cvm['hsv_backproject']:>11.3f}{lut:>13.3f}{cvm['hsv_backproject'] / lut:>9.2f}x"
