@@ -45,13 +45,24 @@ fn stages(c: &mut Criterion) {
     });
     let mut out = Detection::default();
     g.bench_function("ours_detect", |b| b.iter(|| vp.detect_into(img, &mut out)));
-    // The default on photos of an unknown camera: the learned evidence (rownet).
+    // The learned evidence (rownet) alone.
     let mut learned = VpDetector::new(VpConfig {
         evidence: Evidence::Learned,
         ..VpConfig::default()
     });
     g.bench_function("ours_learned_detect", |b| {
         b.iter(|| learned.detect_into(img, &mut out))
+    });
+    // The default on photos of an unknown camera (`exg_or_learned`) at its worst: ExG's detection not trusted,
+    // so both evidences run (on this clean frame the default itself keeps ExG: `ours_detect`'s time).
+    let mut both = VpDetector::new(VpConfig {
+        evidence: Evidence::ExgOrLearned,
+        exg_trust: [0.0, 0.0, -1.0],
+        exg_max_cover: f64::INFINITY,
+        ..VpConfig::default()
+    });
+    g.bench_function("ours_exg_then_learned_detect", |b| {
+        b.iter(|| both.detect_into(img, &mut out))
     });
     for (name, m) in [
         ("method1", ThesisMethod::Method1),

@@ -153,7 +153,7 @@ pub struct VpConfig {
     /// `exg_or_learned`: when ExG's plant cells cover at least this fraction of the voting cells (dense cover,
     /// weeds), the learned evidence runs at once, without an ExG detection; fitted with `exg_trust`. On the
     /// CRDLD images 38.5 % go to the net at once, 51.9 % keep ExG and 9.6 % run both (the detector then takes
-    /// ExG's and the net's time: 2.5–3 ms on one core; 1.4–1.5 ms mean over the 750 images).
+    /// ExG's and the net's time, ~2.9 ms on one core; 1.4–1.9 ms mean over the 750 images, this VM drifting).
     pub exg_max_cover: f64,
     /// Dark rows: the box of the adaptive mean, as a fraction of the shorter side.
     pub dark_kernel_frac: f64,
@@ -816,7 +816,7 @@ impl VpDetector {
         out.center_extent = None;
         let (w, h) = (img.width(), img.height());
         let cell = cell_size(w, h, self.config.cells_across);
-        out.cover = self.plant_cells(img, cell, evidence);
+        out.cover = self.plant_cells(img, cell, evidence, max_cover);
         if self.fine.cells.len() < 8 || out.cover >= max_cover {
             return None;
         }
@@ -1092,7 +1092,7 @@ impl VpDetector {
             Evidence::ExgOrLearned => Evidence::Exg,
             e => e,
         };
-        self.plant_cells(img, cell, evidence);
+        self.plant_cells(img, cell, evidence, f64::INFINITY);
         let fr = Frame::new(w, h, self.config.bin_frac);
         self.table.prepare(&fr, &self.config);
         self.coarse_table
@@ -1102,8 +1102,15 @@ impl VpDetector {
     }
 
     /// Fills the fine and coarse cell sets with the plant cells of `evidence`; returns their cover, the
-    /// fraction of the voting cells that are plant cells (0 without evidence).
-    fn plant_cells(&mut self, img: RgbView<'_>, cell: usize, evidence: Evidence) -> f64 {
+    /// fraction of the voting cells that are plant cells (0 without evidence). At a cover of `limit` or more
+    /// the sets stay empty (nothing is built that the caller would not use).
+    fn plant_cells(
+        &mut self,
+        img: RgbView<'_>,
+        cell: usize,
+        evidence: Evidence,
+        limit: f64,
+    ) -> f64 {
         self.fine.clear();
         self.coarse.clear();
         let c = &self.config;
@@ -1123,6 +1130,16 @@ impl VpDetector {
         // The far field, where the rows converge into one green band, says little about where they converge:
         // only the lower part of the image votes.
         let gy0 = (self.config.top_skip * gh as f64) as usize;
+        // Plants everywhere is no row structure either (and would make every bin a peak).
+        let voting = (gh - gy0.min(gh)) * gw;
+        let plants = (self.grid.data.get(gy0.min(gh) * gw..).unwrap_or(&[]))
+            .iter()
+            .filter(|&&v| v > t)
+            .count();
+        let cover = plants as f64 / voting.max(1) as f64;
+        if cover > self.config.max_cover || cover >= limit {
+            return cover;
+        }
         for gy in gy0..gh {
             for gx in 0..gw {
                 let v = self.grid.data[gy * gw + gx];
@@ -1134,12 +1151,6 @@ impl VpDetector {
                     });
                 }
             }
-        }
-        // Plants everywhere is no row structure either (and would make every bin a peak).
-        let voting = (gh - gy0.min(gh)) * gw;
-        let cover = self.fine.cells.len() as f64 / voting.max(1) as f64;
-        if cover > self.config.max_cover {
-            self.fine.clear();
         }
         self.group_cells(t, gy0, c);
         cover
