@@ -96,34 +96,39 @@ fn unreadable_inputs_are_named_and_fail_when_nothing_is_readable() {
     assert!(!r.status.success());
 }
 
+/// `rowpilot detect DIR/f.png --out DIR/o --config DIR/vision.toml` with `text` as the configuration.
+fn detect_with_config(dir: &std::path::Path, text: &str) -> std::process::Output {
+    let cfg = dir.join("vision.toml");
+    std::fs::write(&cfg, text).unwrap();
+    Command::new(ROWPILOT)
+        .arg("detect")
+        .arg(dir.join("f.png"))
+        .args([
+            "--out",
+            dir.join("o").to_str().unwrap(),
+            "--config",
+            cfg.to_str().unwrap(),
+        ])
+        .output()
+        .unwrap()
+}
+
 /// `exg_or_learned` with a trust that never holds asks the net, and the JSON says so; a trust of the wrong
 /// length is an error naming the key.
 #[test]
 fn the_json_names_the_evidence_and_exg_trust_is_checked() {
     let dir = tempfile::tempdir().unwrap();
     write_field(&dir.path().join("f.png"));
-    let cfg = dir.path().join("vision.toml");
-    let run = |text: &str| {
-        std::fs::write(&cfg, text).unwrap();
-        Command::new(ROWPILOT)
-            .arg("detect")
-            .arg(dir.path().join("f.png"))
-            .args([
-                "--out",
-                dir.path().join("o").to_str().unwrap(),
-                "--config",
-                cfg.to_str().unwrap(),
-            ])
-            .output()
-            .unwrap()
-    };
-    let r = run("evidence = \"exg_or_learned\"\nexg_trust = [0.0, 0.0, -1.0]\n");
+    let r = detect_with_config(
+        dir.path(),
+        "evidence = \"exg_or_learned\"\nexg_trust = [0.0, 0.0, -1.0]\n",
+    );
     assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
     let v: serde_json::Value =
         serde_json::from_slice(&std::fs::read(dir.path().join("o/f.json")).unwrap()).unwrap();
     assert_eq!(v["evidence"], "learned");
     assert!((0.0..=1.0).contains(&v["cover"].as_f64().unwrap()), "{v}");
-    let r = run("exg_trust = [1.0, 2.0]\n");
+    let r = detect_with_config(dir.path(), "exg_trust = [1.0, 2.0]\n");
     assert!(!r.status.success());
     let e = String::from_utf8_lossy(&r.stderr);
     assert!(
@@ -136,19 +141,7 @@ fn the_json_names_the_evidence_and_exg_trust_is_checked() {
 fn detector_config_errors_name_the_key() {
     let dir = tempfile::tempdir().unwrap();
     write_field(&dir.path().join("f.png"));
-    let cfg = dir.path().join("vision.toml");
-    std::fs::write(&cfg, "psi_stepz = 3\n").unwrap();
-    let r = Command::new(ROWPILOT)
-        .arg("detect")
-        .arg(dir.path().join("f.png"))
-        .args([
-            "--out",
-            dir.path().join("o").to_str().unwrap(),
-            "--config",
-            cfg.to_str().unwrap(),
-        ])
-        .output()
-        .unwrap();
+    let r = detect_with_config(dir.path(), "psi_stepz = 3\n");
     assert!(!r.status.success());
     let e = String::from_utf8_lossy(&r.stderr);
     assert!(
