@@ -75,33 +75,18 @@ pub struct ExgGrid {
     line: Vec<i16>,
     lut: Option<crate::histogram::HsLut>,
     net: Option<Box<crate::rownet::RowNet>>,
-    /// The net holds the colour sums of the last computed image at this grid.
-    kept_sums: bool,
 }
 
 impl ExgGrid {
-    /// Computes the cell means of `img` (the right and bottom remainders are ignored). Cells of 2 px or more
-    /// go through the net's colour sums ([`crate::rownet::RowNet::colour_sums`]; ExG is linear,
-    /// Σ(2G − R − B) = 2ΣG − ΣR − ΣB, so the means are the same): one pass of plain vector adds over the
-    /// bytes, faster than ExG per pixel, and the sums stay for [`ExgGrid::learned_after_exg`]. 1-px cells
-    /// (the `hist` tool's masks) take ExG per pixel, which needs no sums three times the image's size.
+    /// Computes the cell means of `img` (the right and bottom remainders are ignored).
     pub fn compute(&mut self, img: RgbView<'_>, cell: usize) {
         let cell = cell.max(1);
         self.resize(img, cell);
-        if cell == 1 {
-            exg_cell_sums(img, cell, self.width, &mut self.data, &mut self.line);
-            return;
+        exg_cell_sums(img, cell, self.width, &mut self.data, &mut self.line);
+        let n = (cell * cell) as i32;
+        for v in self.data.iter_mut() {
+            *v /= n;
         }
-        let net = self.net.get_or_insert_with(Default::default);
-        net.colour_sums(img, cell);
-        let (sums, _, _) = net.sums();
-        let n = (cell * cell) as i64;
-        self.data.clear();
-        self.data.extend(
-            sums.chunks_exact(3)
-                .map(|s| ((2 * s[1] as i64 - s[0] as i64 - s[2] as i64) / n) as i32),
-        );
-        self.kept_sums = true;
     }
 
     /// The reference histogram for [`Evidence::Histogram`] (`None` removes it).
@@ -132,7 +117,6 @@ impl ExgGrid {
     }
 
     fn resize(&mut self, img: RgbView<'_>, cell: usize) {
-        self.kept_sums = false;
         self.width = img.width() / cell;
         self.height = img.height() / cell;
         self.cell = cell;
@@ -205,7 +189,20 @@ impl ExgGrid {
                 }
                 self.otsu_threshold(MIN_PROBABILITY)
             }
-            Evidence::Learned => self.learned(img, cell, min_exg, false),
+            Evidence::Learned => {
+                // The embedded weights parse (tested); should they not, there is no evidence, as when the
+                // net sees nothing (one colour, too small).
+                self.resize(img, cell.max(1));
+                let net = self.net.get_or_insert_with(Default::default);
+                let Ok(weights) = crate::rownet::Weights::embedded() else {
+                    self.data.clear();
+                    return None;
+                };
+                if !net.run(weights, img, cell, &mut self.data) {
+                    return None;
+                }
+                self.otsu_threshold(min_exg)
+            }
             Evidence::DarkRows => {
                 let c = cell.max(1);
                 let side = (img.width() / c).min(img.height() / c);
@@ -214,44 +211,6 @@ impl ExgGrid {
                 Some(0)
             }
         }
-    }
-
-    /// [`Evidence::Learned`]'s cells and threshold on the colour sums the last [`ExgGrid::compute`] kept,
-    /// which must have been of this `img` and `cell` (ExG's cells of the same frame: the net does not read
-    /// the pixels again). Reads `img` when no sums were kept at this grid.
-    pub fn learned_after_exg(
-        &mut self,
-        img: RgbView<'_>,
-        cell: usize,
-        min_exg: i32,
-    ) -> Option<i32> {
-        self.learned(img, cell, min_exg, true)
-    }
-
-    fn learned(&mut self, img: RgbView<'_>, cell: usize, min_exg: i32, reuse: bool) -> Option<i32> {
-        let cell = cell.max(1);
-        let reuse = reuse
-            && self.kept_sums
-            && (self.width, self.height, self.cell)
-                == (img.width() / cell, img.height() / cell, cell);
-        self.resize(img, cell);
-        let net = self.net.get_or_insert_with(Default::default);
-        // The embedded weights parse (tested); should they not, there is no evidence, as when the net sees
-        // nothing (one colour, too small).
-        let Ok(weights) = crate::rownet::Weights::embedded() else {
-            self.data.clear();
-            return None;
-        };
-        let seen = if reuse {
-            net.run_on_sums(weights, &mut self.data)
-        } else {
-            net.run(weights, img, cell, &mut self.data)
-        };
-        self.kept_sums = true;
-        if !seen {
-            return None;
-        }
-        self.otsu_threshold(min_exg)
     }
 
     /// Otsu's threshold of the cell means, never below `min`; `None` when the cells do not split (one colour).
@@ -372,53 +331,6 @@ mod tests {
             prop_assert_eq!(&a, &b);
             prop_assert_eq!(&a, &c);
         }
-
-        /// `compute`'s cell means (through the net's colour sums from 2-px cells on, ExG per pixel for 1-px
-        /// cells) equal the per-pixel ExG mean (truncated as an integer division), on odd sizes and strides.
-        #[test]
-        fn exg_cell_means_equal_the_per_pixel_means(w in 1usize..70, h in 1usize..30, cell in 1usize..9,
-                                                    pad in 0usize..7, seed in 0u64..1000) {
-            let stride = 3 * w + pad;
-            let data: Vec<u8> = (0..stride * h).map(|i| ((i as u64 * 2_654_435_761 + seed) >> 5) as u8).collect();
-            let img = RgbView::new(&data, w, h, stride).unwrap();
-            let mut reference = Vec::new();
-            cell_sums(img, cell, w / cell, &mut reference, |p| exg(p[0], p[1], p[2]));
-            let n = (cell * cell) as i32;
-            reference.iter_mut().for_each(|v| *v /= n);
-            let mut g = ExgGrid::default();
-            g.compute(img, cell);
-            prop_assert_eq!((g.width, g.height), (w / cell, h / cell));
-            prop_assert_eq!(&g.data, &reference);
-        }
-    }
-
-    /// The net on the colour sums ExG's cells kept gives the cells it gives reading the image itself; after
-    /// another evidence (no sums kept) or on another grid it reads the image again.
-    #[test]
-    fn the_net_after_exg_equals_the_net_alone() {
-        let (w, h) = (136usize, 72usize);
-        let data: Vec<u8> = (0..3 * w * h)
-            .map(|i| ((i as u64 * 2_654_435_761) >> 9) as u8)
-            .collect();
-        let img = RgbView::packed(&data, w, h).unwrap();
-        let other: Vec<u8> = data.iter().map(|&v| v / 2 + 60).collect();
-        let other = RgbView::packed(&other, w, h).unwrap();
-        let mut alone = ExgGrid::default();
-        let t_alone = alone.evidence(img, 2, Evidence::Learned, 10, 0.3, 10.0);
-        assert!(t_alone.is_some());
-        let mut g = ExgGrid::default();
-        g.evidence(img, 2, Evidence::Exg, 10, 0.3, 10.0);
-        assert_eq!(g.learned_after_exg(img, 2, 10), t_alone);
-        assert_eq!(g.data, alone.data);
-        // Dark rows keep no sums: the net reads the image (not the sums of `other` from before).
-        g.evidence(other, 2, Evidence::Exg, 10, 0.3, 10.0);
-        g.evidence(img, 2, Evidence::DarkRows, 10, 0.3, 10.0);
-        assert_eq!(g.learned_after_exg(img, 2, 10), t_alone);
-        assert_eq!(g.data, alone.data);
-        // Sums kept at another cell size are not taken either.
-        g.evidence(img, 4, Evidence::Exg, 10, 0.3, 10.0);
-        assert_eq!(g.learned_after_exg(img, 2, 10), t_alone);
-        assert_eq!(g.data, alone.data);
     }
 
     /// Cells of more than 64 rows add their rows in several passes (an i16 column sum holds 64 rows).

@@ -171,9 +171,6 @@ pub struct RowNet {
     o: Vec<f32>,
     line: Vec<u16>,
     levels: Option<Box<Levels>>,
-    /// The colour sums' grid (cells across, down) and 1 / (255 · cell²).
-    grid: (usize, usize),
-    scale: f32,
 }
 
 impl RowNet {
@@ -182,18 +179,12 @@ impl RowNet {
     /// see: a grid too small for the net, or cells all of one colour (then the net's output would only be
     /// its zero padding's border pattern).
     pub fn run(&mut self, w: &Weights, img: RgbView<'_>, cell: usize, out: &mut Vec<i32>) -> bool {
-        self.colour_sums(img, cell);
-        self.run_on_sums(w, out)
-    }
-
-    /// [`RowNet::run`] on the colour sums of the last [`RowNet::colour_sums`] (the same image: its pixels are
-    /// not read again).
-    pub fn run_on_sums(&mut self, w: &Weights, out: &mut Vec<i32>) -> bool {
-        let (gw, gh) = self.grid;
+        let cell = cell.max(1);
+        let (gw, gh) = (img.width() / cell, img.height() / cell);
         out.clear();
         out.resize(gw * gh, 0);
         let (nw, nh) = (gw & !7, gh & !7);
-        if nw == 0 || nh == 0 || !self.input(nw, nh) {
+        if nw == 0 || nh == 0 || !self.input(img, cell, nw, nh) {
             return false;
         }
         forward(self, w, nw / 2, nh / 2);
@@ -213,22 +204,23 @@ impl RowNet {
         true
     }
 
-    /// The sums of R, G and B over each whole `cell × cell` cell of `img` (`gw × gh` cells, row-major, three
-    /// per cell; the right and bottom remainders are ignored), the net's input before scaling, kept for
-    /// [`RowNet::run_on_sums`] and [`RowNet::sums`]. A cell's rows are added per byte column first (u16: up
-    /// to 257 rows of 255), then per cell (`cell_sums`): one pass over the pixels with plain vector adds.
-    pub fn colour_sums(&mut self, img: RgbView<'_>, cell: usize) {
-        let cell = cell.max(1);
-        let (gw, gh) = (img.width() / cell, img.height() / cell);
-        self.grid = (gw, gh);
-        let n = 3 * gw * cell;
+    /// Cell means of R, G, B (the `nw × nh` top-left cells), scaled to [−0.5, 0.5] and pixel-unshuffled by 2
+    /// into `x0` (`nw/2 × nh/2 × 12`, channel = colour · 4 + row offset · 2 + column offset). A cell's rows are
+    /// added per byte column first (u16: up to 257 rows of 255), then per cell (`cell_sums`). `false` if all
+    /// cells have the same sums (one colour).
+    fn input(&mut self, img: RgbView<'_>, cell: usize, nw: usize, nh: usize) -> bool {
+        let hw = nw / 2;
+        let n = 3 * nw * cell;
+        // All of x0 is written below; line and sums are cleared per cell row.
+        self.x0.resize(hw * (nh / 2) * 12, 0.0);
         self.line.resize(n, 0);
-        self.sums.clear();
-        self.sums.resize(3 * gw * gh, 0);
-        self.scale = 1.0 / (255.0 * (cell * cell) as f32);
+        self.sums.resize(3 * nw, 0);
+        let scale = 1.0 / (255.0 * (cell * cell) as f32);
         let rows_per_pass = 257.min(cell);
-        for gy in 0..gh {
-            let sums = &mut self.sums[3 * gw * gy..][..3 * gw];
+        let mut first = None;
+        let mut varied = false;
+        for gy in 0..nh {
+            self.sums.fill(0);
             let mut dy = 0;
             while dy < cell {
                 let pass = rows_per_pass.min(cell - dy);
@@ -236,37 +228,16 @@ impl RowNet {
                 for r in dy..dy + pass {
                     add_row(&mut self.line, &img.row(gy * cell + r)[..n]);
                 }
-                cell_sums(sums, &self.line, cell);
+                cell_sums(&mut self.sums, &self.line, cell);
                 dy += pass;
             }
-        }
-    }
-
-    /// The colour sums of the last [`RowNet::colour_sums`]: `[R, G, B]` per cell, row-major, and the grid's
-    /// size in cells.
-    pub fn sums(&self) -> (&[u32], usize, usize) {
-        (&self.sums, self.grid.0, self.grid.1)
-    }
-
-    /// Cell means of R, G, B (the `nw × nh` top-left cells of the colour sums), scaled to [−0.5, 0.5] and
-    /// pixel-unshuffled by 2 into `x0` (`nw/2 × nh/2 × 12`, channel = colour · 4 + row offset · 2 + column
-    /// offset). `false` if all those cells have the same sums (one colour).
-    fn input(&mut self, nw: usize, nh: usize) -> bool {
-        let hw = nw / 2;
-        let gw = self.grid.0;
-        // All of x0 is written below.
-        self.x0.resize(hw * (nh / 2) * 12, 0.0);
-        let scale = self.scale;
-        let first = [self.sums[0], self.sums[1], self.sums[2]];
-        let mut varied = false;
-        for gy in 0..nh {
-            let sums = &self.sums[3 * gw * gy..][..3 * nw];
-            varied |= sums.chunks_exact(3).any(|s| s != first);
+            let f = *first.get_or_insert([self.sums[0], self.sums[1], self.sums[2]]);
+            varied |= self.sums.chunks_exact(3).any(|s| s != f);
             let (y, i) = (gy / 2, gy % 2);
             for gx in 0..nw {
                 let (x, j) = (gx / 2, gx % 2);
                 let dst = &mut self.x0[(y * hw + x) * 12..][..12];
-                let src = &sums[gx * 3..][..3];
+                let src = &self.sums[gx * 3..][..3];
                 for ch in 0..3 {
                     dst[ch * 4 + i * 2 + j] = src[ch] as f32 * scale - 0.5;
                 }
@@ -870,8 +841,7 @@ mod tests {
         }
         let img = RgbView::new(&px, w, h, w * 3).unwrap();
         let mut net = RowNet::default();
-        net.colour_sums(img, cell);
-        assert!(net.input(8, 8));
+        assert!(net.input(img, cell, 8, 8));
         // Half-resolution cell (x = 1, y = 2) holds cells gx 2..4, gy 4..6.
         let at = &net.x0[(2 * 4 + 1) * 12..][..12];
         for i in 0..2 {

@@ -777,15 +777,14 @@ impl VpDetector {
             Evidence::ExgOrLearned => {
                 let [a, b, c] = self.config.exg_trust;
                 let trusted = self
-                    .detect_with(img, Evidence::Exg, false, out, self.config.exg_max_cover)
+                    .detect_with(img, Evidence::Exg, out, self.config.exg_max_cover)
                     .is_some_and(|[s, t]| a * s + b * t + c > 0.0);
                 if !trusted {
-                    // The net takes the colour sums ExG's cells were made of.
-                    self.detect_with(img, Evidence::Learned, true, out, f64::INFINITY);
+                    self.detect_with(img, Evidence::Learned, out, f64::INFINITY);
                 }
             }
             e => {
-                self.detect_with(img, e, false, out, f64::INFINITY);
+                self.detect_with(img, e, out, f64::INFINITY);
             }
         }
     }
@@ -800,13 +799,11 @@ impl VpDetector {
     }
 
     /// One detection with `evidence` (not `auto` or `exg_or_learned`); returns `out.comb`. Stops after the
-    /// plant cells (no rows) when they cover at least `max_cover` of the voting cells. `after_exg`: ExG's
-    /// cells of this `img` were the last computed (`plant_cells`).
+    /// plant cells (no rows) when they cover at least `max_cover` of the voting cells.
     fn detect_with(
         &mut self,
         img: RgbView<'_>,
         evidence: Evidence,
-        after_exg: bool,
         out: &mut Detection,
         max_cover: f64,
     ) -> Option<[f64; 2]> {
@@ -819,7 +816,7 @@ impl VpDetector {
         out.center_extent = None;
         let (w, h) = (img.width(), img.height());
         let cell = cell_size(w, h, self.config.cells_across);
-        out.cover = self.plant_cells(img, cell, evidence, after_exg, max_cover);
+        out.cover = self.plant_cells(img, cell, evidence, max_cover);
         if self.fine.cells.len() < 8 || out.cover >= max_cover {
             return None;
         }
@@ -1095,7 +1092,7 @@ impl VpDetector {
             Evidence::ExgOrLearned => Evidence::Exg,
             e => e,
         };
-        self.plant_cells(img, cell, evidence, false, f64::INFINITY);
+        self.plant_cells(img, cell, evidence, f64::INFINITY);
         let fr = Frame::new(w, h, self.config.bin_frac);
         self.table.prepare(&fr, &self.config);
         self.coarse_table
@@ -1106,33 +1103,26 @@ impl VpDetector {
 
     /// Fills the fine and coarse cell sets with the plant cells of `evidence`; returns their cover, the
     /// fraction of the voting cells that are plant cells (0 without evidence). At a cover of `limit` or more
-    /// the sets stay empty (nothing is built that the caller would not use). `after_exg` (with `learned`):
-    /// the last call was ExG's on this `img`, whose colour sums the net then takes.
+    /// the sets stay empty (nothing is built that the caller would not use).
     fn plant_cells(
         &mut self,
         img: RgbView<'_>,
         cell: usize,
         evidence: Evidence,
-        after_exg: bool,
         limit: f64,
     ) -> f64 {
         self.fine.clear();
         self.coarse.clear();
         let c = &self.config;
         // No split between plants and soil (a one-coloured image): nothing to detect.
-        let threshold = if after_exg && evidence == Evidence::Learned {
-            self.grid.learned_after_exg(img, cell, c.min_exg)
-        } else {
-            self.grid.evidence(
-                img,
-                cell,
-                evidence,
-                c.min_exg,
-                c.dark_kernel_frac,
-                c.dark_offset,
-            )
-        };
-        let Some(t) = threshold else {
+        let Some(t) = self.grid.evidence(
+            img,
+            cell,
+            evidence,
+            c.min_exg,
+            c.dark_kernel_frac,
+            c.dark_offset,
+        ) else {
             return 0.0;
         };
         let (gw, gh) = (self.grid.width, self.grid.height);
