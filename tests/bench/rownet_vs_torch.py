@@ -25,7 +25,8 @@ ROOT = os.path.join(os.path.dirname(__file__), "../..")
 def load(path):
     net = RowNet()
     data = open(path, "rb").read()
-    assert data[:4] == b"RWN1", "not a RWN1 file"
+    assert data[:4] in (b"RWN1", b"RWN2"), "not a RWN1 or RWN2 file"
+    net.normalise = data[:4] == b"RWN2"
     off = 4
     with torch.no_grad():
         for t in tensors(net):
@@ -58,6 +59,8 @@ def main():
             rgb = bgr[: nh * cell, : nw * cell, ::-1].astype(np.float32)
             cells = rgb.reshape(nh, cell, nw, cell, 3).mean(axis=(1, 3)) / 255.0 - 0.5
             x = torch.tensor(cells).permute(2, 0, 1)[None].contiguous()
+            if net.normalise:  # each colour over its image mean, minus 1 (train_rownet.py --norm)
+                x = (x + 0.5) / (x + 0.5).mean((2, 3), keepdim=True).clamp(min=1e-3) - 1
             with torch.no_grad():
                 p = torch.sigmoid(net(x))[0, 0].numpy()
             ref = np.rint(p * 255).astype(np.int32)

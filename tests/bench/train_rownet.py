@@ -2,14 +2,16 @@
 """Trains rowpilot's learned row evidence (`evidence = "learned"`, crates/rowpilot-vision/src/rownet.rs) and
 writes its weights, `crates/rowpilot-vision/src/rownet.bin`.
 
-The net sees the cell means of the image (4 x 4 px cells of a 512 x 512 CRDLD image, RGB / 255 - 0.5) and
+The net sees the cell means of the image (4 x 4 px cells of a 512 x 512 CRDLD image), each colour divided by
+its mean over the image, minus 1 (weights file `RWN2`; since session 17: a field's light and white balance,
+a per-colour gain, cancel; `--raw-input` trains on RGB / 255 - 0.5 instead, `RWN1`, as sessions 13-16), and
 predicts, per cell, whether a labelled crop-row centre line passes through it (the label image's lines,
 area-resized to the cell grid, as soft targets). The shipped weights are trained on **all 750 images** (the
 default, `--half all`, since session 15); the recipe is judged only by cross-validation, on images the net
 being scored has not seen (README, "cross-validated"; `crdld_cv.py`):
 
     python3 tests/bench/train_rownet.py ../shared/data/crdld-train [--epochs 150] [--out PATH]
-        [--half all|even|odd | --leave-out-quarter Q | --leave-out-block B]
+        [--half all|even|odd | --leave-out-quarter Q | --leave-out-block B] [--rotate P] [--gain LO HI]
 
 `--half even` / `--half odd` train on one half (two-fold cross-validation; the first shipped net, session 13,
 was `--half even`); `--leave-out-quarter Q` trains on the three quarters i % 4 != Q (four-fold, 562 images per
@@ -18,6 +20,11 @@ come from the same field (65 % of the images' nearest neighbours in colour are w
 `crdld_neighbours.py`), so the interleaved folds share fields between training and scoring; `--leave-out-block
 B` leaves out the B-th of four contiguous blocks of indices instead (blocked cross-validation: mostly fields
 the net has not seen).
+
+`--rotate P` and `--gain LO HI` are augmentations tried against the blocked folds and not shipped (README,
+session 17): rotating a share P of the crops by up to ±45° (zoomed in, no empty corners) traded upright
+crops for rotated ones; a wider brightness range (0.55–1.3 against the default 0.85–1.15) did not gain. The
+defaults draw the same random numbers as before those options existed.
 
 Needs numpy, opencv-python-headless and torch (CPU). Deterministic for a given torch build and thread count
 (seed 0, two threads). The architecture must match rownet.rs: a small U-Net-like net at 64 x 64 / 32 x 32 /
@@ -80,6 +87,18 @@ def tensors(net):
         yield layer.bias.detach().numpy()
 
 
+def rotate(x, y, share):
+    """Rotates `share` of the batch by a uniform angle in [-45, 45] deg about the centre, zoomed in by
+    |cos| + |sin| so the rotated crop has no empty corner; image and target alike (bilinear)."""
+    n = len(x)
+    th = (torch.rand(n) * 2 - 1) * np.pi / 4 * (torch.rand(n) < share)
+    c, s = torch.cos(th), torch.sin(th)
+    z = 1 / (c.abs() + s.abs())
+    m = torch.stack([torch.stack([c * z, -s * z, torch.zeros(n)], 1), torch.stack([s * z, c * z, torch.zeros(n)], 1)], 1)
+    g = F.affine_grid(m, list(x.shape), align_corners=False)
+    return (F.grid_sample(x, g, align_corners=False), F.grid_sample(y, g, align_corners=False))
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("data", help="crdld-train directory (image/, label/)")
@@ -89,6 +108,15 @@ def main():
                     help="train on the three quarters i %% 4 != Q instead of --half (four-fold cross-validation)")
     ap.add_argument("--leave-out-block", type=int, choices=(0, 1, 2, 3), default=None, metavar="B",
                     help="train without the B-th of four contiguous blocks of indices (blocked cross-validation)")
+    ap.add_argument("--rotate", type=float, default=0.0, metavar="P",
+                    help="rotate this share of the training crops by up to +-45 deg, zoomed in so no corner is empty "
+                         "(how CRDLD's own rotated crops are made)")
+    ap.add_argument("--gain", type=float, nargs=2, default=(0.85, 1.15), metavar=("LO", "HI"),
+                    help="brightness gain range, drawn uniformly (brighter and darker days; with the default "
+                         "normalised input a gain cancels, so this matters only with --raw-input)")
+    ap.add_argument("--raw-input", dest="norm", action="store_false",
+                    help="the net sees RGB / 255 - 0.5 (RWN1, the nets of sessions 13-16) instead of each colour "
+                         "over its image mean, minus 1 (RWN2, the default since session 17)")
     ap.add_argument("--out", default=os.path.join(os.path.dirname(__file__),
                                                   "../../crates/rowpilot-vision/src/rownet.bin"))
     a = ap.parse_args()
@@ -130,8 +158,13 @@ def main():
             x, y = X[idx].clone(), Y[idx].clone()
             flip = torch.rand(len(idx)) < 0.5  # mirrored fields are fields
             x[flip], y[flip] = x[flip].flip(-1), y[flip].flip(-1)
-            gain = 1 + 0.3 * (torch.rand(len(idx), 1, 1, 1) - 0.5)  # brighter and darker days
+            if a.rotate > 0:
+                x, y = rotate(x, y, a.rotate)
+            mid, span = (a.gain[0] + a.gain[1]) / 2, a.gain[1] - a.gain[0]
+            gain = mid + span * (torch.rand(len(idx), 1, 1, 1) - 0.5)  # brighter and darker days
             x = (x + 0.5) * gain - 0.5
+            if a.norm:  # each colour over its mean over the image, minus 1 (rownet.rs, RWN2)
+                x = (x + 0.5) / (x + 0.5).mean((2, 3), keepdim=True).clamp(min=1e-3) - 1
             loss = F.binary_cross_entropy_with_logits(net(x), y, pos_weight=pw)
             opt.zero_grad()
             loss.backward()
@@ -141,7 +174,7 @@ def main():
         if ep % 10 == 9 or ep == a.epochs - 1:
             print(f"epoch {ep + 1}: loss {total / len(X):.4f} ({time.time() - t0:.0f} s)", flush=True)
     with open(a.out, "wb") as f:
-        f.write(b"RWN1")
+        f.write(b"RWN2" if a.norm else b"RWN1")
         for t in tensors(net):
             f.write(np.ascontiguousarray(t, dtype="<f4").tobytes())
     print("wrote", a.out)

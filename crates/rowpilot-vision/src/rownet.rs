@@ -9,8 +9,10 @@
 //! then models the rows as before (all rows through one V, a comb of common spacing; nothing of the geometry is
 //! learned).
 //!
-//! The net (12 740 weights, embedded: `rownet.bin`) works on the grid of cell means, RGB / 255 − 0.5, with the
-//! cell a 128th of the image side (4 px on a 512 × 512 image, as trained):
+//! The net (12 740 weights, embedded: `rownet.bin`) works on the grid of cell means, each colour divided by its
+//! mean over the grid, minus 1 (weights file `RWN2`, since session 17: a field's light and white balance are a
+//! gain per colour, and cancel; blocked cross-validation, README), or RGB / 255 − 0.5 for a `RWN1` file (the
+//! nets of sessions 13–16), with the cell a 128th of the image side (4 px on a 512 × 512 image, as trained):
 //!
 //! ```text
 //! cells W×H×3 ─unshuffle 2→ W/2×H/2×12 ─1×1→16, ReLU ─dw 3×3, ReLU, 1×1, ReLU─┐ a
@@ -59,6 +61,8 @@ pub struct Weights {
     c8dw: Layer,
     c8pw: Layer,
     out: Layer,
+    /// The input is each colour over its image mean, minus 1 (`RWN2`), not RGB / 255 − 0.5 (`RWN1`).
+    normalise: bool,
 }
 
 /// Reads little-endian f32s from the weight file.
@@ -113,13 +117,19 @@ impl Reader<'_> {
 }
 
 impl Weights {
-    /// Parses a weight file (`RWN1`, then the layers in the training script's order).
+    /// Parses a weight file: `RWN1` (the net sees the cell means, RGB / 255 − 0.5) or `RWN2` (each colour
+    /// divided by its mean over the image, minus 1), then the layers in the training script's order.
     pub fn from_bytes(bytes: &[u8]) -> Result<Weights, String> {
-        let Some(rest) = bytes.strip_prefix(b"RWN1") else {
-            return Err("rownet weights: not a RWN1 file".into());
+        let (normalise, rest) = if let Some(rest) = bytes.strip_prefix(b"RWN1") {
+            (false, rest)
+        } else if let Some(rest) = bytes.strip_prefix(b"RWN2") {
+            (true, rest)
+        } else {
+            return Err("rownet weights: not a RWN1 or RWN2 file".into());
         };
         let mut r = Reader { bytes: rest };
         let w = Weights {
+            normalise,
             p1: r.conv(12, C, 1)?,
             c2dw: r.depthwise(C)?,
             c2pw: r.conv(C, C, 1)?,
@@ -184,7 +194,7 @@ impl RowNet {
         out.clear();
         out.resize(gw * gh, 0);
         let (nw, nh) = (gw & !7, gh & !7);
-        if nw == 0 || nh == 0 || !self.input(img, cell, nw, nh) {
+        if nw == 0 || nh == 0 || !self.input(img, cell, nw, nh, w.normalise) {
             return false;
         }
         forward(self, w, nw / 2, nh / 2);
@@ -208,7 +218,14 @@ impl RowNet {
     /// into `x0` (`nw/2 × nh/2 × 12`, channel = colour · 4 + row offset · 2 + column offset). A cell's rows are
     /// added per byte column first (u16: up to 257 rows of 255), then per cell (`cell_sums`). `false` if all
     /// cells have the same sums (one colour).
-    fn input(&mut self, img: RgbView<'_>, cell: usize, nw: usize, nh: usize) -> bool {
+    fn input(
+        &mut self,
+        img: RgbView<'_>,
+        cell: usize,
+        nw: usize,
+        nh: usize,
+        normalise: bool,
+    ) -> bool {
         let hw = nw / 2;
         let n = 3 * nw * cell;
         // All of x0 is written below; line and sums are cleared per cell row.
@@ -219,6 +236,7 @@ impl RowNet {
         let rows_per_pass = 257.min(cell);
         let mut first = None;
         let mut varied = false;
+        let mut totals = [0u64; 3];
         for gy in 0..nh {
             self.sums.fill(0);
             let mut dy = 0;
@@ -239,7 +257,26 @@ impl RowNet {
                 let dst = &mut self.x0[(y * hw + x) * 12..][..12];
                 let src = &self.sums[gx * 3..][..3];
                 for ch in 0..3 {
-                    dst[ch * 4 + i * 2 + j] = src[ch] as f32 * scale - 0.5;
+                    dst[ch * 4 + i * 2 + j] = src[ch] as f32 * scale;
+                    totals[ch] += src[ch] as u64;
+                }
+            }
+        }
+        // x / 255 − 0.5, or x / mean(x) − 1 per colour (the mean never below 1/1000 of full scale, as trained).
+        let mut gain = [1.0f32; 3];
+        let mut shift = 0.5f32;
+        if normalise {
+            let n = (nw * nh) as f64;
+            for ch in 0..3 {
+                let mean = totals[ch] as f64 * scale as f64 / n;
+                gain[ch] = (1.0 / mean.max(1e-3)) as f32;
+            }
+            shift = 1.0;
+        }
+        for px in self.x0.chunks_exact_mut(12) {
+            for (ch, g) in gain.iter().enumerate() {
+                for v in &mut px[ch * 4..][..4] {
+                    *v = *v * g - shift;
                 }
             }
         }
@@ -790,6 +827,11 @@ mod tests {
         assert_eq!(w.c3.w.len(), 9 * C * C);
         assert!(Weights::from_bytes(b"").is_err());
         assert!(Weights::from_bytes(b"RWN2").is_err());
+        assert!(Weights::from_bytes(b"RWN3").is_err());
+        // The same layers under either magic: the magic only says how the input is scaled.
+        let mut other = WEIGHTS.to_vec();
+        other[..4].copy_from_slice(if w.normalise { b"RWN1" } else { b"RWN2" });
+        assert_eq!(Weights::from_bytes(&other).unwrap().normalise, !w.normalise);
         assert!(Weights::from_bytes(&WEIGHTS[..WEIGHTS.len() - 4]).is_err());
         let mut long = WEIGHTS.to_vec();
         long.extend_from_slice(&[0; 4]);
@@ -841,7 +883,7 @@ mod tests {
         }
         let img = RgbView::new(&px, w, h, w * 3).unwrap();
         let mut net = RowNet::default();
-        assert!(net.input(img, cell, 8, 8));
+        assert!(net.input(img, cell, 8, 8, false));
         // Half-resolution cell (x = 1, y = 2) holds cells gx 2..4, gy 4..6.
         let at = &net.x0[(2 * 4 + 1) * 12..][..12];
         for i in 0..2 {
@@ -853,6 +895,29 @@ mod tests {
                 assert!((at[8 + k] - (150.0 / 255.0 - 0.5)).abs() < 1e-6);
             }
         }
+        // Normalised (RWN2): each colour over its mean over the 8 × 8 cells, minus 1. R's cell means are
+        // gx · 30 (mean 105), G's gy · 30 (mean 105), B's 150 everywhere (so 0).
+        assert!(net.input(img, cell, 8, 8, true));
+        let at = &net.x0[(2 * 4 + 1) * 12..][..12];
+        for i in 0..2 {
+            for j in 0..2 {
+                let (gx, gy) = (2 + j, 4 + i);
+                let k = i * 2 + j;
+                assert!((at[k] - ((gx * 30) as f32 / 105.0 - 1.0)).abs() < 1e-5);
+                assert!((at[4 + k] - ((gy * 30) as f32 / 105.0 - 1.0)).abs() < 1e-5);
+                assert!(at[8 + k].abs() < 1e-5);
+            }
+        }
+        // A colour absent from the image divides by the floor of 1/1000, not by 0.
+        let black_red: Vec<u8> = px.chunks_exact(3).flat_map(|p| [0, p[1], p[2]]).collect();
+        let img = RgbView::new(&black_red, w, h, w * 3).unwrap();
+        assert!(net.input(img, cell, 8, 8, true));
+        assert!(net.x0.iter().all(|v| v.is_finite()));
+        assert!(
+            net.x0
+                .chunks_exact(12)
+                .all(|px| px[..4].iter().all(|&v| v == -1.0))
+        );
     }
 
     /// The table lookup equals the binary search over the boundaries (and round(255 · sigmoid)) everywhere,
