@@ -214,8 +214,8 @@ impl RowNet {
         true
     }
 
-    /// Cell means of R, G, B (the `nw × nh` top-left cells), scaled to [−0.5, 0.5] and pixel-unshuffled by 2
-    /// into `x0` (`nw/2 × nh/2 × 12`, channel = colour · 4 + row offset · 2 + column offset). A cell's rows are
+    /// Cell means of R, G, B (the `nw × nh` top-left cells), scaled to [−0.5, 0.5] (or, `normalise`, each
+    /// colour divided by its mean over those cells, minus 1) and pixel-unshuffled by 2 into `x0` (`nw/2 × nh/2 × 12`, channel = colour · 4 + row offset · 2 + column offset). A cell's rows are
     /// added per byte column first (u16: up to 257 rows of 255), then per cell (`cell_sums`). `false` if all
     /// cells have the same sums (one colour).
     fn input(
