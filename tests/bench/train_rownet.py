@@ -2,10 +2,8 @@
 """Trains rowpilot's learned row evidence (`evidence = "learned"`, crates/rowpilot-vision/src/rownet.rs) and
 writes its weights, `crates/rowpilot-vision/src/rownet.bin`.
 
-The net sees the cell means of the image (4 x 4 px cells of a 512 x 512 CRDLD image), each colour divided by
-its mean over the image, minus 1 (weights file `RWN2`; since session 17: a field's light and white balance,
-a per-colour gain, cancel; `--raw-input` trains on RGB / 255 - 0.5 instead, `RWN1`, as sessions 13-16), and
-predicts, per cell, whether a labelled crop-row centre line passes through it (the label image's lines,
+The net sees the cell means of the image (4 x 4 px cells of a 512 x 512 CRDLD image, RGB / 255 - 0.5; weights
+file `RWN1`) and predicts, per cell, whether a labelled crop-row centre line passes through it (the label image's lines,
 area-resized to the cell grid, as soft targets). The shipped weights are trained on **all 750 images** (the
 default, `--half all`, since session 15); the recipe is judged only by cross-validation, on images the net
 being scored has not seen (README, "cross-validated"; `crdld_cv.py`):
@@ -21,10 +19,12 @@ come from the same field (65 % of the images' nearest neighbours in colour are w
 B` leaves out the B-th of four contiguous blocks of indices instead (blocked cross-validation: mostly fields
 the net has not seen).
 
-`--rotate P` and `--gain LO HI` are augmentations tried against the blocked folds and not shipped (README,
+`--rotate P`, `--gain LO HI` and `--norm` were tried against the blocked folds and not shipped (README,
 session 17): rotating a share P of the crops by up to ±45° (zoomed in, no empty corners) traded upright
-crops for rotated ones; a wider brightness range (0.55–1.3 against the default 0.85–1.15) did not gain. The
-defaults draw the same random numbers as before those options existed.
+crops for rotated ones; a wider brightness range (0.55–1.3 against the default 0.85–1.15) did not gain;
+each colour over its image mean (`--norm`, writes `RWN2`, which rownet.rs also reads) gained rotated crops
+and lost upright ones and shadows. The defaults draw the same random numbers as before these options
+existed.
 
 Needs numpy, opencv-python-headless and torch (CPU). Deterministic for a given torch build and thread count
 (seed 0, two threads). The architecture must match rownet.rs: a small U-Net-like net at 64 x 64 / 32 x 32 /
@@ -112,11 +112,11 @@ def main():
                     help="rotate this share of the training crops by up to +-45 deg, zoomed in so no corner is empty "
                          "(how CRDLD's own rotated crops are made)")
     ap.add_argument("--gain", type=float, nargs=2, default=(0.85, 1.15), metavar=("LO", "HI"),
-                    help="brightness gain range, drawn uniformly (brighter and darker days; with the default "
-                         "normalised input a gain cancels, so this matters only with --raw-input)")
-    ap.add_argument("--raw-input", dest="norm", action="store_false",
-                    help="the net sees RGB / 255 - 0.5 (RWN1, the nets of sessions 13-16) instead of each colour "
-                         "over its image mean, minus 1 (RWN2, the default since session 17)")
+                    help="brightness gain range, drawn uniformly (brighter and darker days; with the "
+                         "--norm input a gain cancels)")
+    ap.add_argument("--norm", action="store_true",
+                    help="the net sees each colour over its image mean, minus 1 (weights file RWN2; tried in "
+                         "session 17, not shipped) instead of RGB / 255 - 0.5 (RWN1)")
     ap.add_argument("--out", default=os.path.join(os.path.dirname(__file__),
                                                   "../../crates/rowpilot-vision/src/rownet.bin"))
     a = ap.parse_args()

@@ -9,10 +9,10 @@
 //! then models the rows as before (all rows through one V, a comb of common spacing; nothing of the geometry is
 //! learned).
 //!
-//! The net (12 740 weights, embedded: `rownet.bin`) works on the grid of cell means, each colour divided by its
-//! mean over the grid, minus 1 (weights file `RWN2`, since session 17: a field's light and white balance are a
-//! gain per colour, and cancel; blocked cross-validation, README), or RGB / 255 − 0.5 for a `RWN1` file (the
-//! nets of sessions 13–16), with the cell a 128th of the image side (4 px on a 512 × 512 image, as trained):
+//! The net (12 740 weights, embedded: `rownet.bin`) works on the grid of cell means, RGB / 255 − 0.5 (weights
+//! file `RWN1`; a `RWN2` file's net sees each colour divided by its mean over the grid, minus 1, which cancels
+//! a gain per colour: tried in session 17, `train_rownet.py --norm`, and not shipped, README), with the cell a
+//! 128th of the image side (4 px on a 512 × 512 image, as trained):
 //!
 //! ```text
 //! cells W×H×3 ─unshuffle 2→ W/2×H/2×12 ─1×1→16, ReLU ─dw 3×3, ReLU, 1×1, ReLU─┐ a

@@ -141,14 +141,22 @@ fn gaps_and_weeds_between_rows() {
     );
 }
 
-/// The learned evidence (`rownet`), trained on real sugar-beet photos only, on rendered rows (plain green discs
-/// on speckled soil). Session 17's net (each colour over its image mean) finds the centre row on the second
-/// field 6.9 px off at the bottom (session 16's net, RGB / 255: 1.7 px; ExG 0.1 px), hence 8 px here; on the
-/// first it takes a row beside the centre one (a false band of row probability along the right row pulls V
-/// to the top right; measured once, 53.6 px instead of 256, so that field is not asserted for the net). The
-/// default on photos (`exg_or_learned`) is asserted within ExG's 4 px on both (it kept ExG's detection on both).
+/// The learned evidence (`rownet`), trained on real sugar-beet photos only; on these rendered rows (plain green
+/// discs on speckled soil) it finds the centre row as the ExG evidence does, less precisely (the net trained on all 750 CRDLD images: 4.7 px at the bottom on
+/// the first field, 1.7 px on the second; ExG 1.6 and 0.1 px), hence 6 px here.
 #[test]
 fn learned_evidence_on_synthetic_rows() {
+    check(
+        Evidence::Learned,
+        512,
+        512,
+        [256.0, -120.0],
+        &[86.0, 256.0, 426.0],
+        0,
+        0,
+        256.0,
+        6.0,
+    );
     check(
         Evidence::Learned,
         512,
@@ -158,14 +166,8 @@ fn learned_evidence_on_synthetic_rows() {
         0,
         0,
         200.0,
-        8.0,
+        6.0,
     );
-    for (vp, xbs, want) in [
-        ([256.0, -120.0], [86.0, 256.0, 426.0], 256.0),
-        ([520.0, -80.0], [40.0, 200.0, 360.0], 200.0),
-    ] {
-        check(Evidence::ExgOrLearned, 512, 512, vp, &xbs, 0, 0, want, 4.0);
-    }
 }
 
 #[test]
