@@ -2,14 +2,14 @@
 """Trains rowpilot's learned row evidence (`evidence = "learned"`, crates/rowpilot-vision/src/rownet.rs) and
 writes its weights, `crates/rowpilot-vision/src/rownet.bin`.
 
-The net sees the cell means of the image (4 x 4 px cells of a 512 x 512 CRDLD image, RGB / 255 - 0.5; weights
-file `RWN1`) and predicts, per cell, whether a labelled crop-row centre line passes through it (the label image's lines,
-area-resized to the cell grid, as soft targets). The shipped weights are trained on **all 750 images** (the
+The net sees the cell means of the image (4 x 4 px cells of a 512 x 512 CRDLD image, RGB / 255 - 0.5;
+weights file `RWN1`) and predicts, per cell, whether a labelled crop-row centre line passes through it (the
+label image's lines, area-resized to the cell grid, as soft targets). The shipped weights are trained on **all 750 images** (the
 default, `--half all`, since session 15); the recipe is judged only by cross-validation, on images the net
 being scored has not seen (README, "cross-validated"; `crdld_cv.py`):
 
     python3 tests/bench/train_rownet.py ../shared/data/crdld-train [--epochs 150] [--out PATH]
-        [--half all|even|odd | --leave-out-quarter Q | --leave-out-block B] [--rotate P] [--gain LO HI]
+        [--half all|even|odd | --leave-out-quarter Q | --leave-out-block B] [--rotate P] [--gain LO HI] [--norm]
 
 `--half even` / `--half odd` train on one half (two-fold cross-validation; the first shipped net, session 13,
 was `--half even`); `--leave-out-quarter Q` trains on the three quarters i % 4 != Q (four-fold, 562 images per

@@ -215,9 +215,10 @@ impl RowNet {
     }
 
     /// Cell means of R, G, B (the `nw × nh` top-left cells), scaled to [−0.5, 0.5] (or, `normalise`, each
-    /// colour divided by its mean over those cells, minus 1) and pixel-unshuffled by 2 into `x0` (`nw/2 × nh/2 × 12`, channel = colour · 4 + row offset · 2 + column offset). A cell's rows are
-    /// added per byte column first (u16: up to 257 rows of 255), then per cell (`cell_sums`). `false` if all
-    /// cells have the same sums (one colour).
+    /// colour divided by its mean over those cells, minus 1) and pixel-unshuffled by 2 into `x0`
+    /// (`nw/2 × nh/2 × 12`, channel = colour · 4 + row offset · 2 + column offset). A cell's rows are added
+    /// per byte column first (u16: up to 257 rows of 255), then per cell (`cell_sums`). `false` if all cells
+    /// have the same sums (one colour).
     fn input(
         &mut self,
         img: RgbView<'_>,
@@ -237,6 +238,8 @@ impl RowNet {
         let mut first = None;
         let mut varied = false;
         let mut totals = [0u64; 3];
+        // RWN1: x / 255 − 0.5 at once; RWN2: x / 255 here, divided by the means below.
+        let base = if normalise { 0.0 } else { 0.5 };
         for gy in 0..nh {
             self.sums.fill(0);
             let mut dy = 0;
@@ -257,26 +260,20 @@ impl RowNet {
                 let dst = &mut self.x0[(y * hw + x) * 12..][..12];
                 let src = &self.sums[gx * 3..][..3];
                 for ch in 0..3 {
-                    dst[ch * 4 + i * 2 + j] = src[ch] as f32 * scale;
+                    dst[ch * 4 + i * 2 + j] = src[ch] as f32 * scale - base;
                     totals[ch] += src[ch] as u64;
                 }
             }
         }
-        // x / 255 − 0.5, or x / mean(x) − 1 per colour (the mean never below 1/1000 of full scale, as trained).
-        let mut gain = [1.0f32; 3];
-        let mut shift = 0.5f32;
+        // RWN2: x / mean(x) − 1 per colour (the mean never below 1/1000 of full scale, as trained).
         if normalise {
             let n = (nw * nh) as f64;
-            for ch in 0..3 {
-                let mean = totals[ch] as f64 * scale as f64 / n;
-                gain[ch] = (1.0 / mean.max(1e-3)) as f32;
-            }
-            shift = 1.0;
-        }
-        for px in self.x0.chunks_exact_mut(12) {
-            for (ch, g) in gain.iter().enumerate() {
-                for v in &mut px[ch * 4..][..4] {
-                    *v = *v * g - shift;
+            let gain = totals.map(|t| (1.0 / (t as f64 * scale as f64 / n).max(1e-3)) as f32);
+            for px in self.x0.chunks_exact_mut(12) {
+                for (ch, g) in gain.iter().enumerate() {
+                    for v in &mut px[ch * 4..][..4] {
+                        *v = *v * g - 1.0;
+                    }
                 }
             }
         }
