@@ -237,7 +237,6 @@ impl RowNet {
         let rows_per_pass = 257.min(cell);
         let mut first = None;
         let mut varied = false;
-        let mut totals = [0u64; 3];
         // RWN1: x / 255 − 0.5 at once; RWN2: x / 255 here, divided by the means below.
         let base = if normalise { 0.0 } else { 0.5 };
         for gy in 0..nh {
@@ -261,14 +260,19 @@ impl RowNet {
                 let src = &self.sums[gx * 3..][..3];
                 for ch in 0..3 {
                     dst[ch * 4 + i * 2 + j] = src[ch] as f32 * scale - base;
-                    totals[ch] += src[ch] as u64;
                 }
             }
         }
         // RWN2: x / mean(x) − 1 per colour (the mean never below 1/1000 of full scale, as trained).
         if normalise {
+            let mut sum = [0f64; 3];
+            for px in self.x0.chunks_exact(12) {
+                for (ch, s) in sum.iter_mut().enumerate() {
+                    *s += px[ch * 4..][..4].iter().map(|&v| v as f64).sum::<f64>();
+                }
+            }
             let n = (nw * nh) as f64;
-            let gain = totals.map(|t| (1.0 / (t as f64 * scale as f64 / n).max(1e-3)) as f32);
+            let gain = sum.map(|t| (1.0 / (t / n).max(1e-3)) as f32);
             for px in self.x0.chunks_exact_mut(12) {
                 for (ch, g) in gain.iter().enumerate() {
                     for v in &mut px[ch * 4..][..4] {
