@@ -9,7 +9,7 @@ default, `--half all`, since session 15); the recipe is judged only by cross-val
 being scored has not seen (README, "cross-validated"; `crdld_cv.py`):
 
     python3 tests/bench/train_rownet.py ../shared/data/crdld-train [--epochs 150] [--out PATH]
-        [--half all|even|odd | --leave-out-quarter Q | --leave-out-block B] [--rotate P] [--gain LO HI] [--norm]
+        [--half all|even|odd | --leave-out-quarter Q | --leave-out-block B] [--rotate P] [--gain LO HI] [--norm] [--zoom Z]
 
 `--half even` / `--half odd` train on one half (two-fold cross-validation; the first shipped net, session 13,
 was `--half even`); `--leave-out-quarter Q` trains on the three quarters i % 4 != Q (four-fold, 562 images per
@@ -19,11 +19,12 @@ come from the same field (65 % of the images' nearest neighbours in colour are w
 B` leaves out the B-th of four contiguous blocks of indices instead (blocked cross-validation: mostly fields
 the net has not seen).
 
-`--rotate P`, `--gain LO HI` and `--norm` were tried against the blocked folds and not shipped (README,
-session 17): rotating a share P of the crops by up to ±45° (zoomed in, no empty corners) traded upright
+`--rotate P`, `--gain LO HI`, `--norm` and `--zoom Z` were tried against the blocked folds and not shipped (README,
+sessions 17–18): rotating a share P of the crops by up to ±45° (zoomed in, no empty corners) traded upright
 crops for rotated ones; a wider brightness range (0.55–1.3 against the default 0.85–1.15) did not gain;
 each colour over its image mean (`--norm`, writes `RWN2`, which rownet.rs also reads) gained rotated crops
-and lost upright ones and shadows. The defaults draw the same random numbers as before these options
+and lost upright ones and shadows; zooming each crop in by up to Z = 1.3 (session 18) lost on three of the four
+blocks. The defaults draw the same random numbers as before these options
 existed.
 
 Needs numpy, opencv-python-headless and torch (CPU). Deterministic for a given torch build and thread count
@@ -99,6 +100,18 @@ def rotate(x, y, share):
     return (F.grid_sample(x, g, align_corners=False), F.grid_sample(y, g, align_corners=False))
 
 
+def zoom(x, y, zmax):
+    """Zooms each crop in by a uniform factor in [1, zmax] about a uniform point that keeps the window inside
+    the crop (no empty border); image and target alike (bilinear)."""
+    n = len(x)
+    s = 1 / (1 + (zmax - 1) * torch.rand(n))
+    tx, ty = (torch.rand(n) * 2 - 1) * (1 - s), (torch.rand(n) * 2 - 1) * (1 - s)
+    zero = torch.zeros(n)
+    m = torch.stack([torch.stack([s, zero, tx], 1), torch.stack([zero, s, ty], 1)], 1)
+    g = F.affine_grid(m, list(x.shape), align_corners=False)
+    return (F.grid_sample(x + 0.5, g, align_corners=False) - 0.5, F.grid_sample(y, g, align_corners=False))
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("data", help="crdld-train directory (image/, label/)")
@@ -114,6 +127,9 @@ def main():
     ap.add_argument("--gain", type=float, nargs=2, default=(0.85, 1.15), metavar=("LO", "HI"),
                     help="brightness gain range, drawn uniformly (brighter and darker days; with the "
                          "--norm input a gain cancels)")
+    ap.add_argument("--zoom", type=float, default=1.0, metavar="Z",
+                    help="zoom every training crop in by a uniform factor in [1, Z] about a random point inside it "
+                         "(nearer or lower cameras, wider rows; tried in session 18, not shipped)")
     ap.add_argument("--norm", action="store_true",
                     help="the net sees each colour over its image mean, minus 1 (weights file RWN2; tried in "
                          "session 17, not shipped) instead of RGB / 255 - 0.5 (RWN1)")
@@ -160,6 +176,8 @@ def main():
             x[flip], y[flip] = x[flip].flip(-1), y[flip].flip(-1)
             if a.rotate > 0:
                 x, y = rotate(x, y, a.rotate)
+            if a.zoom > 1.0:
+                x, y = zoom(x, y, a.zoom)
             mid, span = (a.gain[0] + a.gain[1]) / 2, a.gain[1] - a.gain[0]
             gain = mid + span * (torch.rand(len(idx), 1, 1, 1) - 0.5)  # brighter and darker days
             x = (x + 0.5) * gain - 0.5
