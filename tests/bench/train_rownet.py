@@ -8,7 +8,7 @@ label image's lines, area-resized to the cell grid, as soft targets). The shippe
 default, `--half all`, since session 15); the recipe is judged only by cross-validation, on images the net
 being scored has not seen (README, "cross-validated"; `crdld_cv.py`):
 
-    python3 tests/bench/train_rownet.py ../shared/data/crdld-train [--epochs 150] [--out PATH]
+    python3 tests/bench/train_rownet.py ../shared/data/crdld-train [--epochs 150] [--seed 0] [--out PATH]
         [--half all|even|odd | --leave-out-quarter Q | --leave-out-block B] [--rotate P] [--gain LO HI] [--norm] [--zoom Z]
 
 `--half even` / `--half odd` train on one half (two-fold cross-validation; the first shipped net, session 13,
@@ -28,7 +28,7 @@ blocks. The defaults draw the same random numbers as before these options
 existed.
 
 Needs numpy, opencv-python-headless and torch (CPU). Deterministic for a given torch build and thread count
-(seed 0, two threads). The architecture must match rownet.rs: a small U-Net-like net at 64 x 64 / 32 x 32 /
+(`--seed`, 0 by default; two threads). The architecture must match rownet.rs: a small U-Net-like net at 64 x 64 / 32 x 32 /
 16 x 16 (16 channels), pixel-unshuffled input, pixel-shuffled output.
 """
 import argparse, os, struct, time
@@ -116,6 +116,9 @@ def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("data", help="crdld-train directory (image/, label/)")
     ap.add_argument("--epochs", type=int, default=150)
+    ap.add_argument("--seed", type=int, default=0,
+                    help="torch and numpy seed (0: the shipped net); another seed measures how much a score moves "
+                         "between trainings of one recipe")
     ap.add_argument("--half", choices=("all", "even", "odd"), default="all", help="the images to train on")
     ap.add_argument("--leave-out-quarter", type=int, choices=(0, 1, 2, 3), default=None, metavar="Q",
                     help="train on the three quarters i %% 4 != Q instead of --half (four-fold cross-validation)")
@@ -138,8 +141,8 @@ def main():
     a = ap.parse_args()
     if a.leave_out_quarter is not None and a.leave_out_block is not None:
         ap.error("--leave-out-quarter and --leave-out-block exclude each other")
-    torch.manual_seed(0)
-    np.random.seed(0)
+    torch.manual_seed(a.seed)
+    np.random.seed(a.seed)
     torch.set_num_threads(2)
     xs, ys = [], []
     n = len([f for f in os.listdir(os.path.join(a.data, "image")) if f.endswith(".jpg")])
