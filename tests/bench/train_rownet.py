@@ -24,12 +24,13 @@ sessions 17–18): rotating a share P of the crops by up to ±45° (zoomed in, n
 crops for rotated ones; a wider brightness range (0.55–1.3 against the default 0.85–1.15) did not gain;
 each colour over its image mean (`--norm`, writes `RWN2`, which rownet.rs also reads) gained rotated crops
 and lost upright ones and shadows; zooming each crop in by up to Z = 1.3 (session 18) lost on three of the four
-blocks. The defaults draw the same random numbers as before these options
-existed.
+blocks, and so did `--epochs 60` (all four) and `--epochs 300` (three). The defaults draw the same random
+numbers as before these options existed.
 
-Needs numpy, opencv-python-headless and torch (CPU). Deterministic for a given torch build and thread count
-(`--seed`, 0 by default; two threads). The architecture must match rownet.rs: a small U-Net-like net at 64 x 64 / 32 x 32 /
-16 x 16 (16 channels), pixel-unshuffled input, pixel-shuffled output.
+Needs numpy, opencv-python-headless and torch (CPU). Deterministic for a given torch build, thread count (two)
+and `--seed` (0 by default; another seed shows how far a score moves between trainings of one recipe). The
+architecture must match rownet.rs: a small U-Net-like net at 64 x 64 / 32 x 32 / 16 x 16 (16 channels),
+pixel-unshuffled input, pixel-shuffled output.
 """
 import argparse, os, struct, time
 
