@@ -9,7 +9,8 @@ default, `--half all`, since session 15); the recipe is judged only by cross-val
 being scored has not seen (README, "cross-validated"; `crdld_cv.py`):
 
     python3 tests/bench/train_rownet.py ../shared/data/crdld-train [--epochs 150] [--seed 0] [--out PATH]
-        [--half all|even|odd | --leave-out-quarter Q | --leave-out-block B] [--rotate P] [--gain LO HI] [--norm] [--zoom Z]
+        [--half all|even|odd | --leave-out-quarter Q | --leave-out-block B] [--rotate P] [--gain LO HI] [--norm]
+        [--zoom Z]
 
 `--half even` / `--half odd` train on one half (two-fold cross-validation; the first shipped net, session 13,
 was `--half even`); `--leave-out-quarter Q` trains on the three quarters i % 4 != Q (four-fold, 562 images per
@@ -24,8 +25,9 @@ sessions 17–18): rotating a share P of the crops by up to ±45° (zoomed in, n
 crops for rotated ones; a wider brightness range (0.55–1.3 against the default 0.85–1.15) did not gain;
 each colour over its image mean (`--norm`, writes `RWN2`, which rownet.rs also reads) gained rotated crops
 and lost upright ones and shadows; zooming each crop in by up to Z = 1.3 (session 18) lost on three of the four
-blocks, and so did `--epochs 60` (all four) and `--epochs 300` (three). The defaults draw the same random
-numbers as before these options existed.
+blocks, and so did `--epochs 60` (all four) and `--epochs 300` (three); but a second seed of the shipped recipe
+moves the score as far (2 points overall, up to 7 on a block), so none of these is a clear loss or gain either.
+The defaults draw the same random numbers as before these options existed.
 
 Needs numpy, opencv-python-headless and torch (CPU). Deterministic for a given torch build, thread count (two)
 and `--seed` (0 by default; another seed shows how far a score moves between trainings of one recipe). The
@@ -142,6 +144,8 @@ def main():
     a = ap.parse_args()
     if a.leave_out_quarter is not None and a.leave_out_block is not None:
         ap.error("--leave-out-quarter and --leave-out-block exclude each other")
+    if not a.zoom >= 1.0:
+        ap.error(f"--zoom {a.zoom}: the largest zoom factor must be at least 1 (1: no zoom)")
     torch.manual_seed(a.seed)
     np.random.seed(a.seed)
     torch.set_num_threads(2)
