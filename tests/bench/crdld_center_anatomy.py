@@ -131,14 +131,14 @@ def main():
         a_ = np.c_[np.ones(m.sum()), idx[m], -idx[m] * xs[m]]
         return np.linalg.lstsq(a_, xs[m], rcond=None)[0][0]
 
+    scored = [r for r in rows.values() if r["gt_theta"] not in ("", "nan")]
+    own = 100 * np.mean([right(r) for r in scored])
     for how in ("line through the other teeth", "mean of the two neighbours", "projective fit"):
         for w in (1.0, 0.2):
             ok = []
-            for s, r in rows.items():
-                if r["gt_theta"] in ("", "nan"):
-                    continue
-                d, good = dets.get(s), right(r)
-                if d and d.get("center") and d.get("vanishing_point") and len(d["rows"]) >= 4:
+            for r in scored:
+                d, good = dets.get(r["image"]), right(r)
+                if d and d.get("center") and d.get("vanishing_point") and len(d.get("rows", [])) >= 4:
                     c, v = d["center"], d["vanishing_point"]
                     xs = sorted(x_at(l, 511) for l in d["rows"])
                     xc = x_at(c, 511)
@@ -150,7 +150,7 @@ def main():
                                 and abs(theta(seg) - num(r, "gt_theta")) <= 5)
                 ok.append(good)
             print(f"centre crossing from the {how}, weight {w:.1f}: {100 * np.mean(ok):5.1f} % "
-                  f"(the detector's own: {100 * np.mean([right(r) for r in rows.values() if r['gt_theta'] not in ('', 'nan')]):5.1f} %)")
+                  f"(the detector's own: {own:5.1f} %)")
 
 
 if __name__ == "__main__":
