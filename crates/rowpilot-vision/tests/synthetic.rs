@@ -142,8 +142,9 @@ fn gaps_and_weeds_between_rows() {
 }
 
 /// The learned evidence (`rownet`), trained on real sugar-beet photos only; on these rendered rows (plain green
-/// discs on speckled soil) it finds the centre row as the ExG evidence does, less precisely (the net trained on all 750 CRDLD images: 4.7 px at the bottom on
-/// the first field, 1.7 px on the second; ExG 1.6 and 0.1 px), hence 6 px here.
+/// discs on speckled soil) it finds the centre row as the ExG evidence does, less precisely (the net trained on
+/// all 750 CRDLD images: 4.7 px at the bottom on the first field, 1.7 px on the second; ExG 1.6 and 0.1 px),
+/// hence 6 px here. The default on photos (`exg_or_learned`) is held to ExG's 4 px on both.
 #[test]
 fn learned_evidence_on_synthetic_rows() {
     check(
@@ -168,6 +169,12 @@ fn learned_evidence_on_synthetic_rows() {
         200.0,
         6.0,
     );
+    for (vp, xbs, want) in [
+        ([256.0, -120.0], [86.0, 256.0, 426.0], 256.0),
+        ([520.0, -80.0], [40.0, 200.0, 360.0], 200.0),
+    ] {
+        check(Evidence::ExgOrLearned, 512, 512, vp, &xbs, 0, 0, want, 4.0);
+    }
 }
 
 #[test]
