@@ -17,6 +17,20 @@ that net built in (train_rownet.py writes crates/rowpilot-vision/src/rownet.bin 
     python3 tests/bench/crdld_cv.py cv4.csv q0.csv q1.csv q2.csv q3.csv
     python3 tests/bench/crdld_halves.py cv4.csv; python3 tests/bench/crdld_hard.py "4-fold=cv4.csv"
 
+The shipped evidence is an ensemble of two seeds (since session 19); its folds come from both seeds' nets
+trained without the block, run through `rowpilot detect --rownet` (no rebuild; absolute paths, since crdld.sh
+runs from the repository's root):
+
+    printf 'evidence = "learned"\n' > /tmp/learned.toml
+    for b in 0 1 2 3; do
+        python3 tests/bench/train_rownet.py ../shared/data/crdld-train --leave-out-block $b --out /tmp/s0_b$b.bin
+        python3 tests/bench/train_rownet.py ../shared/data/crdld-train --leave-out-block $b --seed 1 \
+            --out /tmp/s1_b$b.bin
+        CRDLD_CSV=b$b.csv tests/bench/crdld.sh --config /tmp/learned.toml --rownet /tmp/s0_b$b.bin \
+            --rownet /tmp/s1_b$b.bin
+    done
+    python3 tests/bench/crdld_cv.py --blocked ens.csv b0.csv b1.csv b2.csv b3.csv
+
 With `--blocked`, image i of n is taken from TABLE_{i * K // n} (contiguous blocks of indices, the nets of
 `train_rownet.py --leave-out-block 0 ... 3`): neighbouring indices often come from the same field, so the
 interleaved folds share fields between training and scoring, the blocked ones mostly do not.

@@ -1,9 +1,10 @@
 #!/usr/bin/env python3
-"""Checks the Rust net (crates/rowpilot-vision/src/rownet.rs) against the PyTorch net its weights came from.
+"""Checks the Rust net (crates/rowpilot-vision/src/rownet.rs) against the PyTorch nets its weights came from.
 
-Loads `rownet.bin` into the training script's `RowNet`, runs both on the same decoded pixels (each image is
-written as a PNG first, so both read identical RGB), and prints the largest and mean difference of the cell
-probabilities in levels of 255.
+Loads the embedded weight files (`rownet.bin`, `rownet_seed1.bin`: rownet.rs's `MEMBERS`) into the training
+script's `RowNet`, runs the Rust ensemble and the PyTorch nets (their logits averaged, as rownet.rs does) on the
+same decoded pixels (each image is written as a PNG first, so both read identical RGB), and prints the largest
+and mean difference of the cell probabilities in levels of 255.
 
     cargo build --release -p rowpilot-vision --example rownet_dump
     python3 tests/bench/rownet_vs_torch.py IMAGE...
@@ -39,8 +40,13 @@ def load(path):
     return net.eval()
 
 
+MEMBERS = ("rownet.bin", "rownet_seed1.bin")
+
+
 def main():
-    net = load(os.path.join(ROOT, "crates/rowpilot-vision/src/rownet.bin"))
+    nets = [load(os.path.join(ROOT, "crates/rowpilot-vision/src", m)) for m in MEMBERS]
+    assert len({n.normalise for n in nets}) == 1, "the members see different inputs"
+    net = nets[0]
     exe = os.path.join(ROOT, "target/release/examples/rownet_dump")
     worst = 0
     means = []
@@ -62,7 +68,8 @@ def main():
             if net.normalise:  # each colour over its image mean, minus 1 (train_rownet.py --norm)
                 x = (x + 0.5) / (x + 0.5).mean((2, 3), keepdim=True).clamp(min=1e-3) - 1
             with torch.no_grad():
-                p = torch.sigmoid(net(x))[0, 0].numpy()
+                logits = sum(n(x) for n in nets) / len(nets)
+                p = torch.sigmoid(logits)[0, 0].numpy()
             ref = np.rint(p * 255).astype(np.int32)
             d = np.abs(ours[:nh, :nw] - ref)
             worst = max(worst, int(d.max()))

@@ -1,6 +1,10 @@
 #!/usr/bin/env python3
 """Trains rowpilot's learned row evidence (`evidence = "learned"`, crates/rowpilot-vision/src/rownet.rs) and
-writes its weights, `crates/rowpilot-vision/src/rownet.bin`.
+writes its weights, `crates/rowpilot-vision/src/rownet.bin` by default.
+
+Two nets are shipped, averaged at run time (rownet.rs, `Ensemble`; since session 19): this script's defaults
+(`rownet.bin`, seed 0) and `--seed 1 --out crates/rowpilot-vision/src/rownet_seed1.bin`. Any weight file runs
+without rebuilding through `rowpilot detect --rownet FILE [--rownet FILE2 ...]`.
 
 The net sees the cell means of the image (4 x 4 px cells of a 512 x 512 CRDLD image, RGB / 255 - 0.5;
 weights file `RWN1`) and predicts, per cell, whether a labelled crop-row centre line passes through it (the

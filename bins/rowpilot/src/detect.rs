@@ -23,6 +23,10 @@ pub struct DetectArgs {
     /// Detector configuration (TOML, keys of the detector's configuration; default: built in).
     #[arg(long)]
     pub config: Option<PathBuf>,
+    /// The learned evidence's net instead of the embedded ones (`tests/bench/train_rownet.py` writes one);
+    /// given more than once, an ensemble whose logits are averaged. Only with `--method ours`.
+    #[arg(long, value_name = "WEIGHTS")]
+    pub rownet: Vec<PathBuf>,
     /// Also write STEM.png with the rows drawn.
     #[arg(long)]
     pub overlay: bool,
@@ -89,6 +93,26 @@ impl Detector {
         })
     }
 
+    /// The learned evidence's nets from weight files (an ensemble if more than one; see `--rownet`).
+    pub fn set_rownet(&mut self, files: &[PathBuf]) -> Result<(), String> {
+        let Detector::Ours(vp) = self else {
+            return Err("--rownet: only with --method ours".into());
+        };
+        let bytes = files
+            .iter()
+            .map(|f| {
+                std::fs::read(f)
+                    .map(|b| (f.display().to_string(), b))
+                    .map_err(|e| format!("--rownet {}: {e}", f.display()))
+            })
+            .collect::<Result<Vec<_>, _>>()?;
+        let named: Vec<(&str, &[u8])> = bytes.iter().map(|(n, b)| (n.as_str(), &b[..])).collect();
+        let nets = rowpilot_vision::rownet::Ensemble::from_files(&named)
+            .map_err(|e| format!("--rownet {e}"))?;
+        vp.set_rownet(Some(std::sync::Arc::new(nets)));
+        Ok(())
+    }
+
     /// Detect the rows of one image.
     pub fn detect(&mut self, img: RgbView<'_>) -> Detection {
         match self {
@@ -112,6 +136,9 @@ pub fn run(a: &DetectArgs) -> Result<(), Box<dyn std::error::Error>> {
             e
         }
     })?;
+    if !a.rownet.is_empty() {
+        det.set_rownet(&a.rownet)?;
+    }
     let files = collect(&a.inputs)?;
     std::fs::create_dir_all(&a.out).map_err(|e| format!("{}: {e}", a.out.display()))?;
     let (mut n, mut failed, mut total_ms) = (0usize, 0usize, 0.0f64);

@@ -284,3 +284,73 @@ fn calibrate_fits_the_ground_homography_of_a_board() {
     assert!(!r.status.success());
     assert!(String::from_utf8_lossy(&r.stderr).contains("blank.png"));
 }
+
+/// `--rownet` runs the learned evidence with the nets of the given weight files: the two embedded files given
+/// explicitly detect what the embedded ensemble does; a missing or truncated file, or `--rownet` with a thesis
+/// method, is an error naming the file or the flag.
+#[test]
+fn rownet_flag_loads_weight_files_and_names_bad_ones() {
+    let dir = tempfile::tempdir().unwrap();
+    write_field(&dir.path().join("f.png"));
+    let src =
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../crates/rowpilot-vision/src");
+    let (w0, w1) = (src.join("rownet.bin"), src.join("rownet_seed1.bin"));
+    let cfg = dir.path().join("vision.toml");
+    std::fs::write(&cfg, "evidence = \"learned\"\n").unwrap();
+    let run = |out: &str, extra: &[&std::ffi::OsStr]| {
+        Command::new(ROWPILOT)
+            .arg("detect")
+            .arg(dir.path().join("f.png"))
+            .arg("--out")
+            .arg(dir.path().join(out))
+            .arg("--config")
+            .arg(&cfg)
+            .args(extra)
+            .output()
+            .unwrap()
+    };
+    let json = |out: &str| -> serde_json::Value {
+        serde_json::from_slice(&std::fs::read(dir.path().join(out).join("f.json")).unwrap())
+            .unwrap()
+    };
+    let r = run("embedded", &[]);
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    let flag = std::ffi::OsStr::new("--rownet");
+    let r = run("files", &[flag, w0.as_os_str(), flag, w1.as_os_str()]);
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    let (a, b) = (json("embedded"), json("files"));
+    assert_eq!(a["evidence"], "learned");
+    assert_eq!((&a["rows"], &a["center"]), (&b["rows"], &b["center"]));
+    let r = run("one", &[flag, w0.as_os_str()]);
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    assert_eq!(json("one")["evidence"], "learned");
+    // Errors.
+    let short = dir.path().join("short.bin");
+    std::fs::write(&short, &std::fs::read(&w0).unwrap()[..100]).unwrap();
+    let r = run("bad", &[flag, w0.as_os_str(), flag, short.as_os_str()]);
+    assert!(!r.status.success());
+    let e = String::from_utf8_lossy(&r.stderr);
+    assert!(e.contains("short.bin") && e.contains("bytes"), "{e}");
+    let missing = dir.path().join("missing.bin");
+    let r = run("bad", &[flag, missing.as_os_str()]);
+    assert!(!r.status.success());
+    let e = String::from_utf8_lossy(&r.stderr);
+    assert!(e.contains("missing.bin"), "{e}");
+    let r = Command::new(ROWPILOT)
+        .arg("detect")
+        .arg(dir.path().join("f.png"))
+        .args([
+            "--out",
+            dir.path().join("t").to_str().unwrap(),
+            "--method",
+            "1",
+        ])
+        .arg(flag)
+        .arg(&w0)
+        .output()
+        .unwrap();
+    assert!(!r.status.success());
+    let e = String::from_utf8_lossy(&r.stderr);
+    assert!(e.contains("--rownet") && e.contains("--method ours"), "{e}");
+    assert!(!dir.path().join("bad").join("f.json").exists());
+}

@@ -109,17 +109,22 @@ fn detection_dict<'py>(py: Python<'py>, d: &Detection, ms: f64) -> PyResult<Boun
 }
 
 /// Detect crop rows in an RGB image: the result of `rowpilot detect` for the same pixels.
+/// `rownet`: weight files of the learned evidence instead of the embedded nets (`rowpilot detect --rownet`).
 #[pyfunction]
-#[pyo3(signature = (image, method = "ours", config = None))]
+#[pyo3(signature = (image, method = "ours", config = None, rownet = None))]
 fn detect<'py>(
     py: Python<'py>,
     image: &Bound<'py, PyAny>,
     method: &str,
     config: Option<&str>,
+    rownet: Option<Vec<std::path::PathBuf>>,
 ) -> PyResult<Bound<'py, PyDict>> {
     let arr = rgb_array(image)?;
     let img = rgb_view(&arr)?;
     let mut det = detector(method, config)?;
+    if let Some(files) = rownet.filter(|f| !f.is_empty()) {
+        det.set_rownet(&files).map_err(ConfigError::new_err)?;
+    }
     let (d, ms) = py.detach(|| {
         let t0 = std::time::Instant::now();
         let d = det.detect(img);

@@ -1,4 +1,5 @@
 import json
+import os
 
 import numpy as np
 import pytest
@@ -39,6 +40,23 @@ def test_config_dict_and_toml_text_agree():
     a = vision.detect(img, config={"top_skip": 0.2, "refine_center": False})
     b = vision.detect(img, config="top_skip = 0.2\nrefine_center = false\n")
     assert a["rows"] == b["rows"] and a["center"] == b["center"]
+
+
+def test_rownet_weight_files_run_instead_of_the_embedded_nets(tmp_path):
+    src = os.path.join(os.path.dirname(__file__), "../../rowpilot-vision/src")
+    files = [os.path.join(src, "rownet.bin"), os.path.join(src, "rownet_seed1.bin")]
+    img = synthetic_field(seed=3)
+    cfg = {"evidence": "learned"}
+    a = vision.detect(img, config=cfg)
+    b = vision.detect(img, config=cfg, rownet=files)
+    assert a["evidence"] == b["evidence"] == "learned"
+    assert a["rows"] == b["rows"] and a["center"] == b["center"]
+    short = tmp_path / "short.bin"
+    short.write_bytes(open(files[0], "rb").read()[:100])
+    with pytest.raises(rowpilot.ConfigError, match="short.bin"):
+        vision.detect(img, config=cfg, rownet=[short])
+    with pytest.raises(rowpilot.ConfigError, match="--method ours"):
+        vision.detect(img, method="1", rownet=files[:1])
 
 
 def test_bad_inputs_raise_rowpilot_errors():

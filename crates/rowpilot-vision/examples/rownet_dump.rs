@@ -6,7 +6,7 @@
 //! CELL defaults to a 128th of the shorter image side, as the detector's default grid. With `ROWNET_REPS=N`
 //! in the environment it also runs the net N more times and prints the median time per run (ms) to stderr.
 use rowpilot_vision::RgbView;
-use rowpilot_vision::rownet::{RowNet, Weights};
+use rowpilot_vision::rownet::{Ensemble, RowNet};
 
 fn run(args: &[String]) -> Result<(), String> {
     let [input, output, rest @ ..] = args else {
@@ -21,7 +21,7 @@ fn run(args: &[String]) -> Result<(), String> {
         [] => (w.min(h) / 128).max(1),
         [c, ..] => c.parse().map_err(|e| format!("CELL {c:?}: {e}"))?,
     };
-    let weights = Weights::embedded()?;
+    let weights = Ensemble::embedded()?;
     let mut out = Vec::new();
     let mut net = RowNet::default();
     if !net.run(weights, view, cell, &mut out) {

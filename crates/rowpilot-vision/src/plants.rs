@@ -75,6 +75,8 @@ pub struct ExgGrid {
     line: Vec<i16>,
     lut: Option<crate::histogram::HsLut>,
     net: Option<Box<crate::rownet::RowNet>>,
+    /// The nets of `Evidence::Learned` when not the embedded ones ([`ExgGrid::set_rownet`]).
+    nets: Option<std::sync::Arc<crate::rownet::Ensemble>>,
 }
 
 impl ExgGrid {
@@ -92,6 +94,12 @@ impl ExgGrid {
     /// The reference histogram for [`Evidence::Histogram`] (`None` removes it).
     pub fn set_histogram(&mut self, hist: Option<&crate::histogram::HsHistogram>) {
         self.lut = hist.map(|h| h.lut());
+    }
+
+    /// The nets of the learned evidence (e.g. trained on one's own fields with `train_rownet.py`); `None`: the
+    /// embedded ones.
+    pub fn set_rownet(&mut self, nets: Option<std::sync::Arc<crate::rownet::Ensemble>>) {
+        self.nets = nets;
     }
 
     /// True when a reference histogram is set.
@@ -194,9 +202,15 @@ impl ExgGrid {
                 // net sees nothing (one colour, too small).
                 self.resize(img, cell.max(1));
                 let net = self.net.get_or_insert_with(Default::default);
-                let Ok(weights) = crate::rownet::Weights::embedded() else {
-                    self.data.clear();
-                    return None;
+                let weights = match &self.nets {
+                    Some(nets) => nets,
+                    None => match crate::rownet::Ensemble::embedded() {
+                        Ok(nets) => nets,
+                        Err(_) => {
+                            self.data.clear();
+                            return None;
+                        }
+                    },
                 };
                 if !net.run(weights, img, cell, &mut self.data) {
                     return None;

@@ -9,7 +9,13 @@
 //! then models the rows as before (all rows through one V, a comb of common spacing; nothing of the geometry is
 //! learned).
 //!
-//! The net (12 740 weights, embedded: `rownet.bin`) works on the grid of cell means, RGB / 255 − 0.5 (weights
+//! Two nets are embedded, two trainings of one recipe that differ only in the seed (`rownet.bin`, seed 0;
+//! `rownet_seed1.bin`, seed 1), and their logits are averaged per cell ([`Ensemble`]): each training errs in
+//! its own places, so the mean is right more often than either (on images neither has seen: README, session
+//! 19). The input is computed once; the net's time doubles. `rowpilot detect --rownet FILE...` runs other
+//! weight files instead (e.g. nets trained on one's own fields).
+//!
+//! Each net (12 740 weights) works on the grid of cell means, RGB / 255 − 0.5 (weights
 //! file `RWN1`; a `RWN2` file's net sees each colour divided by its mean over the grid, minus 1, which cancels
 //! a gain per colour: tried in session 17, `train_rownet.py --norm`, and not shipped, README), with the cell a
 //! 128th of the image side (4 px on a 512 × 512 image, as trained):
@@ -23,8 +29,9 @@
 //! ```
 //!
 //! (zero padding, nearest-neighbour up-sampling, as PyTorch's `pixel_unshuffle`, `avg_pool2d`, `interpolate`,
-//! `pixel_shuffle`). About 12 million multiply-adds per 512 × 512 image; the cell value is the probability in
-//! 0–255 (by comparing the logit with the 255 logits of the level boundaries: no exponential per cell). A grid
+//! `pixel_shuffle`). About 12 million multiply-adds per net per 512 × 512 image; the cell value is the
+//! probability in 0–255 (by comparing the mean logit with the 255 logits of the level boundaries: no
+//! exponential per cell). A grid
 //! whose sides are not multiples of 8 is cropped to the largest that is (the rest of its cells: 0).
 //!
 //! Numbers: the hot loops are compiled a second time with AVX2 and FMA and chosen at run time; the fused
@@ -36,8 +43,12 @@ use std::sync::OnceLock;
 
 /// Channels of every hidden layer.
 const C: usize = 16;
-/// The embedded weights (`tests/bench/train_rownet.py` writes them).
-static WEIGHTS: &[u8] = include_bytes!("rownet.bin");
+/// The embedded nets, by file name (`tests/bench/train_rownet.py` writes them): two trainings of one recipe,
+/// seeds 0 and 1, whose logits are averaged (an ensemble; session 19, README).
+static MEMBERS: [(&str, &[u8]); 2] = [
+    ("rownet.bin", include_bytes!("rownet.bin")),
+    ("rownet_seed1.bin", include_bytes!("rownet_seed1.bin")),
+];
 
 /// One layer's weights, laid out for the loops below: `w[tap][ci][co]` (taps row-major over the 3 × 3 window;
 /// one tap for 1 × 1), or `w[tap][c]` for a depthwise layer.
@@ -156,14 +167,56 @@ impl Weights {
         }
         Ok(w)
     }
+}
 
-    /// The embedded weights, parsed once per process.
-    pub fn embedded() -> Result<&'static Weights, String> {
-        static PARSED: OnceLock<Result<Weights, String>> = OnceLock::new();
+/// Nets whose logits are averaged cell by cell before the probability is taken (all members see the same
+/// input, so it is computed once). Independent trainings err in different places: two seeds of the shipped
+/// recipe averaged score above either alone on images none of them has seen (README, session 19).
+#[derive(Clone, Debug)]
+pub struct Ensemble {
+    members: Vec<Weights>,
+}
+
+impl Ensemble {
+    /// At least one member, all with the same input (all `RWN1` or all `RWN2`).
+    pub fn new(members: Vec<Weights>) -> Result<Ensemble, String> {
+        let Some(first) = members.first() else {
+            return Err("rownet ensemble: no member".into());
+        };
+        if members.iter().any(|m| m.normalise != first.normalise) {
+            return Err("rownet ensemble: the members see different inputs (RWN1 and RWN2)".into());
+        }
+        Ok(Ensemble { members })
+    }
+
+    /// Parses each named weight file (`Weights::from_bytes`); an error names the file.
+    pub fn from_files(files: &[(&str, &[u8])]) -> Result<Ensemble, String> {
+        let members = files
+            .iter()
+            .map(|(name, bytes)| Weights::from_bytes(bytes).map_err(|e| format!("{name}: {e}")))
+            .collect::<Result<Vec<_>, _>>()?;
+        Ensemble::new(members)
+    }
+
+    /// The embedded nets (`rownet.bin`, `rownet_seed1.bin`), parsed once per process.
+    pub fn embedded() -> Result<&'static Ensemble, String> {
+        static PARSED: OnceLock<Result<Ensemble, String>> = OnceLock::new();
         PARSED
-            .get_or_init(|| Weights::from_bytes(WEIGHTS))
+            .get_or_init(|| Ensemble::from_files(&MEMBERS))
             .as_ref()
             .map_err(Clone::clone)
+    }
+
+    /// The members, in the order their logits are summed.
+    pub fn members(&self) -> &[Weights] {
+        &self.members
+    }
+}
+
+impl From<Weights> for Ensemble {
+    /// One net alone.
+    fn from(w: Weights) -> Ensemble {
+        Ensemble { members: vec![w] }
     }
 }
 
@@ -179,26 +232,52 @@ pub struct RowNet {
     c: Vec<f32>,
     tc: Vec<f32>,
     o: Vec<f32>,
+    /// The members' logits summed (ensembles of more than one net).
+    sum: Vec<f32>,
     line: Vec<u16>,
     levels: Option<Box<Levels>>,
 }
 
 impl RowNet {
-    /// Runs the net on `img` with `cell`-pixel cells: `out` (row-major, `gw × gh` = the image's whole cells)
-    /// gets each cell's row probability in 0–255. Returns `false`, with every cell 0, when there is nothing to
+    /// Runs the nets on `img` with `cell`-pixel cells: `out` (row-major, `gw × gh` = the image's whole cells)
+    /// gets each cell's row probability in 0–255, from the mean of the members' logits. Returns `false`, with every cell 0, when there is nothing to
     /// see: a grid too small for the net, or cells all of one colour (then the net's output would only be
     /// its zero padding's border pattern).
-    pub fn run(&mut self, w: &Weights, img: RgbView<'_>, cell: usize, out: &mut Vec<i32>) -> bool {
+    pub fn run(
+        &mut self,
+        nets: &Ensemble,
+        img: RgbView<'_>,
+        cell: usize,
+        out: &mut Vec<i32>,
+    ) -> bool {
         let cell = cell.max(1);
         let (gw, gh) = (img.width() / cell, img.height() / cell);
         out.clear();
         out.resize(gw * gh, 0);
         let (nw, nh) = (gw & !7, gh & !7);
-        if nw == 0 || nh == 0 || !self.input(img, cell, nw, nh, w.normalise) {
+        let [first, rest @ ..] = nets.members() else {
+            return false;
+        };
+        if nw == 0 || nh == 0 || !self.input(img, cell, nw, nh, first.normalise) {
             return false;
         }
-        forward(self, w, nw / 2, nh / 2);
         let (hw, hh) = (nw / 2, nh / 2);
+        forward(self, first, hw, hh);
+        if !rest.is_empty() {
+            // The mean of the members' logits (one member: its logits, untouched).
+            self.sum.clear();
+            self.sum.extend_from_slice(&self.o);
+            for w in rest {
+                forward(self, w, hw, hh);
+                for (s, &o) in self.sum.iter_mut().zip(&self.o) {
+                    *s += o;
+                }
+            }
+            let k = 1.0 / nets.members().len() as f32;
+            for (o, &s) in self.o.iter_mut().zip(&self.sum) {
+                *o = s * k;
+            }
+        }
         let levels = self.levels.get_or_insert_with(|| Box::new(Levels::new()));
         for y in 0..hh {
             for x in 0..hw {
@@ -824,22 +903,78 @@ mod tests {
 
     #[test]
     fn embedded_weights_parse_and_bad_files_are_errors() {
-        let w = Weights::embedded().expect("the embedded weights parse");
+        let nets = Ensemble::embedded().expect("the embedded weights parse");
+        assert_eq!(nets.members().len(), MEMBERS.len());
+        let w = &nets.members()[0];
         assert_eq!(w.c3.w.len(), 9 * C * C);
+        // Two trainings, not one file twice.
+        assert!(nets.members()[0].c3.w != nets.members()[1].c3.w);
+        let bytes = MEMBERS[0].1;
         assert!(Weights::from_bytes(b"").is_err());
         assert!(Weights::from_bytes(b"RWN2").is_err());
         assert!(Weights::from_bytes(b"RWN3").is_err());
         // The same layers under either magic: the magic only says how the input is scaled.
-        let mut other = WEIGHTS.to_vec();
+        let mut other = bytes.to_vec();
         other[..4].copy_from_slice(if w.normalise { b"RWN1" } else { b"RWN2" });
         assert_eq!(Weights::from_bytes(&other).unwrap().normalise, !w.normalise);
-        assert!(Weights::from_bytes(&WEIGHTS[..WEIGHTS.len() - 4]).is_err());
-        let mut long = WEIGHTS.to_vec();
+        assert!(Weights::from_bytes(&bytes[..bytes.len() - 4]).is_err());
+        let mut long = bytes.to_vec();
         long.extend_from_slice(&[0; 4]);
         assert!(Weights::from_bytes(&long).is_err());
-        let mut nan = WEIGHTS.to_vec();
+        let mut nan = bytes.to_vec();
         nan[4..8].copy_from_slice(&f32::NAN.to_le_bytes());
         assert!(Weights::from_bytes(&nan).is_err());
+        // Ensembles: at least one member, one kind of input, and a bad file is named.
+        assert!(Ensemble::new(Vec::new()).is_err());
+        let e = Ensemble::from_files(&[("a.bin", bytes), ("b.bin", &other)]).unwrap_err();
+        assert!(e.contains("different inputs"), "{e}");
+        let e = Ensemble::from_files(&[("a.bin", bytes), ("b.bin", &long)]).unwrap_err();
+        assert!(
+            e.starts_with("b.bin: ") && e.contains("after the last layer"),
+            "{e}"
+        );
+        assert_eq!(Ensemble::from(w.clone()).members().len(), 1);
+    }
+
+    /// An ensemble's logits are the mean of its members' (each by the naive reference) and a one-member
+    /// ensemble gives that member's logits; both on a random 64 × 32 image of 4-px cells.
+    #[test]
+    fn ensemble_logits_are_the_mean_of_the_members() {
+        let nets = Ensemble::embedded().unwrap();
+        let (w, h) = (64, 32);
+        let mut seed = 11u64;
+        let px: Vec<u8> = (0..w * h * 3)
+            .map(|_| ((lcg(&mut seed) + 0.5) * 255.0) as u8)
+            .collect();
+        let img = RgbView::new(&px, w, h, w * 3).unwrap();
+        let (mut net, mut out) = (RowNet::default(), Vec::new());
+        assert!(net.run(nets, img, 4, &mut out));
+        let (hw, hh) = (w / 8, h / 8);
+        let refs: Vec<Vec<f32>> = nets
+            .members()
+            .iter()
+            .map(|m| reference(m, &net.x0, hw, hh))
+            .collect();
+        let k = refs.len() as f32;
+        for (i, &got) in net.o.iter().enumerate() {
+            let want = refs.iter().map(|r| r[i]).sum::<f32>() / k;
+            assert!((got - want).abs() < 1e-3, "cell {i}: {got} against {want}");
+        }
+        let mean_out = out.clone();
+        for (i, m) in nets.members().iter().enumerate() {
+            let one = Ensemble::from(m.clone());
+            assert!(net.run(&one, img, 4, &mut out));
+            let worst = net
+                .o
+                .iter()
+                .zip(&refs[i])
+                .map(|(a, b)| (a - b).abs())
+                .fold(0.0f32, f32::max);
+            assert!(worst < 1e-3, "member {i}: worst logit difference {worst}");
+        }
+        // The levels come from the mean: at least one cell differs from the last member's alone.
+        assert!(mean_out != out);
+        assert!(mean_out.iter().all(|&v| (0..=255).contains(&v)));
     }
 
     /// Both builds (the dispatched one, AVX2 + FMA where the CPU has it, and the baseline one) give the
@@ -847,24 +982,25 @@ mod tests {
     /// number of columns at the coarsest level (12 × 20 half-resolution cells → 3 × 5).
     #[test]
     fn optimised_layers_equal_the_naive_reference() {
-        let wt = Weights::embedded().unwrap();
         let (w, h) = (12, 20);
         let mut seed = 7u64;
         let mut net = RowNet {
             x0: (0..w * h * 12).map(|_| lcg(&mut seed)).collect(),
             ..Default::default()
         };
-        let want = reference(wt, &net.x0, w, h);
-        forward(&mut net, wt, w, h);
-        let fast = net.o.clone();
-        forward_impl::<false>(&mut net, wt, w, h);
-        for (got, name) in [(&fast, "dispatched"), (&net.o, "baseline")] {
-            let worst = got
-                .iter()
-                .zip(&want)
-                .map(|(a, b)| (a - b).abs())
-                .fold(0.0f32, f32::max);
-            assert!(worst < 1e-3, "{name}: worst logit difference {worst}");
+        for wt in Ensemble::embedded().unwrap().members() {
+            let want = reference(wt, &net.x0, w, h);
+            forward(&mut net, wt, w, h);
+            let fast = net.o.clone();
+            forward_impl::<false>(&mut net, wt, w, h);
+            for (got, name) in [(&fast, "dispatched"), (&net.o, "baseline")] {
+                let worst = got
+                    .iter()
+                    .zip(&want)
+                    .map(|(a, b)| (a - b).abs())
+                    .fold(0.0f32, f32::max);
+                assert!(worst < 1e-3, "{name}: worst logit difference {worst}");
+            }
         }
     }
 
@@ -948,7 +1084,7 @@ mod tests {
 
     #[test]
     fn grids_too_small_for_the_net_give_zeros_and_odd_sizes_crop() {
-        let wt = Weights::embedded().unwrap();
+        let wt = Ensemble::embedded().unwrap();
         let mut net = RowNet::default();
         let mut out = Vec::new();
         let px = vec![90u8; 30 * 21 * 3];

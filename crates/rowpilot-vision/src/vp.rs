@@ -728,6 +728,13 @@ impl VpDetector {
         self.grid.set_histogram(hist);
     }
 
+    /// The nets of the learned evidence (`evidence = "learned"` and `exg_or_learned`'s second opinion), e.g.
+    /// trained on one's own fields (`tests/bench/train_rownet.py`, parsed with
+    /// [`crate::rownet::Ensemble::from_files`]); `None`: the embedded ones.
+    pub fn set_rownet(&mut self, nets: Option<std::sync::Arc<crate::rownet::Ensemble>>) {
+        self.grid.set_rownet(nets);
+    }
+
     /// The horizon of a calibrated camera over flat ground ([`crate::geometry::PinholeCamera::horizon`], in the
     /// pixels of the images to come). Parallel ground rows meet on it, so V is searched along it (one angle)
     /// instead of over the plane (angle and distance): a frame in which the rows are short — the end of a

@@ -1,5 +1,6 @@
 """Type stubs of the native module (crates/rowpilot-py/src/lib.rs)."""
-from typing import Any, Dict, List, Mapping, Optional, Tuple
+import os
+from typing import Any, Dict, List, Mapping, Optional, Sequence, Tuple, Union
 
 import numpy as np
 import numpy.typing as npt
@@ -12,7 +13,12 @@ class ConfigError(RowpilotError): ...
 class SimError(RowpilotError): ...
 class LogError(RowpilotError): ...
 
-def detect(image: npt.NDArray[np.uint8], method: str = "ours", config: Optional[str] = None) -> Dict[str, Any]: ...
+def detect(
+    image: npt.NDArray[np.uint8],
+    method: str = "ours",
+    config: Optional[str] = None,
+    rownet: Optional[Sequence[Union[str, "os.PathLike[str]"]]] = None,
+) -> Dict[str, Any]: ...
 def run_sim(
     robot: str = "dogmatix",
     field: str = "carrot",

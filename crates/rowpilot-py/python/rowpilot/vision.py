@@ -1,7 +1,8 @@
 """Crop-row detection on numpy images (the detector of ``rowpilot detect``) and reference histograms."""
 from __future__ import annotations
 
-from typing import Any, Mapping, Optional, Union
+import os
+from typing import Any, Mapping, Optional, Sequence, Union
 
 import numpy as np
 
@@ -30,6 +31,7 @@ def detect(
     image: np.ndarray,
     method: str = "ours",
     config: Optional[Union[str, Mapping[str, Any]]] = None,
+    rownet: Optional[Sequence[Union[str, "os.PathLike[str]"]]] = None,
 ) -> dict:
     """Detect the crop rows of an (H, W, 3) uint8 RGB image.
 
@@ -38,8 +40,11 @@ def detect(
     (``evidence``: what the detection used, e.g. ``"exg"`` or ``"learned"``; ``comb``: its periodicity score
     and centre-row tooth share, the inputs of ``exg_trust``; both ``None`` for the thesis's methods). ``method`` is ``"ours"``
     (vanishing-point model), ``"1"`` or ``"2"`` (the thesis's methods); ``config`` is TOML text or a flat dict
-    of the detector's keys. The GIL is released while the detector runs.
+    of the detector's keys; ``rownet`` names weight files of the learned evidence to run instead of the
+    embedded nets (``train_rownet.py`` writes them; more than one: their logits averaged), as ``rowpilot detect
+    --rownet``. The GIL is released while the detector runs.
     """
     if isinstance(config, Mapping):
         config = to_toml(config)
-    return _rowpilot.detect(image, str(method), config)
+    files = None if rownet is None else [os.fspath(f) for f in rownet]
+    return _rowpilot.detect(image, str(method), config, files)
