@@ -7,13 +7,15 @@ has not seen it.
 With K tables (K folds), image i is taken from TABLE_{i % K}, which must come from a net trained without the
 images i % K == k: for two folds the nets of `train_rownet.py --half odd` (TABLE_0) and `--half even`
 (TABLE_1); for four, those of `--leave-out-quarter 0 ... 3`. Each table is `crdld.sh`'s per-image table with
-that net built in (train_rownet.py writes crates/rowpilot-vision/src/rownet.bin unless --out is given):
+that net run through `--rownet` (one net alone; absolute paths, since crdld.sh runs from the repository's
+root). Do not embed a fold's net as rownet.bin: since session 19 the embedded rownet.bin is one of two members,
+and the other, rownet_seed1.bin, was trained on all images.
 
+    printf 'evidence = "learned"\n' > /tmp/learned.toml
     for q in 0 1 2 3; do
-        python3 tests/bench/train_rownet.py ../shared/data/crdld-train --leave-out-quarter $q
-        CRDLD_CSV=q$q.csv tests/bench/crdld.sh
+        python3 tests/bench/train_rownet.py ../shared/data/crdld-train --leave-out-quarter $q --out /tmp/q$q.bin
+        CRDLD_CSV=q$q.csv tests/bench/crdld.sh --config /tmp/learned.toml --rownet /tmp/q$q.bin
     done
-    git checkout crates/rowpilot-vision/src/rownet.bin     # the shipped net (trained on all images) back
     python3 tests/bench/crdld_cv.py cv4.csv q0.csv q1.csv q2.csv q3.csv
     python3 tests/bench/crdld_halves.py cv4.csv; python3 tests/bench/crdld_hard.py "4-fold=cv4.csv"
 
