@@ -20,10 +20,8 @@ and the other, rownet_seed1.bin, was trained on all images.
     python3 tests/bench/crdld_halves.py cv4.csv; python3 tests/bench/crdld_hard.py "4-fold=cv4.csv"
 
 The shipped evidence is an ensemble of two seeds (since session 19); its folds come from both seeds' nets
-trained without the block, run through `rowpilot detect --rownet` (no rebuild; absolute paths, since crdld.sh
-runs from the repository's root):
+trained without the block, given as two `--rownet` files (the same /tmp/learned.toml):
 
-    printf 'evidence = "learned"\n' > /tmp/learned.toml
     for b in 0 1 2 3; do
         python3 tests/bench/train_rownet.py ../shared/data/crdld-train --leave-out-block $b --out /tmp/s0_b$b.bin
         python3 tests/bench/train_rownet.py ../shared/data/crdld-train --leave-out-block $b --seed 1 \

@@ -11,12 +11,11 @@
 //!
 //! Two nets are embedded, two trainings of one recipe that differ only in the seed (`rownet.bin`, seed 0;
 //! `rownet_seed1.bin`, seed 1), and their logits are averaged per cell ([`Ensemble`]): each training errs in
-//! its own places, so the mean is right more often than either (on images neither has seen: README, session
-//! 19). The input is computed once; the net's time doubles. `rowpilot detect --rownet FILE...` runs other
-//! weight files instead (e.g. nets trained on one's own fields).
+//! its own places, so overall the mean is right more often than either (on images neither has seen: README,
+//! session 19). The input is computed once; the net's time doubles. `rowpilot detect --rownet FILE...` runs
+//! other weight files instead (e.g. nets trained on one's own fields).
 //!
-//! Each net (12 740 weights) works on the grid of cell means, RGB / 255 − 0.5 (weights
-//! file `RWN1`; a `RWN2` file's net sees each colour divided by its mean over the grid, minus 1, which cancels
+//! Each net (12 740 weights) works on the grid of cell means, RGB / 255 − 0.5 (weights file `RWN1`; a `RWN2` file's net sees each colour divided by its mean over the grid, minus 1, which cancels
 //! a gain per colour: tried in session 17, `train_rownet.py --norm`, and not shipped, README), with the cell a
 //! 128th of the image side (4 px on a 512 × 512 image, as trained):
 //!
@@ -31,8 +30,8 @@
 //! (zero padding, nearest-neighbour up-sampling, as PyTorch's `pixel_unshuffle`, `avg_pool2d`, `interpolate`,
 //! `pixel_shuffle`). About 12 million multiply-adds per net per 512 × 512 image; the cell value is the
 //! probability in 0–255 (by comparing the mean logit with the 255 logits of the level boundaries: no
-//! exponential per cell). A grid
-//! whose sides are not multiples of 8 is cropped to the largest that is (the rest of its cells: 0).
+//! exponential per cell). A grid whose sides are not multiples of 8 is cropped to the largest that is (the
+//! rest of its cells: 0).
 //!
 //! Numbers: the hot loops are compiled a second time with AVX2 and FMA and chosen at run time; the fused
 //! multiply-adds round differently from the baseline build's separate multiply and add, so the two builds
@@ -240,9 +239,9 @@ pub struct RowNet {
 
 impl RowNet {
     /// Runs the nets on `img` with `cell`-pixel cells: `out` (row-major, `gw × gh` = the image's whole cells)
-    /// gets each cell's row probability in 0–255, from the mean of the members' logits. Returns `false`, with every cell 0, when there is nothing to
-    /// see: a grid too small for the net, or cells all of one colour (then the net's output would only be
-    /// its zero padding's border pattern).
+    /// gets each cell's row probability in 0–255, from the mean of the members' logits. Returns `false`, with
+    /// every cell 0, when there is nothing to see: a grid too small for the net, or cells all of one colour
+    /// (then the net's output would only be its zero padding's border pattern).
     pub fn run(
         &mut self,
         nets: &Ensemble,
