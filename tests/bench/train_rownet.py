@@ -14,7 +14,7 @@ being scored has not seen (README, "cross-validated"; `crdld_cv.py`):
 
     python3 tests/bench/train_rownet.py ../shared/data/crdld-train [--epochs 150] [--seed 0] [--out PATH]
         [--half all|even|odd | --leave-out-quarter Q | --leave-out-block B] [--rotate P] [--gain LO HI] [--norm]
-        [--zoom Z]
+        [--zoom Z] [--shear P K]
 
 `--half even` / `--half odd` train on one half (two-fold cross-validation; the first shipped net, session 13,
 was `--half even`); `--leave-out-quarter Q` trains on the three quarters i % 4 != Q (four-fold, 562 images per
@@ -24,13 +24,15 @@ come from the same field (65 % of the images' nearest neighbours in colour are w
 B` leaves out the B-th of four contiguous blocks of indices instead (blocked cross-validation: mostly fields
 the net has not seen).
 
-`--rotate P`, `--gain LO HI`, `--norm` and `--zoom Z` were tried against the blocked folds and not shipped (README,
-sessions 17–18): rotating a share P of the crops by up to ±45° (zoomed in, no empty corners) traded upright
-crops for rotated ones; a wider brightness range (0.55–1.3 against the default 0.85–1.15) did not gain;
-each colour over its image mean (`--norm`, writes `RWN2`, which rownet.rs also reads) gained rotated crops
-and lost upright ones and shadows; zooming each crop in by up to Z = 1.3 (session 18) lost on three of the four
-blocks, and so did `--epochs 60` (all four) and `--epochs 300` (three); but a second seed of the shipped recipe
-moves the score as far (2 points overall, up to 7 on a block), so none of these is a clear loss or gain either.
+`--rotate P`, `--gain LO HI`, `--norm`, `--zoom Z` and `--shear P K` were tried against the blocked folds and
+not shipped (README, sessions 17–20): rotating a share P of the crops by up to ±45° (zoomed in, no empty
+corners) traded upright crops for rotated ones; a wider brightness range (0.55–1.3 against the default
+0.85–1.15) did not gain; each colour over its image mean (`--norm`, writes `RWN2`, which rownet.rs also reads)
+gained rotated crops and lost upright ones and shadows; zooming each crop in by up to Z = 1.3 (session 18)
+lost on three of the four blocks, and so did `--epochs 60` (all four) and `--epochs 300` (three); shearing
+half the crops sideways (`--shear 0.5 0.12`, session 20, so the centre row leans as with a camera off the row)
+gained rotated crops and lost upright ones, like `--rotate`; but a second seed of the shipped recipe moves the
+score as far (2 points overall, up to 7 on a block), so none of these is a clear loss or gain either.
 The defaults draw the same random numbers as before these options existed.
 
 Needs numpy, opencv-python-headless and torch (CPU). Deterministic for a given torch build, thread count (two)
@@ -107,6 +109,22 @@ def rotate(x, y, share):
     return (F.grid_sample(x, g, align_corners=False), F.grid_sample(y, g, align_corners=False))
 
 
+def shear(x, y, share, kmax):
+    """Shears `share` of the batch sideways about the top row, x' = x + k·(y − y_top), k uniform in [−kmax, kmax]
+    (kmax 0.12: the bottom row moves up to ±61 px of 512): what moving the camera sideways over flat ground does
+    to the image (a ground point moves by f·d/Z, and 1/Z grows linearly from the horizon down), so the centre
+    row leans like the rows of a robot off the row's centre line. The vanishing point near the top stays put.
+    Image and target alike (bilinear, the borders mirrored)."""
+    n = len(x)
+    k = (torch.rand(n) * 2 - 1) * kmax * (torch.rand(n) < share)
+    one, zero = torch.ones(n), torch.zeros(n)
+    # affine_grid maps output to input coordinates (normalised to [-1, 1]): x_in = x_out - k (y_out + 1).
+    m = torch.stack([torch.stack([one, -k, -k], 1), torch.stack([zero, one, zero], 1)], 1)
+    g = F.affine_grid(m, list(x.shape), align_corners=False)
+    return (F.grid_sample(x, g, align_corners=False, padding_mode="reflection"),
+            F.grid_sample(y, g, align_corners=False, padding_mode="reflection"))
+
+
 def zoom(x, y, zmax):
     """Zooms each crop in by a uniform factor in [1, zmax] about a uniform point that keeps the window inside
     the crop (no empty border); image and target alike (bilinear)."""
@@ -140,6 +158,10 @@ def main():
     ap.add_argument("--zoom", type=float, default=1.0, metavar="Z",
                     help="zoom every training crop in by a uniform factor in [1, Z] about a random point inside it "
                          "(nearer or lower cameras, wider rows; tried in session 18, not shipped)")
+    ap.add_argument("--shear", type=float, nargs=2, default=(0.0, 0.12), metavar=("P", "K"),
+                    help="shear this share P of the training crops sideways about the top row by up to K "
+                         "(x' = x + k y; 0.12 moves the bottom row by up to 61 px): a camera moved sideways, so "
+                         "the centre row leans (tried in session 20, not shipped)")
     ap.add_argument("--norm", action="store_true",
                     help="the net sees each colour over its image mean, minus 1 (weights file RWN2; tried in "
                          "session 17, not shipped) instead of RGB / 255 - 0.5 (RWN1)")
@@ -148,6 +170,8 @@ def main():
     a = ap.parse_args()
     if a.leave_out_quarter is not None and a.leave_out_block is not None:
         ap.error("--leave-out-quarter and --leave-out-block exclude each other")
+    if not (0.0 <= a.shear[0] <= 1.0 and a.shear[1] >= 0.0):
+        ap.error(f"--shear {a.shear[0]} {a.shear[1]}: the share P must lie in [0, 1] and K must not be negative")
     if not a.zoom >= 1.0:
         ap.error(f"--zoom {a.zoom}: the largest zoom factor must be at least 1 (1: no zoom)")
     torch.manual_seed(a.seed)
@@ -190,6 +214,8 @@ def main():
                 x, y = rotate(x, y, a.rotate)
             if a.zoom > 1.0:
                 x, y = zoom(x, y, a.zoom)
+            if a.shear[0] > 0:
+                x, y = shear(x, y, a.shear[0], a.shear[1])
             mid, span = (a.gain[0] + a.gain[1]) / 2, a.gain[1] - a.gain[0]
             gain = mid + span * (torch.rand(len(idx), 1, 1, 1) - 0.5)  # brighter and darker days
             x = (x + 0.5) * gain - 0.5
