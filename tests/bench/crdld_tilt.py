@@ -5,8 +5,9 @@
 
 Each TABLE is crdld_eval.py's per-image table (`--per-image`). For the upright images (|gt angle| <= 15°),
 binned by the labelled centre row's angle θ (positive: the row runs down to the right), it prints the count,
-success@(5°, 20 px), and the medians of the signed bottom error x_pred(511) − x_gt(511) and the signed angle
-error θ_pred − θ_gt (both of images within 60 px at the bottom, so wrong rows do not swamp the median).
+success@(5°, 20 px) (also for |θ| > 5° against the rest), and the medians of the signed bottom error
+x_pred(511) − x_gt(511) and the signed angle error θ_pred − θ_gt (both of images within 60 px at the bottom,
+so wrong rows do not swamp the median).
 
 With `--plants DATA`, it also prints, per bin and band of image rows, where the green plants lie around the
 labelled line: the ExG-weighted (2G − R − B above 15, on 4 × 4 px cells) mean offset of the cells within
@@ -47,6 +48,11 @@ def tilt_table(path):
         near = np.abs(e) < 60
         print(f"  ({lo:3d}, {hi:3d}]   {len(g):6d}  {100 * np.mean([ok(r) for r in g]):5.1f} %"
               f"  {np.median(e[near]):+24.1f}  {np.median(t[near]):+22.2f}")
+    lean = [r for r in rows if abs(num(r, "gt_theta")) > 5]
+    rest = [r for r in rows if abs(num(r, "gt_theta")) <= 5]
+    for name, g in (("|gt angle| > 5°", lean), ("|gt angle| <= 5°", rest)):
+        if g:
+            print(f"  {name:16s} {len(g):4d} images  {100 * np.mean([ok(r) for r in g]):5.1f} %")
 
 
 def plants(path, data):
