@@ -2,7 +2,7 @@
 """Where the centre row goes wrong by how far the labelled centre row leans (session 20).
 
     python3 tests/bench/crdld_tilt.py TABLE.csv [TABLE2.csv ...] [--plants ../shared/data/crdld-train
-        [--nets /tmp/s0_bB.bin /tmp/s1_bB.bin]]
+        [--nets /tmp/s0_b{b}.bin /tmp/s1_b{b}.bin]]
 
 Each TABLE is crdld_eval.py's per-image table (`--per-image`). For the upright images (|gt angle| <= 15°),
 binned by the labelled centre row's angle θ (positive: the row runs down to the right), it prints the count,
@@ -13,7 +13,7 @@ so wrong rows do not swamp the median).
 With `--plants DATA`, it also prints, per bin and band of image rows, where the green plants lie around the
 labelled line: the median over the images of the ExG-weighted (2G − R − B above 15, on 4 × 4 px cells) median
 x offset of the cells within ±40 px of the label, in px, positive to the right; with `--nets P [P ...]` the
-same for the row probability of those nets (B in a pattern stands for the image's block, so each image is
+same for the row probability of those nets ({b} in a pattern stands for the image's block, so each image is
 seen by the fold nets that have not seen it). That says whether the label, the net or the line fit sits off
 the plants. Needs numpy (and opencv-python-headless for --plants, torch for --nets).
 """
@@ -61,7 +61,7 @@ def tilt_table(path):
 def around_label(path, data, nets=None):
     """Per lean bin and band of image rows, the median over images of the weighted median x offset (px, + right)
     of the evidence around the labelled line, within ±40 px of it: the ExG of the cells, and with `nets`
-    (patterns with B for the image's block) the row probability of those nets, logits averaged."""
+    (patterns with {b} for the image's block) the row probability of those nets, logits averaged."""
     import cv2
 
     all_rows = list(csv.DictReader(open(path)))
@@ -80,7 +80,13 @@ def around_label(path, data, nets=None):
 
     def net_probability(cells, block):
         if block not in loaded:
-            loaded[block] = [load(p.replace("B", str(block))) for p in nets]
+            loaded[block] = []
+            for pattern in nets:
+                f = pattern.replace("{b}", str(block))
+                try:
+                    loaded[block].append(load(f))
+                except (OSError, AssertionError, ValueError) as e:
+                    sys.exit(f"{f}: not a rownet weight file ({e})")
         x = torch.tensor(cells / 255.0 - 0.5).permute(2, 0, 1)[None].contiguous()
         with torch.no_grad():
             return torch.sigmoid(sum(n(x) for n in loaded[block]) / len(loaded[block]))[0, 0].numpy()
@@ -129,8 +135,9 @@ def main():
     ap.add_argument("tables", nargs="+")
     ap.add_argument("--plants", metavar="DATA", help="the image/ and label/ directory of the tables' images")
     ap.add_argument("--nets", metavar="PATTERN", nargs="+",
-                    help="with --plants: weight files of the learned evidence, B standing for the image's block "
-                         "(i * 4 // n), e.g. /tmp/s0_bB.bin /tmp/s1_bB.bin (the folds of crdld_cv.py's docstring)")
+                    help="with --plants: weight files of the learned evidence, {b} standing for the image's block "
+                         "(i * 4 // n), e.g. /tmp/s0_b{b}.bin /tmp/s1_b{b}.bin (the folds of crdld_cv.py's "
+                         "docstring)")
     a = ap.parse_args()
     for t in a.tables:
         tilt_table(t)
