@@ -62,6 +62,8 @@ def around_label(path, data, nets=None):
     """Per lean bin and band of image rows, the median over images of the weighted median x offset (px, + right)
     of the evidence around the labelled line, within ±40 px of it: the ExG of the cells, and with `nets`
     (patterns with {b} for the image's block) the row probability of those nets, logits averaged."""
+    import sys
+
     import cv2
 
     all_rows = list(csv.DictReader(open(path)))
@@ -69,7 +71,6 @@ def around_label(path, data, nets=None):
     loaded = {}
     if nets:
         import os
-        import sys
 
         import torch
 
@@ -95,9 +96,16 @@ def around_label(path, data, nets=None):
     out = {(kind, lo): [[] for _ in BANDS] for kind in kinds for lo, _ in BINS}
     for r in rows:
         th = num(r, "gt_theta")
-        lo = next(lo for lo, hi in BINS if lo < th <= hi)
-        bgr = cv2.imread(f"{data}/image/{r['image']}.jpg")
+        lo = next((lo for lo, hi in BINS if lo < th <= hi), None)
+        if lo is None:  # θ = −15° exactly: outside the half-open bins, as in tilt_table
+            continue
+        img = f"{data}/image/{r['image']}.jpg"
+        bgr = cv2.imread(img)
+        if bgr is None:
+            sys.exit(f"{img}: cannot be read (--plants names the directory that holds image/ and label/)")
         h, w = bgr.shape[:2]
+        if (h, w) != (512, 512):
+            sys.exit(f"{img}: {w} x {h}; the labels' frame is 512 x 512 (CRDLD images)")
         cells = bgr[: h // 4 * 4, : w // 4 * 4, ::-1].astype(np.float32).reshape(h // 4, 4, w // 4, 4, 3).mean((1, 3))
         evidence = {"ExG": np.clip(2 * cells[..., 1] - cells[..., 0] - cells[..., 2] - 15, 0, None)}
         if nets:
@@ -126,8 +134,8 @@ def around_label(path, data, nets=None):
         for lo, hi in BINS:
             bands = out[(kind, lo)]
             if any(bands):
-                cells = "  ".join(f"{np.median(v):+9.2f}" if v else "        -" for v in bands)
-                print(f"  ({lo:3d}, {hi:3d}]   {cells}")
+                line = "  ".join(f"{np.median(v):+9.2f}" if v else "        -" for v in bands)
+                print(f"  ({lo:3d}, {hi:3d}]   {line}")
 
 
 def main():
