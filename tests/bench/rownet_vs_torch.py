@@ -7,7 +7,9 @@ same decoded pixels (each image is written as a PNG first, so both read identica
 and mean difference of the cell probabilities in levels of 255.
 
     cargo build --release -p rowpilot-vision --example rownet_dump
-    python3 tests/bench/rownet_vs_torch.py IMAGE...
+    python3 tests/bench/rownet_vs_torch.py [--rownet A.bin,B.bin] IMAGE...
+
+`--rownet` checks other weight files instead (any width rownet.rs reads: 16, 24 or 32 channels).
 
 Needs numpy, opencv-python-headless and torch.
 """
@@ -24,9 +26,12 @@ ROOT = os.path.join(os.path.dirname(__file__), "../..")
 
 
 def load(path):
-    net = RowNet()
     data = open(path, "rb").read()
     assert data[:4] in (b"RWN1", b"RWN2"), "not a RWN1 or RWN2 file"
+    # 47·C² + 44·C + 4 floats for C hidden channels (rownet.rs reads 16, 24 or 32)
+    widths = [c for c in (16, 24, 32) if 4 * (47 * c * c + 44 * c + 4) == len(data) - 4]
+    assert widths, f"{len(data) - 4} bytes after the tag: not a net of 16, 24 or 32 channels"
+    net = RowNet(widths[0])
     net.normalise = data[:4] == b"RWN2"
     off = 4
     with torch.no_grad():
@@ -44,14 +49,23 @@ MEMBERS = ("rownet.bin", "rownet_seed1.bin")
 
 
 def main():
-    nets = [load(os.path.join(ROOT, "crates/rowpilot-vision/src", m)) for m in MEMBERS]
+    args = sys.argv[1:]
+    files = [os.path.join(ROOT, "crates/rowpilot-vision/src", m) for m in MEMBERS]
+    env = dict(os.environ)
+    if args[:1] == ["--rownet"]:  # --rownet A,B: other weight files (rownet_dump's ROWNET_FILES)
+        if len(args) < 2:
+            sys.exit("rownet_vs_torch: --rownet needs a comma-separated list of weight files")
+        files = args[1].split(",")
+        env["ROWNET_FILES"] = ",".join(os.path.abspath(f) for f in files)
+        args = args[2:]
+    nets = [load(f) for f in files]
     assert len({n.normalise for n in nets}) == 1, "the members see different inputs"
     net = nets[0]
     exe = os.path.join(ROOT, "target/release/examples/rownet_dump")
     worst = 0
     means = []
     with tempfile.TemporaryDirectory() as tmp:
-        for path in sys.argv[1:]:
+        for path in args:
             bgr = cv2.imread(path)
             h, w = bgr.shape[:2]
             cell = max(min(w, h) // 128, 1)
@@ -59,7 +73,7 @@ def main():
             png = os.path.join(tmp, "in.png")
             cv2.imwrite(png, bgr)
             pgm = os.path.join(tmp, "out.pgm")
-            subprocess.run([exe, png, pgm, str(cell)], check=True)
+            subprocess.run([exe, png, pgm, str(cell)], check=True, env=env)
             ours = cv2.imread(pgm, cv2.IMREAD_UNCHANGED).astype(np.int32)
             nw, nh = gw & ~7, gh & ~7
             rgb = bgr[: nh * cell, : nw * cell, ::-1].astype(np.float32)

@@ -162,6 +162,8 @@ def main():
                     help="shear this share P of the training crops sideways about the top row by up to K "
                          "(x' = x + k y; 0.12 moves the bottom row by up to 61 px): a camera moved sideways, so "
                          "the centre row leans (tried in session 20, not shipped)")
+    ap.add_argument("--channels", type=int, default=C, metavar="C",
+                    help="channels of every hidden layer (16, shipped; rownet.rs reads 16, 24 or 32 from the file's size)")
     ap.add_argument("--norm", action="store_true",
                     help="the net sees each colour over its image mean, minus 1 (weights file RWN2; tried in "
                          "session 17, not shipped) instead of RGB / 255 - 0.5 (RWN1)")
@@ -172,6 +174,8 @@ def main():
         ap.error("--leave-out-quarter and --leave-out-block exclude each other")
     if not (0.0 <= a.shear[0] <= 1.0 and a.shear[1] >= 0.0):
         ap.error(f"--shear {a.shear[0]} {a.shear[1]}: the share P must lie in [0, 1] and K must not be negative")
+    if a.channels not in (16, 24, 32):
+        ap.error(f"--channels {a.channels}: rownet.rs runs 16, 24 or 32")
     if not a.zoom >= 1.0:
         ap.error(f"--zoom {a.zoom}: the largest zoom factor must be at least 1 (1: no zoom)")
     torch.manual_seed(a.seed)
@@ -193,7 +197,7 @@ def main():
         ys.append(cv2.resize((lab > 128).astype(np.float32), (128, 128), interpolation=cv2.INTER_AREA))
     X = torch.tensor(np.stack(xs).astype(np.float32) / 255.0 - 0.5).permute(0, 3, 1, 2).contiguous()
     Y = torch.tensor(np.stack(ys))[:, None]
-    net = RowNet()
+    net = RowNet(a.channels)
     print("parameters", sum(p.numel() for p in net.parameters()), "images", len(X))
     batch = 16
     steps = a.epochs * ((len(X) + batch - 1) // batch)

@@ -3,7 +3,8 @@
 //!
 //!     cargo run --release -p rowpilot-vision --example rownet_dump -- IMAGE OUT.pgm [CELL]
 //!
-//! CELL defaults to a 128th of the shorter image side, as the detector's default grid. With `ROWNET_REPS=N`
+//! CELL defaults to a 128th of the shorter image side, as the detector's default grid. `ROWNET_FILES=A,B`
+//! runs those weight files (an ensemble) instead of the embedded nets. With `ROWNET_REPS=N`
 //! in the environment it also runs the net N more times and prints the median time per run (ms) to stderr.
 use rowpilot_vision::RgbView;
 use rowpilot_vision::rownet::{Ensemble, RowNet};
@@ -21,7 +22,29 @@ fn run(args: &[String]) -> Result<(), String> {
         [] => (w.min(h) / 128).max(1),
         [c, ..] => c.parse().map_err(|e| format!("CELL {c:?}: {e}"))?,
     };
-    let weights = Ensemble::embedded()?;
+    // ROWNET_FILES=a.bin,b.bin: other weight files instead of the embedded nets.
+    let files: Vec<(String, Vec<u8>)> = match std::env::var("ROWNET_FILES") {
+        Ok(list) => list
+            .split(',')
+            .map(|f| {
+                std::fs::read(f)
+                    .map(|b| (f.to_string(), b))
+                    .map_err(|e| format!("{f}: {e}"))
+            })
+            .collect::<Result<_, _>>()?,
+        Err(_) => Vec::new(),
+    };
+    let other;
+    let weights = if files.is_empty() {
+        Ensemble::embedded()?
+    } else {
+        let named: Vec<(&str, &[u8])> = files
+            .iter()
+            .map(|(n, b)| (n.as_str(), b.as_slice()))
+            .collect();
+        other = Ensemble::from_files(&named)?;
+        &other
+    };
     let mut out = Vec::new();
     let mut net = RowNet::default();
     if !net.run(weights, view, cell, &mut out) {

@@ -34,6 +34,10 @@
 //! exponential per cell). A grid whose sides are not multiples of 8 is cropped to the largest that is (the
 //! rest of its cells: 0).
 //!
+//! The shipped nets are 16 channels wide; a weight file may hold a net of 24 or 32 channels per hidden layer
+//! instead (`train_rownet.py --channels C`; the width follows from the file's size, 47·C² + 44·C + 4 floats,
+//! and every kernel is compiled for the three widths).
+//!
 //! Numbers: the hot loops are compiled a second time with AVX2 and FMA and chosen at run time; the fused
 //! multiply-adds round differently from the baseline build's separate multiply and add, so the two builds
 //! agree to about 1e-5 in the logits, not bit for bit (each is deterministic on its own).
@@ -41,8 +45,10 @@
 use crate::image::RgbView;
 use std::sync::OnceLock;
 
-/// Channels of every hidden layer.
-const C: usize = 16;
+/// Channels of every hidden layer of the shipped nets (a weight file may hold 16, 24 or 32: [`CHANNELS`]).
+const C16: usize = 16;
+/// The hidden widths the kernels are compiled for; a weight file's width follows from its size.
+pub const CHANNELS: [usize; 3] = [C16, 24, 32];
 /// The embedded nets, by file name (`tests/bench/train_rownet.py` writes them): two trainings of one recipe,
 /// seeds 0 and 1, whose logits are averaged (an ensemble; session 19, README).
 static MEMBERS: [(&str, &[u8]); 2] = [
@@ -72,6 +78,8 @@ pub struct Weights {
     c8dw: Layer,
     c8pw: Layer,
     out: Layer,
+    /// Channels of every hidden layer (one of [`CHANNELS`]).
+    channels: usize,
     /// The input is each colour over its image mean, minus 1 (`RWN2`), not RGB / 255 − 0.5 (`RWN1`).
     normalise: bool,
 }
@@ -138,20 +146,34 @@ impl Weights {
         } else {
             return Err("rownet weights: not a RWN1 or RWN2 file".into());
         };
+        // 47·C² + 44·C + 4 floats for C hidden channels (the layers below).
+        let floats = rest.len() / 4;
+        let Some(c) = CHANNELS
+            .into_iter()
+            .find(|&c| 47 * c * c + 44 * c + 4 == floats)
+        else {
+            return Err(format!(
+                "rownet weights: {} bytes after the tag, not the layers of a net of {CHANNELS:?} channels \
+                 ({} bytes for 16)",
+                rest.len(),
+                4 * (47 * C16 * C16 + 44 * C16 + 4)
+            ));
+        };
         let mut r = Reader { bytes: rest };
         let w = Weights {
             normalise,
-            p1: r.conv(12, C, 1)?,
-            c2dw: r.depthwise(C)?,
-            c2pw: r.conv(C, C, 1)?,
-            c3: r.conv(C, C, 9)?,
-            c4: r.conv(C, C, 9)?,
-            c5: r.conv(C, C, 9)?,
-            c6: r.conv(C, C, 9)?,
-            c7: r.conv(C, C, 9)?,
-            c8dw: r.depthwise(C)?,
-            c8pw: r.conv(C, C, 1)?,
-            out: r.conv(C, 4, 1)?,
+            channels: c,
+            p1: r.conv(12, c, 1)?,
+            c2dw: r.depthwise(c)?,
+            c2pw: r.conv(c, c, 1)?,
+            c3: r.conv(c, c, 9)?,
+            c4: r.conv(c, c, 9)?,
+            c5: r.conv(c, c, 9)?,
+            c6: r.conv(c, c, 9)?,
+            c7: r.conv(c, c, 9)?,
+            c8dw: r.depthwise(c)?,
+            c8pw: r.conv(c, c, 1)?,
+            out: r.conv(c, 4, 1)?,
         };
         if !r.bytes.is_empty() {
             return Err(format!(
@@ -460,7 +482,11 @@ fn forward(net: &mut RowNet, wt: &Weights, w: usize, h: usize) {
     {
         #[target_feature(enable = "avx2,fma")]
         fn with_fma(net: &mut RowNet, wt: &Weights, w: usize, h: usize) {
-            forward_impl::<true>(net, wt, w, h)
+            match wt.channels {
+                24 => forward_impl::<true, 24, 3>(net, wt, w, h),
+                32 => forward_impl::<true, 32, 4>(net, wt, w, h),
+                _ => forward_impl::<true, C16, 2>(net, wt, w, h),
+            }
         }
         if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
         {
@@ -469,11 +495,20 @@ fn forward(net: &mut RowNet, wt: &Weights, w: usize, h: usize) {
             return unsafe { with_fma(net, wt, w, h) };
         }
     }
-    forward_impl::<false>(net, wt, w, h)
+    match wt.channels {
+        24 => forward_impl::<false, 24, 3>(net, wt, w, h),
+        32 => forward_impl::<false, 32, 4>(net, wt, w, h),
+        _ => forward_impl::<false, C16, 2>(net, wt, w, h),
+    }
 }
 
 #[inline(always)]
-fn forward_impl<const F: bool>(net: &mut RowNet, wt: &Weights, w: usize, h: usize) {
+fn forward_impl<const F: bool, const C: usize, const K: usize>(
+    net: &mut RowNet,
+    wt: &Weights,
+    w: usize,
+    h: usize,
+) {
     let n = w * h;
     let (w2, h2, w4, h4) = (w / 2, h / 2, w / 4, h / 4);
     // Every layer writes all of its output: the buffers are only sized (no clearing per frame).
@@ -489,23 +524,23 @@ fn forward_impl<const F: bool>(net: &mut RowNet, wt: &Weights, w: usize, h: usiz
     net.o.resize(n * 4, 0.0);
     // Level 1 (W/2).
     pointwise::<F, 12, C>(&net.x0, &wt.p1, &mut net.t, true);
-    depthwise::<F>(&net.t, w, h, &wt.c2dw, &mut net.a);
+    depthwise::<F, C>(&net.t, w, h, &wt.c2dw, &mut net.a);
     pointwise::<F, C, C>(&net.a, &wt.c2pw, &mut net.t, true);
     std::mem::swap(&mut net.a, &mut net.t);
     // Level 2 (W/4).
-    avg_pool(&net.a, w, h, &mut net.tb);
-    conv3::<F>(&net.tb, w2, h2, 1, &wt.c3, &mut net.b);
-    conv3::<F>(&net.b, w2, h2, 2, &wt.c4, &mut net.tb);
+    avg_pool::<C>(&net.a, w, h, &mut net.tb);
+    conv3::<F, C, K>(&net.tb, w2, h2, 1, &wt.c3, &mut net.b);
+    conv3::<F, C, K>(&net.b, w2, h2, 2, &wt.c4, &mut net.tb);
     std::mem::swap(&mut net.b, &mut net.tb);
     // Level 3 (W/8).
-    avg_pool(&net.b, w2, h2, &mut net.tc);
-    conv3::<F>(&net.tc, w4, h4, 1, &wt.c5, &mut net.c);
-    conv3::<F>(&net.c, w4, h4, 2, &wt.c6, &mut net.tc);
+    avg_pool::<C>(&net.b, w2, h2, &mut net.tc);
+    conv3::<F, C, K>(&net.tc, w4, h4, 1, &wt.c5, &mut net.c);
+    conv3::<F, C, K>(&net.c, w4, h4, 2, &wt.c6, &mut net.tc);
     // Up to level 2, then 1.
-    upsample_add(&net.tc, w4, h4, &net.b, &mut net.tb);
-    conv3::<F>(&net.tb, w2, h2, 1, &wt.c7, &mut net.b);
-    upsample_add(&net.b, w2, h2, &net.a, &mut net.t);
-    depthwise::<F>(&net.t, w, h, &wt.c8dw, &mut net.a);
+    upsample_add::<C>(&net.tc, w4, h4, &net.b, &mut net.tb);
+    conv3::<F, C, K>(&net.tb, w2, h2, 1, &wt.c7, &mut net.b);
+    upsample_add::<C>(&net.b, w2, h2, &net.a, &mut net.t);
+    depthwise::<F, C>(&net.t, w, h, &wt.c8dw, &mut net.a);
     pointwise::<F, C, C>(&net.a, &wt.c8pw, &mut net.t, true);
     pointwise::<F, C, 4>(&net.t, &wt.out, &mut net.o, false);
 }
@@ -541,21 +576,27 @@ fn pointwise<const F: bool, const CI: usize, const CO: usize>(
 
 /// Depthwise 3 × 3 convolution (zero padding) followed by ReLU; the interior without bounds checks.
 #[inline(always)]
-fn depthwise<const F: bool>(inp: &[f32], w: usize, h: usize, l: &Layer, out: &mut [f32]) {
+fn depthwise<const F: bool, const C: usize>(
+    inp: &[f32],
+    w: usize,
+    h: usize,
+    l: &Layer,
+    out: &mut [f32],
+) {
     for y in 0..h {
         if y == 0 || y + 1 == h || w < 3 {
             for x in 0..w {
-                depthwise_edge::<F>(inp, w, h, l, x, y, out);
+                depthwise_edge::<F, C>(inp, w, h, l, x, y, out);
             }
             continue;
         }
-        depthwise_edge::<F>(inp, w, h, l, 0, y, out);
+        depthwise_edge::<F, C>(inp, w, h, l, 0, y, out);
         for x in 1..w - 1 {
-            let mut acc = bias(l);
+            let mut acc = bias::<C>(l);
             for ky in 0..3 {
                 let row = &inp[((y + ky - 1) * w + x - 1) * C..][..3 * C];
                 for kx in 0..3 {
-                    depthwise_tap::<F>(
+                    depthwise_tap::<F, C>(
                         &mut acc,
                         &row[kx * C..][..C],
                         &l.w[(ky * 3 + kx) * C..][..C],
@@ -564,7 +605,7 @@ fn depthwise<const F: bool>(inp: &[f32], w: usize, h: usize, l: &Layer, out: &mu
             }
             store_relu(&mut out[(y * w + x) * C..][..C], &acc);
         }
-        depthwise_edge::<F>(inp, w, h, l, w - 1, y, out);
+        depthwise_edge::<F, C>(inp, w, h, l, w - 1, y, out);
     }
 }
 
@@ -572,7 +613,7 @@ fn depthwise<const F: bool>(inp: &[f32], w: usize, h: usize, l: &Layer, out: &mu
 /// is compiled inside the AVX2 + FMA copy (a closure would not inherit its target features, and `mul_add`
 /// would become a library call).
 #[inline(always)]
-fn depthwise_edge<const F: bool>(
+fn depthwise_edge<const F: bool, const C: usize>(
     inp: &[f32],
     w: usize,
     h: usize,
@@ -581,9 +622,9 @@ fn depthwise_edge<const F: bool>(
     y: usize,
     out: &mut [f32],
 ) {
-    let mut acc = bias(l);
+    let mut acc = bias::<C>(l);
     for (t, at) in taps_inside(x, y, w, h, 1) {
-        depthwise_tap::<F>(&mut acc, &inp[at * C..][..C], &l.w[t * C..][..C]);
+        depthwise_tap::<F, C>(&mut acc, &inp[at * C..][..C], &l.w[t * C..][..C]);
     }
     store_relu(&mut out[(y * w + x) * C..][..C], &acc);
 }
@@ -607,7 +648,7 @@ fn taps_inside(
 
 /// The layer's biases, the accumulators' start.
 #[inline(always)]
-fn bias(l: &Layer) -> [f32; C] {
+fn bias<const C: usize>(l: &Layer) -> [f32; C] {
     let mut acc = [0.0f32; C];
     acc.copy_from_slice(&l.b[..C]);
     acc
@@ -615,7 +656,7 @@ fn bias(l: &Layer) -> [f32; C] {
 
 /// One tap of a depthwise convolution: `acc[c] += px[c] · wr[c]`.
 #[inline(always)]
-fn depthwise_tap<const F: bool>(acc: &mut [f32; C], px: &[f32], wr: &[f32]) {
+fn depthwise_tap<const F: bool, const C: usize>(acc: &mut [f32; C], px: &[f32], wr: &[f32]) {
     for c in 0..C {
         acc[c] = madd::<F>(px[c], wr[c], acc[c]);
     }
@@ -623,7 +664,7 @@ fn depthwise_tap<const F: bool>(acc: &mut [f32; C], px: &[f32], wr: &[f32]) {
 
 /// `o = max(acc, 0)`.
 #[inline(always)]
-fn store_relu(o: &mut [f32], acc: &[f32; C]) {
+fn store_relu<const C: usize>(o: &mut [f32], acc: &[f32; C]) {
     for c in 0..C {
         o[c] = acc[c].max(0.0);
     }
@@ -632,7 +673,14 @@ fn store_relu(o: &mut [f32], acc: &[f32; C]) {
 /// Full 3 × 3 convolution, `C` → `C` channels, dilation `dil` (zero padding), followed by ReLU. Four pixels at
 /// a time where all four have their whole window inside, so that each weight row loaded serves four.
 #[inline(always)]
-fn conv3<const F: bool>(inp: &[f32], w: usize, h: usize, dil: usize, l: &Layer, out: &mut [f32]) {
+fn conv3<const F: bool, const C: usize, const K: usize>(
+    inp: &[f32],
+    w: usize,
+    h: usize,
+    dil: usize,
+    l: &Layer,
+    out: &mut [f32],
+) {
     for y in 0..h {
         let inner_y = y >= dil && y + dil < h;
         let mut x = 0;
@@ -643,16 +691,16 @@ fn conv3<const F: bool>(inp: &[f32], w: usize, h: usize, dil: usize, l: &Layer, 
                     // SAFETY: F is true only inside `forward`'s AVX2 + FMA copy, which runs only on CPUs
                     // with both; the block's window lies inside `inp` and its output inside `out`
                     // (checked by the slicing in `conv3_block4_fma`).
-                    unsafe { conv3_block4_fma(inp, w, dil, l, x, y, out) };
+                    unsafe { conv3_block4_fma::<C, K>(inp, w, dil, l, x, y, out) };
                     x += 4;
                     continue;
                 }
             }
             if inner_y && x >= dil && x + 1 + dil < w {
-                conv3_block::<F, 2>(inp, w, dil, l, x, y, out);
+                conv3_block::<F, C, 2>(inp, w, dil, l, x, y, out);
                 x += 2;
             } else {
-                conv3_edge::<F>(inp, w, h, dil, l, x, y, out);
+                conv3_edge::<F, C>(inp, w, h, dil, l, x, y, out);
                 x += 1;
             }
         }
@@ -661,7 +709,7 @@ fn conv3<const F: bool>(inp: &[f32], w: usize, h: usize, dil: usize, l: &Layer, 
 
 /// `NP` neighbouring pixels (x..x + NP, y) of [`conv3`] whose windows lie inside the image.
 #[inline(always)]
-fn conv3_block<const F: bool, const NP: usize>(
+fn conv3_block<const F: bool, const C: usize, const NP: usize>(
     inp: &[f32],
     w: usize,
     dil: usize,
@@ -699,11 +747,11 @@ fn conv3_block<const F: bool, const NP: usize>(
     }
 }
 
-/// Four pixels of [`conv3`] in AVX2 + FMA: 8 accumulators (4 pixels × 16 channels), each weight row loaded
+/// Four pixels of [`conv3`] in AVX2 + FMA: 4 × K accumulators of 8 channels (K = C / 8), each weight row loaded
 /// once for the four; the same sums in the same order as [`conv3_block`] with fused multiply-adds.
 #[cfg(target_arch = "x86_64")]
 #[inline(always)]
-unsafe fn conv3_block4_fma(
+unsafe fn conv3_block4_fma<const C: usize, const K: usize>(
     inp: &[f32],
     w: usize,
     dil: usize,
@@ -713,13 +761,16 @@ unsafe fn conv3_block4_fma(
     out: &mut [f32],
 ) {
     use std::arch::x86_64::*;
+    const { assert!(K * 8 == C) };
     let o = &mut out[(y * w + x) * C..][..4 * C];
     // SAFETY (all intrinsics): the caller guarantees AVX2 and FMA; every load and store below is from or
-    // to a slice checked to hold the 16 floats it touches.
+    // to a slice checked to hold the 8 floats it touches.
     unsafe {
-        let b0 = _mm256_loadu_ps(l.b[..8].as_ptr());
-        let b1 = _mm256_loadu_ps(l.b[8..16].as_ptr());
-        let mut acc = [b0, b1, b0, b1, b0, b1, b0, b1];
+        let mut b = [_mm256_setzero_ps(); K];
+        for (k, bk) in b.iter_mut().enumerate() {
+            *bk = _mm256_loadu_ps(l.b[k * 8..][..8].as_ptr());
+        }
+        let mut acc = [b; 4];
         for ky in 0..3 {
             let yy = y + ky * dil - dil;
             for kx in 0..3 {
@@ -727,19 +778,24 @@ unsafe fn conv3_block4_fma(
                 let px = &inp[(yy * w + xx) * C..][..4 * C];
                 let wt = &l.w[(ky * 3 + kx) * C * C..][..C * C];
                 for ci in 0..C {
-                    let w0 = _mm256_loadu_ps(wt[ci * C..][..8].as_ptr());
-                    let w1 = _mm256_loadu_ps(wt[ci * C + 8..][..8].as_ptr());
-                    for p in 0..4 {
+                    let mut wr = [_mm256_setzero_ps(); K];
+                    for (k, wk) in wr.iter_mut().enumerate() {
+                        *wk = _mm256_loadu_ps(wt[ci * C + k * 8..][..8].as_ptr());
+                    }
+                    for (p, ap) in acc.iter_mut().enumerate() {
                         let v = _mm256_set1_ps(px[p * C + ci]);
-                        acc[2 * p] = _mm256_fmadd_ps(v, w0, acc[2 * p]);
-                        acc[2 * p + 1] = _mm256_fmadd_ps(v, w1, acc[2 * p + 1]);
+                        for k in 0..K {
+                            ap[k] = _mm256_fmadd_ps(v, wr[k], ap[k]);
+                        }
                     }
                 }
             }
         }
         let z = _mm256_setzero_ps();
-        for (k, a) in acc.iter().enumerate() {
-            _mm256_storeu_ps(o[k * 8..][..8].as_mut_ptr(), _mm256_max_ps(*a, z));
+        for (p, ap) in acc.iter().enumerate() {
+            for (k, a) in ap.iter().enumerate() {
+                _mm256_storeu_ps(o[p * C + k * 8..][..8].as_mut_ptr(), _mm256_max_ps(*a, z));
+            }
         }
     }
 }
@@ -747,7 +803,7 @@ unsafe fn conv3_block4_fma(
 /// One pixel of [`conv3`] near the border (taps outside are zero).
 #[inline(always)]
 #[allow(clippy::too_many_arguments)] // a kernel: the image, the layer and the pixel, all needed
-fn conv3_edge<const F: bool>(
+fn conv3_edge<const F: bool, const C: usize>(
     inp: &[f32],
     w: usize,
     h: usize,
@@ -757,7 +813,7 @@ fn conv3_edge<const F: bool>(
     y: usize,
     out: &mut [f32],
 ) {
-    let mut acc = bias(l);
+    let mut acc = bias::<C>(l);
     for (t, at) in taps_inside(x, y, w, h, dil) {
         let px = &inp[at * C..][..C];
         let wt = &l.w[t * C * C..][..C * C];
@@ -773,7 +829,7 @@ fn conv3_edge<const F: bool>(
 }
 
 /// 2 × 2 average pooling (`w`, `h` even).
-fn avg_pool(inp: &[f32], w: usize, h: usize, out: &mut [f32]) {
+fn avg_pool<const C: usize>(inp: &[f32], w: usize, h: usize, out: &mut [f32]) {
     let w2 = w / 2;
     for y in 0..h / 2 {
         for x in 0..w2 {
@@ -793,7 +849,7 @@ fn avg_pool(inp: &[f32], w: usize, h: usize, out: &mut [f32]) {
 }
 
 /// `out` = nearest-neighbour up-sampling by 2 of `low` (`w × h`) + `skip` (`2w × 2h`).
-fn upsample_add(low: &[f32], w: usize, h: usize, skip: &[f32], out: &mut [f32]) {
+fn upsample_add<const C: usize>(low: &[f32], w: usize, h: usize, skip: &[f32], out: &mut [f32]) {
     let w2 = 2 * w;
     for y in 0..2 * h {
         for x in 0..w2 {
@@ -851,47 +907,65 @@ mod tests {
             }
             out
         }
-        fn dw(inp: &[f32], w: usize, h: usize, l: &Layer) -> Vec<f32> {
-            let mut out = vec![0.0; w * h * C];
+        let n = wt.channels;
+        fn dw(inp: &[f32], w: usize, h: usize, c: usize, l: &Layer) -> Vec<f32> {
+            let mut out = vec![0.0; w * h * c];
             for y in 0..h as isize {
                 for x in 0..w as isize {
-                    for c in 0..C {
-                        let mut s = l.b[c] as f64;
+                    for ch in 0..c {
+                        let mut s = l.b[ch] as f64;
                         for t in 0..9isize {
                             let (yy, xx) = (y + t / 3 - 1, x + t % 3 - 1);
                             if yy < 0 || xx < 0 || yy >= h as isize || xx >= w as isize {
                                 continue;
                             }
-                            s += inp[(yy as usize * w + xx as usize) * C + c] as f64
-                                * l.w[t as usize * C + c] as f64;
+                            s += inp[(yy as usize * w + xx as usize) * c + ch] as f64
+                                * l.w[t as usize * c + ch] as f64;
                         }
-                        out[(y as usize * w + x as usize) * C + c] = s.max(0.0) as f32;
+                        out[(y as usize * w + x as usize) * c + ch] = s.max(0.0) as f32;
                     }
                 }
             }
             out
         }
         let pool = |inp: &[f32], w: usize, h: usize| {
-            let mut o = vec![0.0; w * h * C / 4];
-            avg_pool(inp, w, h, &mut o);
+            let mut o = vec![0.0; w * h * n / 4];
+            for y in 0..h / 2 {
+                for x in 0..w / 2 {
+                    for ch in 0..n {
+                        let at = |yy: usize, xx: usize| inp[(yy * w + xx) * n + ch];
+                        o[(y * (w / 2) + x) * n + ch] = (at(2 * y, 2 * x)
+                            + at(2 * y, 2 * x + 1)
+                            + at(2 * y + 1, 2 * x)
+                            + at(2 * y + 1, 2 * x + 1))
+                            * 0.25;
+                    }
+                }
+            }
             o
         };
         let up = |low: &[f32], w: usize, h: usize, skip: &[f32]| {
-            let mut o = vec![0.0; skip.len()];
-            upsample_add(low, w, h, skip, &mut o);
+            let mut o = skip.to_vec();
+            for y in 0..2 * h {
+                for x in 0..2 * w {
+                    for ch in 0..n {
+                        o[(y * 2 * w + x) * n + ch] += low[((y / 2) * w + x / 2) * n + ch];
+                    }
+                }
+            }
             o
         };
-        let a = conv(x0, w, h, 12, C, 1, 1, &wt.p1, true);
-        let a = conv(&dw(&a, w, h, &wt.c2dw), w, h, C, C, 1, 1, &wt.c2pw, true);
+        let a = conv(x0, w, h, 12, n, 1, 1, &wt.p1, true);
+        let a = conv(&dw(&a, w, h, n, &wt.c2dw), w, h, n, n, 1, 1, &wt.c2pw, true);
         let (w2, h2, w4, h4) = (w / 2, h / 2, w / 4, h / 4);
-        let b = conv(&pool(&a, w, h), w2, h2, C, C, 3, 1, &wt.c3, true);
-        let b = conv(&b, w2, h2, C, C, 3, 2, &wt.c4, true);
-        let c = conv(&pool(&b, w2, h2), w4, h4, C, C, 3, 1, &wt.c5, true);
-        let c = conv(&c, w4, h4, C, C, 3, 2, &wt.c6, true);
-        let b = conv(&up(&c, w4, h4, &b), w2, h2, C, C, 3, 1, &wt.c7, true);
-        let a = dw(&up(&b, w2, h2, &a), w, h, &wt.c8dw);
-        let a = conv(&a, w, h, C, C, 1, 1, &wt.c8pw, true);
-        conv(&a, w, h, C, 4, 1, 1, &wt.out, false)
+        let b = conv(&pool(&a, w, h), w2, h2, n, n, 3, 1, &wt.c3, true);
+        let b = conv(&b, w2, h2, n, n, 3, 2, &wt.c4, true);
+        let c = conv(&pool(&b, w2, h2), w4, h4, n, n, 3, 1, &wt.c5, true);
+        let c = conv(&c, w4, h4, n, n, 3, 2, &wt.c6, true);
+        let b = conv(&up(&c, w4, h4, &b), w2, h2, n, n, 3, 1, &wt.c7, true);
+        let a = dw(&up(&b, w2, h2, &a), w, h, n, &wt.c8dw);
+        let a = conv(&a, w, h, n, n, 1, 1, &wt.c8pw, true);
+        conv(&a, w, h, n, 4, 1, 1, &wt.out, false)
     }
 
     fn lcg(seed: &mut u64) -> f32 {
@@ -906,7 +980,8 @@ mod tests {
         let nets = Ensemble::embedded().expect("the embedded weights parse");
         assert_eq!(nets.members().len(), MEMBERS.len());
         let w = &nets.members()[0];
-        assert_eq!(w.c3.w.len(), 9 * C * C);
+        assert_eq!(w.c3.w.len(), 9 * C16 * C16);
+        assert_eq!(w.channels, C16);
         // Two trainings, not one file twice.
         assert!(nets.members()[0].c3.w != nets.members()[1].c3.w);
         let bytes = MEMBERS[0].1;
@@ -917,7 +992,8 @@ mod tests {
         let mut other = bytes.to_vec();
         other[..4].copy_from_slice(if w.normalise { b"RWN1" } else { b"RWN2" });
         assert_eq!(Weights::from_bytes(&other).unwrap().normalise, !w.normalise);
-        assert!(Weights::from_bytes(&bytes[..bytes.len() - 4]).is_err());
+        let e = Weights::from_bytes(&bytes[..bytes.len() - 4]).unwrap_err();
+        assert!(e.contains("[16, 24, 32] channels"), "{e}");
         let mut long = bytes.to_vec();
         long.extend_from_slice(&[0; 4]);
         assert!(Weights::from_bytes(&long).is_err());
@@ -929,10 +1005,11 @@ mod tests {
         let e = Ensemble::from_files(&[("a.bin", bytes), ("b.bin", &other)]).unwrap_err();
         assert!(e.contains("different inputs"), "{e}");
         let e = Ensemble::from_files(&[("a.bin", bytes), ("b.bin", &long)]).unwrap_err();
-        assert!(
-            e.starts_with("b.bin: ") && e.contains("after the last layer"),
-            "{e}"
-        );
+        assert!(e.starts_with("b.bin: ") && e.contains("channels"), "{e}");
+        let mut odd = bytes.to_vec();
+        odd.extend_from_slice(&[0; 2]);
+        let e = Weights::from_bytes(&odd).unwrap_err();
+        assert!(e.contains("2 bytes after the last layer"), "{e}");
         assert_eq!(Ensemble::from(w.clone()).members().len(), 1);
     }
 
@@ -988,20 +1065,42 @@ mod tests {
             x0: (0..w * h * 12).map(|_| lcg(&mut seed)).collect(),
             ..Default::default()
         };
-        for wt in Ensemble::embedded().unwrap().members() {
+        let mut nets = Ensemble::embedded().unwrap().members().to_vec();
+        nets.extend([24, 32].map(|c| random_weights(c, &mut seed)));
+        for wt in &nets {
             let want = reference(wt, &net.x0, w, h);
             forward(&mut net, wt, w, h);
             let fast = net.o.clone();
-            forward_impl::<false>(&mut net, wt, w, h);
+            match wt.channels {
+                24 => forward_impl::<false, 24, 3>(&mut net, wt, w, h),
+                32 => forward_impl::<false, 32, 4>(&mut net, wt, w, h),
+                _ => forward_impl::<false, C16, 2>(&mut net, wt, w, h),
+            }
             for (got, name) in [(&fast, "dispatched"), (&net.o, "baseline")] {
                 let worst = got
                     .iter()
                     .zip(&want)
                     .map(|(a, b)| (a - b).abs())
                     .fold(0.0f32, f32::max);
-                assert!(worst < 1e-3, "{name}: worst logit difference {worst}");
+                assert!(
+                    worst < 1e-3,
+                    "{} channels, {name}: worst logit difference {worst}",
+                    wt.channels
+                );
             }
         }
+    }
+
+    /// A weight file of `c` hidden channels with random weights (scaled so the activations stay near 1).
+    fn random_weights(c: usize, seed: &mut u64) -> Weights {
+        let floats = 47 * c * c + 44 * c + 4;
+        let mut bytes = b"RWN1".to_vec();
+        for _ in 0..floats {
+            bytes.extend_from_slice(&(lcg(seed) * 0.4).to_le_bytes());
+        }
+        let w = Weights::from_bytes(&bytes).expect("a file of the right size parses");
+        assert_eq!(w.channels, c);
+        w
     }
 
     /// The cell means and the unshuffle: a 16 × 8 image of 2-px cells, each cell one colour.
