@@ -99,7 +99,10 @@ def main():
     if a.young < 1:
         ap.error(f"--young {a.young}: must be at least 1")
     ev, fixed_gt = load_evaluator(a.eval, a.young)
-    labels = sorted(Path(a.labels).glob("*.jpg"), key=lambda p: (not p.stem.isdigit(), int(p.stem) if p.stem.isdigit() else 0, p.stem))
+    def order(p):
+        return (not p.stem.isdigit(), int(p.stem) if p.stem.isdigit() else 0, p.stem)
+
+    labels = sorted(Path(a.labels).glob("*.jpg"), key=order)
     if not labels:
         sys.exit(f"crdld_twin_tracks: no label images (*.jpg) in {a.labels}")
     orig, fixed, changed = {}, {}, []
@@ -137,8 +140,10 @@ def main():
             print(f"{t}: {name:17s} all {100 * okk.mean():.1f} %  upright {100 * okk[up].mean():.1f} % "
                   f"({up.sum()})  rotated {100 * okk[~up].mean():.1f} % ({(~up).sum()})")
         ch = [k for k in changed if k in rows]
-        print(f"{t}: on the {len(ch)} changed images right against the evaluator's centre {sum(ok_against(rows[k], orig[k]) for k in ch)}, "
-              f"against the fixed one {sum(ok_against(rows[k], fixed[k]) for k in ch)}")
+        before = sum(ok_against(rows[k], orig[k]) for k in ch)
+        after = sum(ok_against(rows[k], fixed[k]) for k in ch)
+        print(f"{t}: on the {len(ch)} changed images right against the evaluator's centre {before}, "
+              f"against the fixed one {after}")
 
 
 if __name__ == "__main__":

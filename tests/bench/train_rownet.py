@@ -37,10 +37,11 @@ The defaults draw the same random numbers as before these options existed.
 
 Needs numpy, opencv-python-headless and torch (CPU). Deterministic for a given torch build, thread count (two)
 and `--seed` (0 by default; another seed shows how far a score moves between trainings of one recipe). The
-architecture must match rownet.rs: a small U-Net-like net at 64 x 64 / 32 x 32 / 16 x 16 (16 channels),
+architecture must match rownet.rs: a small U-Net-like net at 64 x 64 / 32 x 32 / 16 x 16 (16 channels, or
+`--channels 24` / `32`, which rownet.rs also runs: tried in session 21, not shipped, README),
 pixel-unshuffled input, pixel-shuffled output.
 """
-import argparse, os, struct, time
+import argparse, os, time
 
 import cv2
 import numpy as np

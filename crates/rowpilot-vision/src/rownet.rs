@@ -15,10 +15,10 @@
 //! session 19). The input is computed once; the net's time doubles. `rowpilot detect --rownet FILE...` runs
 //! other weight files instead (e.g. nets trained on one's own fields).
 //!
-//! Each net (12 740 weights) works on the grid of cell means, RGB / 255 − 0.5 (weights file `RWN1`; a `RWN2`
-//! file's net sees each colour divided by its mean over the grid, minus 1, which cancels a gain per colour:
-//! tried in session 17, `train_rownet.py --norm`, and not shipped, README), with the cell a 128th of the image
-//! side (4 px on a 512 × 512 image, as trained):
+//! Each net (12 740 weights at the shipped width) works on the grid of cell means, RGB / 255 − 0.5 (weights
+//! file `RWN1`; a `RWN2` file's net sees each colour divided by its mean over the grid, minus 1, which cancels
+//! a gain per colour: tried in session 17, `train_rownet.py --norm`, and not shipped, README), with the cell a
+//! 128th of the image side (4 px on a 512 × 512 image, as trained):
 //!
 //! ```text
 //! cells W×H×3 ─unshuffle 2→ W/2×H/2×12 ─1×1→16, ReLU ─dw 3×3, ReLU, 1×1, ReLU─┐ a
