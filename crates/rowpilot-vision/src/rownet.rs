@@ -482,11 +482,7 @@ fn forward(net: &mut RowNet, wt: &Weights, w: usize, h: usize) {
     {
         #[target_feature(enable = "avx2,fma")]
         fn with_fma(net: &mut RowNet, wt: &Weights, w: usize, h: usize) {
-            match wt.channels {
-                24 => forward_impl::<true, 24, 3>(net, wt, w, h),
-                32 => forward_impl::<true, 32, 4>(net, wt, w, h),
-                _ => forward_impl::<true, C16, 2>(net, wt, w, h),
-            }
+            forward_width::<true>(net, wt, w, h)
         }
         if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
         {
@@ -495,10 +491,16 @@ fn forward(net: &mut RowNet, wt: &Weights, w: usize, h: usize) {
             return unsafe { with_fma(net, wt, w, h) };
         }
     }
+    forward_width::<false>(net, wt, w, h)
+}
+
+/// [`forward_impl`] compiled for the net's width (`Weights::from_bytes` admits only [`CHANNELS`]).
+#[inline(always)]
+fn forward_width<const F: bool>(net: &mut RowNet, wt: &Weights, w: usize, h: usize) {
     match wt.channels {
-        24 => forward_impl::<false, 24, 3>(net, wt, w, h),
-        32 => forward_impl::<false, 32, 4>(net, wt, w, h),
-        _ => forward_impl::<false, C16, 2>(net, wt, w, h),
+        24 => forward_impl::<F, 24, 3>(net, wt, w, h),
+        32 => forward_impl::<F, 32, 4>(net, wt, w, h),
+        _ => forward_impl::<F, C16, 2>(net, wt, w, h),
     }
 }
 
@@ -1071,11 +1073,7 @@ mod tests {
             let want = reference(wt, &net.x0, w, h);
             forward(&mut net, wt, w, h);
             let fast = net.o.clone();
-            match wt.channels {
-                24 => forward_impl::<false, 24, 3>(&mut net, wt, w, h),
-                32 => forward_impl::<false, 32, 4>(&mut net, wt, w, h),
-                _ => forward_impl::<false, C16, 2>(&mut net, wt, w, h),
-            }
+            forward_width::<false>(&mut net, wt, w, h);
             for (got, name) in [(&fast, "dispatched"), (&net.o, "baseline")] {
                 let worst = got
                     .iter()
