@@ -94,11 +94,12 @@ def main():
     ap.add_argument("tables", nargs="*", help="per-image tables of crdld_eval.py (--per-image)")
     ap.add_argument("--eval", default="../shared/bench/crdld_eval.py")
     ap.add_argument("--labels", default="../shared/data/crdld-train/label")
-    ap.add_argument("--young", type=int, default=6, help="a track this many rows old or less is a twin")
+    ap.add_argument("--young", type=int, default=6, help="a track younger than this many rows that shares a run is a twin (6)")
     a = ap.parse_args()
     if a.young < 1:
         ap.error(f"--young {a.young}: must be at least 1")
     ev, fixed_gt = load_evaluator(a.eval, a.young)
+
     def order(p):
         return (not p.stem.isdigit(), int(p.stem) if p.stem.isdigit() else 0, p.stem)
 
