@@ -27,11 +27,12 @@ ROOT = os.path.join(os.path.dirname(__file__), "../..")
 
 def load(path):
     data = open(path, "rb").read()
-    assert data[:4] in (b"RWN1", b"RWN2"), "not a RWN1 or RWN2 file"
-    # 47·C² + 44·C + 4 floats for C hidden channels (rownet.rs reads 16, 24 or 32)
-    widths = [c for c in (16, 24, 32) if 4 * (47 * c * c + 44 * c + 4) == len(data) - 4]
+    assert data[:4] in (b"RWN1", b"RWN2", b"RWN3"), "not a RWN1, RWN2 or RWN3 file"
+    coords = data[:4] == b"RWN3"  # two position channels more at the input: 2·C weights more
+    # 47·C² + 44·C + 4 floats for C hidden channels (rownet.rs reads 16, 24 or 32), + 2·C for RWN3
+    widths = [c for c in (16, 24, 32) if 4 * (47 * c * c + (46 if coords else 44) * c + 4) == len(data) - 4]
     assert widths, f"{len(data) - 4} bytes after the tag: not a net of 16, 24 or 32 channels"
-    net = RowNet(widths[0])
+    net = RowNet(widths[0], coords)
     net.normalise = data[:4] == b"RWN2"
     off = 4
     with torch.no_grad():

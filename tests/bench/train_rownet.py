@@ -64,10 +64,18 @@ class DwPw(nn.Module):
         return self.pw(F.relu(self.dw(x)))
 
 
+def coord_planes(n):
+    """The two position channels of an `RWN3` net at its 64 x 64 input level: x and y of each position's
+    centre, -1 at the left / top edge to +1 at the right / bottom one (rownet.rs adds them as a bias plane)."""
+    t = (torch.arange(64, dtype=torch.float32) + 0.5) / 32 - 1
+    return torch.stack([t[None, :].expand(64, 64), t[:, None].expand(64, 64)])[None].expand(n, 2, 64, 64)
+
+
 class RowNet(nn.Module):
-    def __init__(self, c=C):
+    def __init__(self, c=C, coords=False):
         super().__init__()
-        self.p1 = nn.Conv2d(12, c, 1)
+        self.coords = coords
+        self.p1 = nn.Conv2d(12 + 2 * coords, c, 1)
         self.c2 = DwPw(c)
         self.c3 = nn.Conv2d(c, c, 3, padding=1)
         self.c4 = nn.Conv2d(c, c, 3, padding=2, dilation=2)
@@ -79,6 +87,8 @@ class RowNet(nn.Module):
 
     def forward(self, x):
         x = F.pixel_unshuffle(x, 2)
+        if self.coords:
+            x = torch.cat([x, coord_planes(len(x))], 1)
         a = F.relu(self.c2(F.relu(self.p1(x))))
         b = F.avg_pool2d(a, 2)
         b = F.relu(self.c4(F.relu(self.c3(b))))
@@ -168,6 +178,9 @@ def main():
     ap.add_argument("--norm", action="store_true",
                     help="the net sees each colour over its image mean, minus 1 (weights file RWN2; tried in "
                          "session 17, not shipped) instead of RGB / 255 - 0.5 (RWN1)")
+    ap.add_argument("--coords", action="store_true",
+                    help="two more input channels, each position's x and y in the image (weights file RWN3): "
+                         "where rows usually are, for rows whose plants are hard to see")
     ap.add_argument("--out", default=os.path.join(os.path.dirname(__file__),
                                                   "../../crates/rowpilot-vision/src/rownet.bin"))
     a = ap.parse_args()
@@ -175,6 +188,8 @@ def main():
         ap.error("--leave-out-quarter and --leave-out-block exclude each other")
     if not (0.0 <= a.shear[0] <= 1.0 and a.shear[1] >= 0.0):
         ap.error(f"--shear {a.shear[0]} {a.shear[1]}: the share P must lie in [0, 1] and K must not be negative")
+    if a.coords and a.norm:
+        ap.error("--coords and --norm exclude each other (no weights file format holds both)")
     if a.channels not in (16, 24, 32):
         ap.error(f"--channels {a.channels}: rownet.rs runs 16, 24 or 32")
     if not a.zoom >= 1.0:
@@ -198,7 +213,7 @@ def main():
         ys.append(cv2.resize((lab > 128).astype(np.float32), (128, 128), interpolation=cv2.INTER_AREA))
     X = torch.tensor(np.stack(xs).astype(np.float32) / 255.0 - 0.5).permute(0, 3, 1, 2).contiguous()
     Y = torch.tensor(np.stack(ys))[:, None]
-    net = RowNet(a.channels)
+    net = RowNet(a.channels, a.coords)
     print("parameters", sum(p.numel() for p in net.parameters()), "images", len(X))
     batch = 16
     steps = a.epochs * ((len(X) + batch - 1) // batch)
@@ -235,7 +250,7 @@ def main():
         if ep % 10 == 9 or ep == a.epochs - 1:
             print(f"epoch {ep + 1}: loss {total / len(X):.4f} ({time.time() - t0:.0f} s)", flush=True)
     with open(a.out, "wb") as f:
-        f.write(b"RWN2" if a.norm else b"RWN1")
+        f.write(b"RWN2" if a.norm else b"RWN3" if a.coords else b"RWN1")
         for t in tensors(net):
             f.write(np.ascontiguousarray(t, dtype="<f4").tobytes())
     print("wrote", a.out)

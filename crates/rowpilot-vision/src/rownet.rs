@@ -38,6 +38,11 @@
 //! instead (`train_rownet.py --channels C`; the width follows from the file's size, 47·C² + 44·C + 4 floats,
 //! and every kernel is compiled for the three widths).
 //!
+//! A `RWN3` file's net (`train_rownet.py --coords`, session 22) also sees where each position is: two more
+//! input channels at the 1 × 1 layer, x and y from −1 to +1 across the grid (2·C weights more). They are not
+//! fed as planes: their share of that layer, `wx·X + wy·Y` per channel, is added to its output before the ReLU.
+//! The colours are those of `RWN1`, so `RWN1` and `RWN3` nets average in one ensemble.
+//!
 //! Numbers: the hot loops are compiled a second time with AVX2 and FMA and chosen at run time; the fused
 //! multiply-adds round differently from the baseline build's separate multiply and add, so the two builds
 //! agree to about 1e-5 in the logits, not bit for bit (each is deterministic on its own).
@@ -82,6 +87,9 @@ pub struct Weights {
     channels: usize,
     /// The input is each colour over its image mean, minus 1 (`RWN2`), not RGB / 255 − 0.5 (`RWN1`).
     normalise: bool,
+    /// `RWN3`: the first layer's weights of the two position channels (`[x: C][y: C]`), or empty. The
+    /// position is not an input plane here: it is added to the first layer's output as `wx·X + wy·Y`.
+    pos: Vec<f32>,
 }
 
 /// Reads little-endian f32s from the weight file.
@@ -136,34 +144,40 @@ impl Reader<'_> {
 }
 
 impl Weights {
-    /// Parses a weight file: `RWN1` (the net sees the cell means, RGB / 255 − 0.5) or `RWN2` (each colour
-    /// divided by its mean over the image, minus 1), then the layers in the training script's order.
+    /// Parses a weight file: `RWN1` (the net sees the cell means, RGB / 255 − 0.5), `RWN2` (each colour
+    /// divided by its mean over the image, minus 1) or `RWN3` (as `RWN1`, and each position's x and y in the
+    /// image as two more input channels), then the layers in the training script's order.
     pub fn from_bytes(bytes: &[u8]) -> Result<Weights, String> {
-        let (normalise, rest) = if let Some(rest) = bytes.strip_prefix(b"RWN1") {
-            (false, rest)
+        let (normalise, coords, rest) = if let Some(rest) = bytes.strip_prefix(b"RWN1") {
+            (false, false, rest)
         } else if let Some(rest) = bytes.strip_prefix(b"RWN2") {
-            (true, rest)
+            (true, false, rest)
+        } else if let Some(rest) = bytes.strip_prefix(b"RWN3") {
+            (false, true, rest)
         } else {
-            return Err("rownet weights: not a RWN1 or RWN2 file".into());
+            return Err("rownet weights: not a RWN1, RWN2 or RWN3 file".into());
         };
-        // 47·C² + 44·C + 4 floats for C hidden channels (the layers below).
+        // 47·C² + 44·C + 4 floats for C hidden channels (the layers below), 2·C more with the positions.
         let floats = rest.len() / 4;
-        let Some(c) = CHANNELS
-            .into_iter()
-            .find(|&c| 47 * c * c + 44 * c + 4 == floats)
-        else {
+        let inputs = if coords { 14 } else { 12 };
+        let size = |c: usize| 47 * c * c + (inputs + 32) * c + 4;
+        let Some(c) = CHANNELS.into_iter().find(|&c| size(c) == floats) else {
             return Err(format!(
                 "rownet weights: {} bytes after the tag, not the layers of a net of {CHANNELS:?} channels \
                  ({} bytes for 16)",
                 rest.len(),
-                4 * (47 * C16 * C16 + 44 * C16 + 4)
+                4 * size(C16)
             ));
         };
         let mut r = Reader { bytes: rest };
+        let mut p1 = r.conv(inputs, c, 1)?;
+        // `[ci][co]`: the 12 colour channels first, then x, then y.
+        let pos = p1.w.split_off(12 * c);
         let w = Weights {
             normalise,
             channels: c,
-            p1: r.conv(12, c, 1)?,
+            pos,
+            p1,
             c2dw: r.depthwise(c)?,
             c2pw: r.conv(c, c, 1)?,
             c3: r.conv(c, c, 9)?,
@@ -184,6 +198,7 @@ impl Weights {
         if [&w.p1, &w.c3, &w.out]
             .iter()
             .any(|l| l.w.iter().chain(&l.b).any(|v| !v.is_finite()))
+            || w.pos.iter().any(|v| !v.is_finite())
         {
             return Err("rownet weights: not finite".into());
         }
@@ -200,7 +215,8 @@ pub struct Ensemble {
 }
 
 impl Ensemble {
-    /// At least one member, all with the same input (all `RWN1` or all `RWN2`).
+    /// At least one member, all with the same input (all `RWN2`, or none: `RWN1` and `RWN3` nets see the
+    /// same colours).
     pub fn new(members: Vec<Weights>) -> Result<Ensemble, String> {
         let Some(first) = members.first() else {
             return Err("rownet ensemble: no member".into());
@@ -525,7 +541,10 @@ fn forward_impl<const F: bool, const C: usize, const K: usize>(
     }
     net.o.resize(n * 4, 0.0);
     // Level 1 (W/2).
-    pointwise::<F, 12, C>(&net.x0, &wt.p1, &mut net.t, true);
+    pointwise::<F, 12, C>(&net.x0, &wt.p1, &mut net.t, wt.pos.is_empty());
+    if !wt.pos.is_empty() {
+        add_positions::<F, C>(&mut net.t, w, h, &wt.pos);
+    }
     depthwise::<F, C>(&net.t, w, h, &wt.c2dw, &mut net.a);
     pointwise::<F, C, C>(&net.a, &wt.c2pw, &mut net.t, true);
     std::mem::swap(&mut net.a, &mut net.t);
@@ -545,6 +564,28 @@ fn forward_impl<const F: bool, const C: usize, const K: usize>(
     depthwise::<F, C>(&net.t, w, h, &wt.c8dw, &mut net.a);
     pointwise::<F, C, C>(&net.a, &wt.c8pw, &mut net.t, true);
     pointwise::<F, C, 4>(&net.t, &wt.out, &mut net.o, false);
+}
+
+/// The position channels of an `RWN3` net, then the first layer's ReLU: each output gets `wx·X + wy·Y`, with
+/// X and Y the position's centre from −1 at the left (top) edge of the `w × h` grid to +1 at the right
+/// (bottom) one, as `train_rownet.py --coords` feeds them.
+#[inline(always)]
+fn add_positions<const F: bool, const C: usize>(t: &mut [f32], w: usize, h: usize, pos: &[f32]) {
+    let (wx, wy) = pos.split_at(C);
+    let (sx, sy) = (2.0 / w as f32, 2.0 / h as f32);
+    for (y, row) in t.chunks_exact_mut(w * C).enumerate().take(h) {
+        let py = (y as f32 + 0.5) * sy - 1.0;
+        let mut base = [0.0f32; C];
+        for c in 0..C {
+            base[c] = wy[c] * py;
+        }
+        for (x, px) in row.chunks_exact_mut(C).enumerate() {
+            let pxx = (x as f32 + 0.5) * sx - 1.0;
+            for c in 0..C {
+                px[c] = madd::<F>(wx[c], pxx, px[c] + base[c]).max(0.0);
+            }
+        }
+    }
 }
 
 #[inline(always)]
@@ -957,7 +998,23 @@ mod tests {
             }
             o
         };
-        let a = conv(x0, w, h, 12, n, 1, 1, &wt.p1, true);
+        let mut a = conv(x0, w, h, 12, n, 1, 1, &wt.p1, wt.pos.is_empty());
+        if !wt.pos.is_empty() {
+            // RWN3: the position channels, as train_rownet.py's coord_planes, then the ReLU.
+            for y in 0..h {
+                for x in 0..w {
+                    let (px, py) = (
+                        (2 * x + 1) as f64 / w as f64 - 1.0,
+                        (2 * y + 1) as f64 / h as f64 - 1.0,
+                    );
+                    for ch in 0..n {
+                        let v = &mut a[(y * w + x) * n + ch];
+                        let s = *v as f64 + wt.pos[ch] as f64 * px + wt.pos[n + ch] as f64 * py;
+                        *v = s.max(0.0) as f32;
+                    }
+                }
+            }
+        }
         let a = conv(&dw(&a, w, h, n, &wt.c2dw), w, h, n, n, 1, 1, &wt.c2pw, true);
         let (w2, h2, w4, h4) = (w / 2, h / 2, w / 4, h / 4);
         let b = conv(&pool(&a, w, h), w2, h2, n, n, 3, 1, &wt.c3, true);
@@ -1013,6 +1070,18 @@ mod tests {
         let e = Weights::from_bytes(&odd).unwrap_err();
         assert!(e.contains("2 bytes after the last layer"), "{e}");
         assert_eq!(Ensemble::from(w.clone()).members().len(), 1);
+        // RWN3 holds 2·C weights more (the position channels): an RWN1 file's layers under it are an error;
+        // an RWN3 net sees the colours as an RWN1 one does, so the two go in one ensemble.
+        let mut tagged = bytes.to_vec();
+        tagged[..4].copy_from_slice(b"RWN3");
+        let e = Weights::from_bytes(&tagged).unwrap_err();
+        assert!(
+            e.contains("channels") && e.contains("51088 bytes for 16"),
+            "{e}"
+        );
+        let mut seed = 3u64;
+        let with_pos = random_weights(16, true, &mut seed);
+        assert!(Ensemble::new(vec![w.clone(), with_pos]).is_ok());
     }
 
     /// An ensemble's logits are the mean of its members' (each by the naive reference) and a one-member
@@ -1068,9 +1137,36 @@ mod tests {
             ..Default::default()
         };
         let mut nets = Ensemble::embedded().unwrap().members().to_vec();
-        nets.extend([24, 32].map(|c| random_weights(c, &mut seed)));
+        nets.extend([24, 32].map(|c| random_weights(c, false, &mut seed)));
+        nets.extend([16, 24].map(|c| random_weights(c, true, &mut seed)));
         for wt in &nets {
             let want = reference(wt, &net.x0, w, h);
+            // The logits vary over the grid (the layers did something a wrong index would change).
+            let (lo, hi) = want
+                .iter()
+                .fold((f32::MAX, f32::MIN), |(l, h), &v| (l.min(v), h.max(v)));
+            assert!(
+                hi - lo > 0.5,
+                "{} channels: logits only in [{lo}, {hi}]",
+                wt.channels
+            );
+            if !wt.pos.is_empty() {
+                // The positions matter: without them the logits are not these.
+                let blind = Weights {
+                    pos: vec![0.0; wt.pos.len()],
+                    ..wt.clone()
+                };
+                let moved = reference(&blind, &net.x0, w, h)
+                    .iter()
+                    .zip(&want)
+                    .map(|(a, b)| (a - b).abs())
+                    .fold(0.0f32, f32::max);
+                assert!(
+                    moved > 0.1,
+                    "{} channels: positions move the logits by {moved}",
+                    wt.channels
+                );
+            }
             forward(&mut net, wt, w, h);
             let fast = net.o.clone();
             forward_width::<false>(&mut net, wt, w, h);
@@ -1082,22 +1178,46 @@ mod tests {
                     .fold(0.0f32, f32::max);
                 assert!(
                     worst < 1e-3,
-                    "{} channels, {name}: worst logit difference {worst}",
-                    wt.channels
+                    "{} channels, positions {}, {name}: worst logit difference {worst}",
+                    wt.channels,
+                    !wt.pos.is_empty()
                 );
             }
         }
     }
 
-    /// A weight file of `c` hidden channels with random weights (scaled so the activations stay near 1).
-    fn random_weights(c: usize, seed: &mut u64) -> Weights {
-        let floats = 47 * c * c + 44 * c + 4;
-        let mut bytes = b"RWN1".to_vec();
-        for _ in 0..floats {
-            bytes.extend_from_slice(&(lcg(seed) * 0.4).to_le_bytes());
+    /// A weight file of `c` hidden channels with random weights, with the two position channels (`RWN3`) or
+    /// without (`RWN1`). Each layer's weights are uniform with variance 2 / fan-in (He), so the activations
+    /// keep their size through the ten layers and a wrong index shows in the logits (uniform weights of one
+    /// scale die out in the depthwise layers: the logits would be the last bias, whatever the layers did).
+    fn random_weights(c: usize, coords: bool, seed: &mut u64) -> Weights {
+        let floats = 47 * c * c + if coords { 46 } else { 44 } * c + 4;
+        let mut bytes = if coords { b"RWN3" } else { b"RWN1" }.to_vec();
+        bytes.resize(4 + 4 * floats, 0);
+        let mut w = Weights::from_bytes(&bytes).expect("a file of the right size parses");
+        assert_eq!(
+            (w.channels, w.pos.len()),
+            (c, if coords { 2 * c } else { 0 })
+        );
+        let layers = [
+            (&mut w.p1, 12),
+            (&mut w.c2dw, 9),
+            (&mut w.c2pw, c),
+            (&mut w.c3, 9 * c),
+            (&mut w.c4, 9 * c),
+            (&mut w.c5, 9 * c),
+            (&mut w.c6, 9 * c),
+            (&mut w.c7, 9 * c),
+            (&mut w.c8dw, 9),
+            (&mut w.c8pw, c),
+            (&mut w.out, c),
+        ];
+        for (l, fan_in) in layers {
+            let a = 2.0 * (6.0 / fan_in as f32).sqrt();
+            l.w.iter_mut().for_each(|v| *v = lcg(seed) * a);
+            l.b.iter_mut().for_each(|v| *v = lcg(seed) * 0.2);
         }
-        let w = Weights::from_bytes(&bytes).expect("a file of the right size parses");
-        assert_eq!(w.channels, c);
+        w.pos.iter_mut().for_each(|v| *v = lcg(seed) * 2.0);
         w
     }
 
