@@ -27,12 +27,14 @@ ROOT = os.path.join(os.path.dirname(__file__), "../..")
 
 def load(path):
     data = open(path, "rb").read()
-    assert data[:4] in (b"RWN1", b"RWN2", b"RWN3"), "not a RWN1, RWN2 or RWN3 file"
+    assert data[:4] in (b"RWN1", b"RWN2", b"RWN3", b"RWN4"), "not a RWN1, RWN2, RWN3 or RWN4 file"
     coords = data[:4] == b"RWN3"  # two position channels more at the input: 2·C weights more
-    # 47·C² + 44·C + 4 floats for C hidden channels (rownet.rs reads 16, 24 or 32), + 2·C for RWN3
-    widths = [c for c in (16, 24, 32) if 4 * (47 * c * c + (46 if coords else 44) * c + 4) == len(data) - 4]
+    fine = data[:4] == b"RWN4"  # 48 input channels of 2 x 2 px sub-cells: 36·C weights more
+    # 47·C² + 44·C + 4 floats for C hidden channels (rownet.rs reads 16, 24 or 32), + 2·C or 36·C
+    k = 46 if coords else 80 if fine else 44
+    widths = [c for c in (16, 24, 32) if 4 * (47 * c * c + k * c + 4) == len(data) - 4]
     assert widths, f"{len(data) - 4} bytes after the tag: not a net of 16, 24 or 32 channels"
-    net = RowNet(widths[0], coords)
+    net = RowNet(widths[0], coords, fine)
     net.normalise = data[:4] == b"RWN2"
     off = 4
     with torch.no_grad():
@@ -60,7 +62,7 @@ def main():
         env["ROWNET_FILES"] = ",".join(os.path.abspath(f) for f in files)
         args = args[2:]
     nets = [load(f) for f in files]
-    assert len({n.normalise for n in nets}) == 1, "the members see different inputs"
+    assert len({(n.normalise, n.fine) for n in nets}) == 1, "the members see different inputs"
     net = nets[0]
     exe = os.path.join(ROOT, "target/release/examples/rownet_dump")
     worst = 0
@@ -78,7 +80,13 @@ def main():
             ours = cv2.imread(pgm, cv2.IMREAD_UNCHANGED).astype(np.int32)
             nw, nh = gw & ~7, gh & ~7
             rgb = bgr[: nh * cell, : nw * cell, ::-1].astype(np.float32)
-            cells = rgb.reshape(nh, cell, nw, cell, 3).mean(axis=(1, 3)) / 255.0 - 0.5
+            if net.fine:  # RWN4: 2 x 2 sub-cells per cell, each the mean of its first cell // 2 px square
+                s = cell // 2
+                sub = rgb.reshape(nh, cell, nw, cell, 3)[:, : 2 * s, :, : 2 * s]
+                cells = sub.reshape(nh, 2, s, nw, 2, s, 3).mean(axis=(2, 5)).reshape(2 * nh, 2 * nw, 3)
+                cells = cells / 255.0 - 0.5
+            else:
+                cells = rgb.reshape(nh, cell, nw, cell, 3).mean(axis=(1, 3)) / 255.0 - 0.5
             x = torch.tensor(cells).permute(2, 0, 1)[None].contiguous()
             if net.normalise:  # each colour over its image mean, minus 1 (train_rownet.py --norm)
                 x = (x + 0.5) / (x + 0.5).mean((2, 3), keepdim=True).clamp(min=1e-3) - 1

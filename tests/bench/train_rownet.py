@@ -72,10 +72,11 @@ def coord_planes(n):
 
 
 class RowNet(nn.Module):
-    def __init__(self, c=C, coords=False):
+    def __init__(self, c=C, coords=False, fine=False):
         super().__init__()
-        self.coords = coords
-        self.p1 = nn.Conv2d(12 + 2 * coords, c, 1)
+        self.coords, self.fine = coords, fine
+        # fine (RWN4): the input is 2 x 2 sub-cells per cell (256 x 256 for a 512 image), unshuffled by 4.
+        self.p1 = nn.Conv2d((48 if fine else 12) + 2 * coords, c, 1)
         self.c2 = DwPw(c)
         self.c3 = nn.Conv2d(c, c, 3, padding=1)
         self.c4 = nn.Conv2d(c, c, 3, padding=2, dilation=2)
@@ -86,7 +87,7 @@ class RowNet(nn.Module):
         self.out = nn.Conv2d(c, 4, 1)
 
     def forward(self, x):
-        x = F.pixel_unshuffle(x, 2)
+        x = F.pixel_unshuffle(x, 4 if self.fine else 2)
         if self.coords:
             x = torch.cat([x, coord_planes(len(x))], 1)
         a = F.relu(self.c2(F.relu(self.p1(x))))
@@ -181,6 +182,9 @@ def main():
     ap.add_argument("--coords", action="store_true",
                     help="two more input channels, each position's x and y in the image (weights file RWN3): "
                          "where rows usually are, for rows whose plants are hard to see")
+    ap.add_argument("--fine", action="store_true",
+                    help="the net sees the means of 2 x 2 px sub-cells (256 x 256 of a 512 image) instead of "
+                         "4 x 4 px cells, unshuffled by 4 into 48 channels (weights file RWN4)")
     ap.add_argument("--out", default=os.path.join(os.path.dirname(__file__),
                                                   "../../crates/rowpilot-vision/src/rownet.bin"))
     a = ap.parse_args()
@@ -188,8 +192,8 @@ def main():
         ap.error("--leave-out-quarter and --leave-out-block exclude each other")
     if not (0.0 <= a.shear[0] <= 1.0 and a.shear[1] >= 0.0):
         ap.error(f"--shear {a.shear[0]} {a.shear[1]}: the share P must lie in [0, 1] and K must not be negative")
-    if a.coords and a.norm:
-        ap.error("--coords and --norm exclude each other (no weights file format holds both)")
+    if a.coords + a.norm + a.fine > 1:
+        ap.error("--coords, --norm and --fine exclude each other (no weights file format holds two)")
     if a.channels not in (16, 24, 32):
         ap.error(f"--channels {a.channels}: rownet.rs runs 16, 24 or 32")
     if not a.zoom >= 1.0:
@@ -209,11 +213,12 @@ def main():
     for i in train:
         im = cv2.imread(os.path.join(a.data, "image", f"{i}.jpg"))[:, :, ::-1]
         lab = cv2.imread(os.path.join(a.data, "label", f"{i}.jpg"), 0)
-        xs.append(cv2.resize(im, (128, 128), interpolation=cv2.INTER_AREA))
+        side = 256 if a.fine else 128
+        xs.append(cv2.resize(im, (side, side), interpolation=cv2.INTER_AREA))
         ys.append(cv2.resize((lab > 128).astype(np.float32), (128, 128), interpolation=cv2.INTER_AREA))
     X = torch.tensor(np.stack(xs).astype(np.float32) / 255.0 - 0.5).permute(0, 3, 1, 2).contiguous()
     Y = torch.tensor(np.stack(ys))[:, None]
-    net = RowNet(a.channels, a.coords)
+    net = RowNet(a.channels, a.coords, a.fine)
     print("parameters", sum(p.numel() for p in net.parameters()), "images", len(X))
     batch = 16
     steps = a.epochs * ((len(X) + batch - 1) // batch)
@@ -250,7 +255,7 @@ def main():
         if ep % 10 == 9 or ep == a.epochs - 1:
             print(f"epoch {ep + 1}: loss {total / len(X):.4f} ({time.time() - t0:.0f} s)", flush=True)
     with open(a.out, "wb") as f:
-        f.write(b"RWN2" if a.norm else b"RWN3" if a.coords else b"RWN1")
+        f.write(b"RWN2" if a.norm else b"RWN3" if a.coords else b"RWN4" if a.fine else b"RWN1")
         for t in tensors(net):
             f.write(np.ascontiguousarray(t, dtype="<f4").tobytes())
     print("wrote", a.out)

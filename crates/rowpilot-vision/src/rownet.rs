@@ -87,6 +87,9 @@ pub struct Weights {
     channels: usize,
     /// The input is each colour over its image mean, minus 1 (`RWN2`), not RGB / 255 − 0.5 (`RWN1`).
     normalise: bool,
+    /// `RWN4`: the input is the means of 2 × 2 sub-cells (half the cell's side), unshuffled by 4 into 48
+    /// channels, instead of the cell means unshuffled by 2 into 12.
+    fine: bool,
     /// `RWN3`: the first layer's weights of the two position channels (`[x: C][y: C]`), or empty. The
     /// position is not an input plane here: it is added to the first layer's output as `wx·X + wy·Y`.
     pos: Vec<f32>,
@@ -145,21 +148,29 @@ impl Reader<'_> {
 
 impl Weights {
     /// Parses a weight file: `RWN1` (the net sees the cell means, RGB / 255 − 0.5), `RWN2` (each colour
-    /// divided by its mean over the image, minus 1) or `RWN3` (as `RWN1`, and each position's x and y in the
-    /// image as two more input channels), then the layers in the training script's order.
+    /// divided by its mean over the image, minus 1), `RWN3` (as `RWN1`, and each position's x and y in the
+    /// image as two more input channels) or `RWN4` (as `RWN1` on sub-cells of half the cell's side), then the
+    /// layers in the training script's order.
     pub fn from_bytes(bytes: &[u8]) -> Result<Weights, String> {
-        let (normalise, coords, rest) = if let Some(rest) = bytes.strip_prefix(b"RWN1") {
-            (false, false, rest)
-        } else if let Some(rest) = bytes.strip_prefix(b"RWN2") {
-            (true, false, rest)
-        } else if let Some(rest) = bytes.strip_prefix(b"RWN3") {
-            (false, true, rest)
-        } else {
-            return Err("rownet weights: not a RWN1, RWN2 or RWN3 file".into());
+        let tag = bytes.get(..4).unwrap_or_default();
+        let rest = bytes.get(4..).unwrap_or_default();
+        let (normalise, coords, fine) = match tag {
+            b"RWN1" => (false, false, false),
+            b"RWN2" => (true, false, false),
+            b"RWN3" => (false, true, false),
+            b"RWN4" => (false, false, true),
+            _ => return Err("rownet weights: not a RWN1, RWN2, RWN3 or RWN4 file".into()),
         };
-        // 47·C² + 44·C + 4 floats for C hidden channels (the layers below), 2·C more with the positions.
+        // 47·C² + 44·C + 4 floats for C hidden channels (the layers below), 2·C more with the positions,
+        // 36·C more with the sub-cells.
         let floats = rest.len() / 4;
-        let inputs = if coords { 14 } else { 12 };
+        let inputs = if coords {
+            14
+        } else if fine {
+            48
+        } else {
+            12
+        };
         let size = |c: usize| 47 * c * c + (inputs + 32) * c + 4;
         let Some(c) = CHANNELS.into_iter().find(|&c| size(c) == floats) else {
             return Err(format!(
@@ -171,10 +182,15 @@ impl Weights {
         };
         let mut r = Reader { bytes: rest };
         let mut p1 = r.conv(inputs, c, 1)?;
-        // `[ci][co]`: the 12 colour channels first, then x, then y.
-        let pos = p1.w.split_off(12 * c);
+        // `[ci][co]`: the colour channels first, then (RWN3) x, then y.
+        let pos = if coords {
+            p1.w.split_off(12 * c)
+        } else {
+            Vec::new()
+        };
         let w = Weights {
             normalise,
+            fine,
             channels: c,
             pos,
             p1,
@@ -215,14 +231,20 @@ pub struct Ensemble {
 }
 
 impl Ensemble {
-    /// At least one member, all with the same input (all `RWN2`, or none: `RWN1` and `RWN3` nets see the
-    /// same colours).
+    /// At least one member, all with the same input (all `RWN2`, all `RWN4`, or none of either: `RWN1` and
+    /// `RWN3` nets see the same colours).
     pub fn new(members: Vec<Weights>) -> Result<Ensemble, String> {
         let Some(first) = members.first() else {
             return Err("rownet ensemble: no member".into());
         };
-        if members.iter().any(|m| m.normalise != first.normalise) {
-            return Err("rownet ensemble: the members see different inputs (RWN1 and RWN2)".into());
+        if members
+            .iter()
+            .any(|m| (m.normalise, m.fine) != (first.normalise, first.fine))
+        {
+            return Err(
+                "rownet ensemble: the members see different inputs (RWN2, RWN4 and the others)"
+                    .into(),
+            );
         }
         Ok(Ensemble { members })
     }
@@ -296,7 +318,7 @@ impl RowNet {
         let [first, rest @ ..] = nets.members() else {
             return false;
         };
-        if nw == 0 || nh == 0 || !self.input(img, cell, nw, nh, first.normalise) {
+        if nw == 0 || nh == 0 || !self.input(img, cell, nw, nh, first.normalise, first.fine) {
             return false;
         }
         let (hw, hh) = (nw / 2, nh / 2);
@@ -333,9 +355,12 @@ impl RowNet {
 
     /// Cell means of R, G, B (the `nw × nh` top-left cells), scaled to [−0.5, 0.5] (or, `normalise`, each
     /// colour divided by its mean over those cells, minus 1) and pixel-unshuffled by 2 into `x0`
-    /// (`nw/2 × nh/2 × 12`, channel = colour · 4 + row offset · 2 + column offset). A cell's rows are added
-    /// per byte column first (u16: up to 257 rows of 255), then per cell (`cell_sums`). `false` if all cells
-    /// have the same sums (one colour).
+    /// (`nw/2 × nh/2 × 12`, channel = colour · 4 + row offset · 2 + column offset). With `fine` (RWN4) the
+    /// means are of sub-cells of half the cell's side, two by two in each cell (an odd cell's last row and
+    /// column are left out), unshuffled by 4 (`nw/2 × nh/2 × 48`, channel = colour · 16 + row offset · 4 +
+    /// column offset). A cell's rows are added per byte column first (u16: up to 257 rows of 255), then per
+    /// cell (`cell_sums`). `false` if all cells have the same sums (one colour), or a cell is too small to
+    /// split.
     fn input(
         &mut self,
         img: RgbView<'_>,
@@ -343,56 +368,80 @@ impl RowNet {
         nw: usize,
         nh: usize,
         normalise: bool,
+        fine: bool,
     ) -> bool {
-        let hw = nw / 2;
+        let sub = if fine { 2 } else { 1 };
+        // Sub-cell side, unshuffle factor, channels of x0.
+        let (side, u) = (cell / sub, 2 * sub);
+        let k = 3 * u * u;
+        if side == 0 {
+            return false;
+        }
+        let (hw, sw, sh) = (nw / 2, nw * sub, nh * sub);
         let n = 3 * nw * cell;
         // All of x0 is written below; line and sums are cleared per cell row.
-        self.x0.resize(hw * (nh / 2) * 12, 0.0);
+        self.x0.resize(hw * (nh / 2) * k, 0.0);
         self.line.resize(n, 0);
-        self.sums.resize(3 * nw, 0);
-        let scale = 1.0 / (255.0 * (cell * cell) as f32);
-        let rows_per_pass = 257.min(cell);
+        self.sums.resize(3 * sw, 0);
+        let scale = 1.0 / (255.0 * (side * side) as f32);
+        let rows_per_pass = 257.min(side);
         let mut first = None;
         let mut varied = false;
         // RWN1: x / 255 − 0.5 at once; RWN2: x / 255 here, divided by the means below.
         let base = if normalise { 0.0 } else { 0.5 };
-        for gy in 0..nh {
+        for sy in 0..sh {
+            let top = (sy / sub) * cell + (sy % sub) * side;
             self.sums.fill(0);
             let mut dy = 0;
-            while dy < cell {
-                let pass = rows_per_pass.min(cell - dy);
+            while dy < side {
+                let pass = rows_per_pass.min(side - dy);
                 self.line.fill(0);
                 for r in dy..dy + pass {
-                    add_row(&mut self.line, &img.row(gy * cell + r)[..n]);
+                    add_row(&mut self.line, &img.row(top + r)[..n]);
                 }
-                cell_sums(&mut self.sums, &self.line, cell);
+                if side * sub == cell {
+                    // The sub-cells tile each row of cells.
+                    cell_sums(&mut self.sums, &self.line, side);
+                } else {
+                    for (sx, s) in self.sums.chunks_exact_mut(3).enumerate() {
+                        let left = (sx / sub) * cell + (sx % sub) * side;
+                        for p in self.line[3 * left..3 * (left + side)].chunks_exact(3) {
+                            s[0] += p[0] as u32;
+                            s[1] += p[1] as u32;
+                            s[2] += p[2] as u32;
+                        }
+                    }
+                }
                 dy += pass;
             }
             let f = *first.get_or_insert([self.sums[0], self.sums[1], self.sums[2]]);
             varied |= self.sums.chunks_exact(3).any(|s| s != f);
-            let (y, i) = (gy / 2, gy % 2);
-            for gx in 0..nw {
-                let (x, j) = (gx / 2, gx % 2);
-                let dst = &mut self.x0[(y * hw + x) * 12..][..12];
-                let src = &self.sums[gx * 3..][..3];
+            let (y, i) = (sy / u, sy % u);
+            for sx in 0..sw {
+                let (x, j) = (sx / u, sx % u);
+                let dst = &mut self.x0[(y * hw + x) * k..][..k];
+                let src = &self.sums[sx * 3..][..3];
                 for ch in 0..3 {
-                    dst[ch * 4 + i * 2 + j] = src[ch] as f32 * scale - base;
+                    dst[ch * u * u + i * u + j] = src[ch] as f32 * scale - base;
                 }
             }
         }
         // RWN2: x / mean(x) − 1 per colour (the mean never below 1/1000 of full scale, as trained).
         if normalise {
             let mut sum = [0f64; 3];
-            for px in self.x0.chunks_exact(12) {
+            for px in self.x0.chunks_exact(k) {
                 for (ch, s) in sum.iter_mut().enumerate() {
-                    *s += px[ch * 4..][..4].iter().map(|&v| v as f64).sum::<f64>();
+                    *s += px[ch * u * u..][..u * u]
+                        .iter()
+                        .map(|&v| v as f64)
+                        .sum::<f64>();
                 }
             }
-            let n = (nw * nh) as f64;
+            let n = (sw * sh) as f64;
             let gain = sum.map(|t| (1.0 / (t / n).max(1e-3)) as f32);
-            for px in self.x0.chunks_exact_mut(12) {
+            for px in self.x0.chunks_exact_mut(k) {
                 for (ch, g) in gain.iter().enumerate() {
-                    for v in &mut px[ch * 4..][..4] {
+                    for v in &mut px[ch * u * u..][..u * u] {
                         *v = *v * g - 1.0;
                     }
                 }
@@ -541,7 +590,11 @@ fn forward_impl<const F: bool, const C: usize, const K: usize>(
     }
     net.o.resize(n * 4, 0.0);
     // Level 1 (W/2).
-    pointwise::<F, 12, C>(&net.x0, &wt.p1, &mut net.t, wt.pos.is_empty());
+    if wt.fine {
+        pointwise::<F, 48, C>(&net.x0, &wt.p1, &mut net.t, true);
+    } else {
+        pointwise::<F, 12, C>(&net.x0, &wt.p1, &mut net.t, wt.pos.is_empty());
+    }
     if !wt.pos.is_empty() {
         add_positions::<F, C>(&mut net.t, w, h, &wt.pos);
     }
@@ -998,7 +1051,8 @@ mod tests {
             }
             o
         };
-        let mut a = conv(x0, w, h, 12, n, 1, 1, &wt.p1, wt.pos.is_empty());
+        let inputs = if wt.fine { 48 } else { 12 };
+        let mut a = conv(x0, w, h, inputs, n, 1, 1, &wt.p1, wt.pos.is_empty());
         if !wt.pos.is_empty() {
             // RWN3: the position channels, as train_rownet.py's coord_planes, then the ReLU.
             for y in 0..h {
@@ -1080,7 +1134,7 @@ mod tests {
             "{e}"
         );
         let mut seed = 3u64;
-        let with_pos = random_weights(16, true, &mut seed);
+        let with_pos = random_weights(16, b"RWN3", &mut seed);
         assert!(Ensemble::new(vec![w.clone(), with_pos]).is_ok());
     }
 
@@ -1137,9 +1191,15 @@ mod tests {
             ..Default::default()
         };
         let mut nets = Ensemble::embedded().unwrap().members().to_vec();
-        nets.extend([24, 32].map(|c| random_weights(c, false, &mut seed)));
-        nets.extend([16, 24].map(|c| random_weights(c, true, &mut seed)));
+        nets.extend([24, 32].map(|c| random_weights(c, b"RWN1", &mut seed)));
+        nets.extend([16, 24].map(|c| random_weights(c, b"RWN3", &mut seed)));
+        nets.extend([16, 32].map(|c| random_weights(c, b"RWN4", &mut seed)));
+        let (x12, x48): (Vec<f32>, Vec<f32>) = (
+            net.x0.clone(),
+            (0..w * h * 48).map(|_| lcg(&mut seed)).collect(),
+        );
         for wt in &nets {
+            net.x0 = if wt.fine { x48.clone() } else { x12.clone() };
             let want = reference(wt, &net.x0, w, h);
             // The logits vary over the grid (the layers did something a wrong index would change).
             let (lo, hi) = want
@@ -1178,29 +1238,37 @@ mod tests {
                     .fold(0.0f32, f32::max);
                 assert!(
                     worst < 1e-3,
-                    "{} channels, positions {}, {name}: worst logit difference {worst}",
+                    "{} channels, positions {}, sub-cells {}, {name}: worst logit difference {worst}",
                     wt.channels,
-                    !wt.pos.is_empty()
+                    !wt.pos.is_empty(),
+                    wt.fine
                 );
             }
         }
     }
 
-    /// A weight file of `c` hidden channels with random weights, with the two position channels (`RWN3`) or
-    /// without (`RWN1`). Each layer's weights are uniform with variance 2 / fan-in (He), so the activations
+    /// A weight file of `c` hidden channels with random weights, `tag` `RWN1`, `RWN3` (the two position
+    /// channels) or `RWN4` (48 input channels of sub-cells). Each layer's weights are uniform with variance 2 / fan-in (He), so the activations
     /// keep their size through the ten layers and a wrong index shows in the logits (uniform weights of one
     /// scale die out in the depthwise layers: the logits would be the last bias, whatever the layers did).
-    fn random_weights(c: usize, coords: bool, seed: &mut u64) -> Weights {
-        let floats = 47 * c * c + if coords { 46 } else { 44 } * c + 4;
-        let mut bytes = if coords { b"RWN3" } else { b"RWN1" }.to_vec();
+    fn random_weights(c: usize, tag: &[u8; 4], seed: &mut u64) -> Weights {
+        let inputs = match tag {
+            b"RWN3" => 14,
+            b"RWN4" => 48,
+            _ => 12,
+        };
+        let floats = 47 * c * c + (inputs + 32) * c + 4;
+        let mut bytes = tag.to_vec();
         bytes.resize(4 + 4 * floats, 0);
         let mut w = Weights::from_bytes(&bytes).expect("a file of the right size parses");
         assert_eq!(
-            (w.channels, w.pos.len()),
-            (c, if coords { 2 * c } else { 0 })
+            (w.channels, w.pos.len(), w.fine),
+            (c, if inputs == 14 { 2 * c } else { 0 }, inputs == 48)
         );
+        // The first layer's colour inputs (RWN3's positions are apart, in `pos`).
+        let colours = if w.fine { 48 } else { 12 };
         let layers = [
-            (&mut w.p1, 12),
+            (&mut w.p1, colours),
             (&mut w.c2dw, 9),
             (&mut w.c2pw, c),
             (&mut w.c3, 9 * c),
@@ -1237,7 +1305,7 @@ mod tests {
         }
         let img = RgbView::new(&px, w, h, w * 3).unwrap();
         let mut net = RowNet::default();
-        assert!(net.input(img, cell, 8, 8, false));
+        assert!(net.input(img, cell, 8, 8, false, false));
         // Half-resolution cell (x = 1, y = 2) holds cells gx 2..4, gy 4..6.
         let at = &net.x0[(2 * 4 + 1) * 12..][..12];
         for i in 0..2 {
@@ -1251,7 +1319,7 @@ mod tests {
         }
         // Normalised (RWN2): each colour over its mean over the 8 × 8 cells, minus 1. R's cell means are
         // gx · 30 (mean 105), G's gy · 30 (mean 105), B's 150 everywhere (so 0).
-        assert!(net.input(img, cell, 8, 8, true));
+        assert!(net.input(img, cell, 8, 8, true, false));
         let at = &net.x0[(2 * 4 + 1) * 12..][..12];
         for i in 0..2 {
             for j in 0..2 {
@@ -1265,13 +1333,51 @@ mod tests {
         // A colour absent from the image divides by the floor of 1/1000, not by 0.
         let black_red: Vec<u8> = px.chunks_exact(3).flat_map(|p| [0, p[1], p[2]]).collect();
         let img = RgbView::new(&black_red, w, h, w * 3).unwrap();
-        assert!(net.input(img, cell, 8, 8, true));
+        assert!(net.input(img, cell, 8, 8, true, false));
         assert!(net.x0.iter().all(|v| v.is_finite()));
         assert!(
             net.x0
                 .chunks_exact(12)
                 .all(|px| px[..4].iter().all(|&v| v == -1.0))
         );
+    }
+
+    /// RWN4's input: sub-cells of half the cell's side, unshuffled by 4. Each pixel's red is its column · 10
+    /// and its green its row · 10, so a 1-px sub-cell's mean names the pixel it was taken from: with 2-px
+    /// cells the sub-cells tile the image; with 3-px cells each cell's sub-cells are its first two pixels of
+    /// each row and column (the third left out).
+    #[test]
+    fn sub_cells_are_means_in_unshuffled_order() {
+        for cell in [2, 3] {
+            let (w, h) = (8 * cell, 8 * cell);
+            let px: Vec<u8> = (0..w * h)
+                .flat_map(|i| [(i % w * 10) as u8, (i / w * 10) as u8, 50])
+                .collect();
+            let img = RgbView::new(&px, w, h, w * 3).unwrap();
+            let mut net = RowNet::default();
+            assert!(net.input(img, cell, 8, 8, false, true));
+            assert_eq!(net.x0.len(), 4 * 4 * 48);
+            // Unshuffled position (x = 1, y = 2) holds sub-cells 4..8 across, 8..12 down.
+            let at = &net.x0[(2 * 4 + 1) * 48..][..48];
+            for i in 0..4 {
+                for j in 0..4 {
+                    let (sx, sy) = (4 + j, 8 + i);
+                    // The pixel of sub-cell s: cell s / 2, then its offset s % 2 inside the cell.
+                    let (x, y) = ((sx / 2) * cell + sx % 2, (sy / 2) * cell + sy % 2);
+                    let k = i * 4 + j;
+                    assert!(
+                        (at[k] - ((x * 10) as f32 / 255.0 - 0.5)).abs() < 1e-6,
+                        "cell {cell}"
+                    );
+                    assert!((at[16 + k] - ((y * 10) as f32 / 255.0 - 0.5)).abs() < 1e-6);
+                    assert!((at[32 + k] - (50.0 / 255.0 - 0.5)).abs() < 1e-6);
+                }
+            }
+        }
+        // 1-px cells have no sub-cells: no input.
+        let px = vec![9u8; 8 * 8 * 3];
+        let img = RgbView::new(&px, 8, 8, 24).unwrap();
+        assert!(!RowNet::default().input(img, 1, 8, 8, false, true));
     }
 
     /// The table lookup equals the binary search over the boundaries (and round(255 · sigmoid)) everywhere,
