@@ -14,7 +14,7 @@ being scored has not seen (README, "cross-validated"; `crdld_cv.py`):
 
     python3 tests/bench/train_rownet.py ../shared/data/crdld-train [--epochs 150] [--seed 0] [--out PATH]
         [--half all|even|odd | --leave-out-quarter Q | --leave-out-block B] [--rotate P] [--gain LO HI] [--norm]
-        [--zoom Z] [--shear P K]
+        [--zoom Z] [--shear P K] [--channels C] [--coords | --fine]
 
 `--half even` / `--half odd` train on one half (two-fold cross-validation; the first shipped net, session 13,
 was `--half even`); `--leave-out-quarter Q` trains on the three quarters i % 4 != Q (four-fold, 562 images per
@@ -33,6 +33,8 @@ lost on three of the four blocks, and so did `--epochs 60` (all four) and `--epo
 half the crops sideways (`--shear 0.5 0.12`, session 20, so the centre row leans as with a camera off the row)
 gained rotated crops and lost upright ones, like `--rotate`; but a second seed of the shipped recipe moves the
 score as far (2 points overall, up to 7 on a block), so none of these is a clear loss or gain either.
+Session 22: `--coords` (each position's x and y as two more input channels, weights file RWN3) and `--fine`
+(2 x 2 px sub-cells, 48 input channels, RWN4) lost upright crops on the blocked folds (README).
 The defaults draw the same random numbers as before these options existed.
 
 Needs numpy, opencv-python-headless and torch (CPU). Deterministic for a given torch build, thread count (two)

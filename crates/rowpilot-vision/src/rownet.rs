@@ -38,10 +38,13 @@
 //! instead (`train_rownet.py --channels C`; the width follows from the file's size, 47·C² + 44·C + 4 floats,
 //! and every kernel is compiled for the three widths).
 //!
-//! A `RWN3` file's net (`train_rownet.py --coords`, session 22) also sees where each position is: two more
-//! input channels at the 1 × 1 layer, x and y from −1 to +1 across the grid (2·C weights more). They are not
-//! fed as planes: their share of that layer, `wx·X + wy·Y` per channel, is added to its output before the ReLU.
-//! The colours are those of `RWN1`, so `RWN1` and `RWN3` nets average in one ensemble.
+//! Two more inputs were tried in session 22 and not shipped (README): a `RWN3` file's net
+//! (`train_rownet.py --coords`) also sees where each position is, two more input channels at the 1 × 1 layer,
+//! x and y from −1 to +1 across the grid (2·C weights more; not fed as planes: their share of that layer,
+//! `wx·X + wy·Y` per channel, is added to its output before the ReLU; the colours are those of `RWN1`, so
+//! `RWN1` and `RWN3` nets average in one ensemble). A `RWN4` file's net (`--fine`) sees the means of 2 × 2
+//! sub-cells of each cell, unshuffled by 4 into 48 channels (36·C weights more; 0.96 against 0.67 ms per
+//! 512 × 512 image).
 //!
 //! Numbers: the hot loops are compiled a second time with AVX2 and FMA and chosen at run time; the fused
 //! multiply-adds round differently from the baseline build's separate multiply and add, so the two builds
