@@ -1139,6 +1139,18 @@ mod tests {
         let mut seed = 3u64;
         let with_pos = random_weights(16, b"RWN3", &mut seed);
         assert!(Ensemble::new(vec![w.clone(), with_pos]).is_ok());
+        // A NaN among the position weights (the first output channel's x: float 12 of the first layer, stored
+        // [co][ci] with 14 inputs) is an error like one elsewhere.
+        let mut rwn3 = b"RWN3".to_vec();
+        rwn3.resize(4 + 4 * (47 * 256 + 46 * 16 + 4), 0);
+        assert!(Weights::from_bytes(&rwn3).is_ok());
+        rwn3[4 + 4 * 12..][..4].copy_from_slice(&f32::NAN.to_le_bytes());
+        let e = Weights::from_bytes(&rwn3).unwrap_err();
+        assert!(e.contains("not finite"), "{e}");
+        // RWN4 nets see sub-cells: not in one ensemble with nets that see cells.
+        let fine = random_weights(16, b"RWN4", &mut seed);
+        let e = Ensemble::new(vec![w.clone(), fine]).unwrap_err();
+        assert!(e.contains("different inputs"), "{e}");
     }
 
     /// An ensemble's logits are the mean of its members' (each by the naive reference) and a one-member
