@@ -90,6 +90,8 @@ def around_label(path, data, nets=None):
                     sys.exit(f"{f}: not a rownet weight file ({e})")
             if len({n.normalise for n in loaded[block]}) != 1:
                 sys.exit(f"--nets {' '.join(nets)}: the nets see different inputs (RWN1 and RWN2)")
+            if any(n.fine for n in loaded[block]):
+                sys.exit(f"--nets {' '.join(nets)}: an RWN4 net (sub-cells); this script feeds 4 px cells only")
         x = torch.tensor(cells / 255.0 - 0.5).permute(2, 0, 1)[None].contiguous()
         if loaded[block][0].normalise:  # RWN2: each colour over its image mean, minus 1, as rownet_vs_torch.py
             x = (x + 0.5) / (x + 0.5).mean((2, 3), keepdim=True).clamp(min=1e-3) - 1
