@@ -42,8 +42,9 @@ def main():
         sys.exit(__doc__)
     src, dst = sys.argv[1], sys.argv[2]
     net = load(src)
-    if net.normalise:
-        sys.exit(f"{src}: an RWN2 net; only RWN1 nets are mirrored (their input is the cell colours alone)")
+    if net.normalise or net.coords or net.fine:
+        sys.exit(f"{src}: an RWN2, RWN3 or RWN4 net; only RWN1 nets are mirrored (their input is the cell colours "
+                 "alone, in 4 px cells)")
     m = mirror(net)
     torch.manual_seed(0)
     x = torch.rand(1, 3, 128, 128) - 0.5
