@@ -66,11 +66,13 @@ class DwPw(nn.Module):
         return self.pw(F.relu(self.dw(x)))
 
 
-def coord_planes(n):
-    """The two position channels of an `RWN3` net at its 64 x 64 input level: x and y of each position's
-    centre, -1 at the left / top edge to +1 at the right / bottom one (rownet.rs adds them as a bias plane)."""
-    t = (torch.arange(64, dtype=torch.float32) + 0.5) / 32 - 1
-    return torch.stack([t[None, :].expand(64, 64), t[:, None].expand(64, 64)])[None].expand(n, 2, 64, 64)
+def coord_planes(n, h, w):
+    """The two position channels of an `RWN3` net at its input level (64 x 64 for a 512 image): x and y of
+    each position's centre, -1 at the left / top edge to +1 at the right / bottom one (rownet.rs adds their
+    share of the first layer to its output)."""
+    tx = (torch.arange(w, dtype=torch.float32) + 0.5) * 2 / w - 1
+    ty = (torch.arange(h, dtype=torch.float32) + 0.5) * 2 / h - 1
+    return torch.stack([tx[None, :].expand(h, w), ty[:, None].expand(h, w)])[None].expand(n, 2, h, w)
 
 
 class RowNet(nn.Module):
@@ -91,7 +93,7 @@ class RowNet(nn.Module):
     def forward(self, x):
         x = F.pixel_unshuffle(x, 4 if self.fine else 2)
         if self.coords:
-            x = torch.cat([x, coord_planes(len(x))], 1)
+            x = torch.cat([x, coord_planes(len(x), x.shape[2], x.shape[3])], 1)
         a = F.relu(self.c2(F.relu(self.p1(x))))
         b = F.avg_pool2d(a, 2)
         b = F.relu(self.c4(F.relu(self.c3(b))))
@@ -111,6 +113,12 @@ def tensors(net):
         yield layer.bias.detach().numpy()
 
 
+def warp(t, m, **kw):
+    """`t` resampled through the affine maps `m` (output to input, normalised coordinates) on its own grid, so
+    the images and their targets may differ in size (`--fine`: 256 x 256 against 128 x 128; bilinear)."""
+    return F.grid_sample(t, F.affine_grid(m, list(t.shape), align_corners=False), align_corners=False, **kw)
+
+
 def rotate(x, y, share):
     """Rotates `share` of the batch by a uniform angle in [-45, 45] deg about the centre, zoomed in by
     |cos| + |sin| so the rotated crop has no empty corner; image and target alike (bilinear)."""
@@ -119,8 +127,7 @@ def rotate(x, y, share):
     c, s = torch.cos(th), torch.sin(th)
     z = 1 / (c.abs() + s.abs())
     m = torch.stack([torch.stack([c * z, -s * z, torch.zeros(n)], 1), torch.stack([s * z, c * z, torch.zeros(n)], 1)], 1)
-    g = F.affine_grid(m, list(x.shape), align_corners=False)
-    return (F.grid_sample(x, g, align_corners=False), F.grid_sample(y, g, align_corners=False))
+    return warp(x, m), warp(y, m)
 
 
 def shear(x, y, share, kmax):
@@ -134,9 +141,7 @@ def shear(x, y, share, kmax):
     one, zero = torch.ones(n), torch.zeros(n)
     # affine_grid maps output to input coordinates (normalised to [-1, 1]): x_in = x_out - k (y_out + 1).
     m = torch.stack([torch.stack([one, -k, -k], 1), torch.stack([zero, one, zero], 1)], 1)
-    g = F.affine_grid(m, list(x.shape), align_corners=False)
-    return (F.grid_sample(x, g, align_corners=False, padding_mode="reflection"),
-            F.grid_sample(y, g, align_corners=False, padding_mode="reflection"))
+    return warp(x, m, padding_mode="reflection"), warp(y, m, padding_mode="reflection")
 
 
 def zoom(x, y, zmax):
@@ -147,8 +152,7 @@ def zoom(x, y, zmax):
     tx, ty = (torch.rand(n) * 2 - 1) * (1 - s), (torch.rand(n) * 2 - 1) * (1 - s)
     zero = torch.zeros(n)
     m = torch.stack([torch.stack([s, zero, tx], 1), torch.stack([zero, s, ty], 1)], 1)
-    g = F.affine_grid(m, list(x.shape), align_corners=False)
-    return (F.grid_sample(x + 0.5, g, align_corners=False) - 0.5, F.grid_sample(y, g, align_corners=False))
+    return warp(x + 0.5, m) - 0.5, warp(y, m)
 
 
 def main():
