@@ -3,7 +3,8 @@
 
 The even-indexed images are the tuning half, the odd-indexed ones the validation half (the issue asks to keep a
 validation part; tune only on the even half from now on). Also splits the images by |gt angle| (upright crops
-vs the ±45° rotated augmentations), which is where the detector is weakest.
+vs the ±45° rotated augmentations), which is where the detector is weakest, and last how the upright misses
+miss (the angle, the bottom crossing or both; README, session 22).
 
     python3 tests/bench/crdld_halves.py per_image.csv
 """
@@ -44,3 +45,19 @@ for b in range(4):
 for name, g in groups.items():
     p, n = rate(g)
     print(f"{name:32s} {p:5.1f} %  ({n} images)")
+
+# How the upright images are missed: the angle (> 5°), the bottom crossing (> 20 px) or both, and how many of
+# the bottom-only misses are still within 10 px at the top of the image (the line pivots about its far end).
+def num(r, k):
+    return float(r[k]) if r[k] not in ("", "nan") else None
+
+
+missed = [r for r in upright if not ok(r)]
+found = [r for r in missed
+         if r["detected"] == "True" and num(r, "d_theta") is not None and num(r, "d_bottom") is not None]
+bottom = [r for r in found if num(r, "d_theta") <= 5.0]
+angle = [r for r in found if num(r, "d_bottom") <= 20.0]
+top = sum(1 for r in bottom if num(r, "d_top") is not None and num(r, "d_top") < 10.0)
+print(f"upright misses: {len(missed)} of {len(upright)}: bottom crossing only {len(bottom)} ({top} within 10 px at "
+      f"the top), angle only {len(angle)}, both {len(found) - len(bottom) - len(angle)}, "
+      f"no centre row {len(missed) - len(found)}")
