@@ -181,7 +181,8 @@ impl EmulatorHost {
         self.lock().inject.extend_from_slice(bytes);
     }
 
-    /// Unplug: close the master now; reappear on a new pty (and re-point the link) after `after`.
+    /// Unplug: close the master and remove the link now; reappear on a new pty (and point the
+    /// link at it) after `after`.
     pub fn hang_up(&self, after: Duration) {
         self.lock().hangup = Some(Instant::now() + after);
     }
@@ -237,6 +238,12 @@ fn host_loop(
             Some(at) if Instant::now() < at => {
                 if master.take().is_some() {
                     backlog.clear();
+                    // The device is gone, and so is its link (as udev removes a by-id link). Left in
+                    // place it would point at the closed pty, whose number the kernel gives to the
+                    // next pty opened: the driver would reconnect to a stranger.
+                    if let Some(l) = &link {
+                        let _ = std::fs::remove_file(l);
+                    }
                 }
                 shared
                     .lock()

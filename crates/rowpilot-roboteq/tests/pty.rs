@@ -674,3 +674,44 @@ fn r22_startup_safety_over_pty() {
     live.drive_for(Duration::from_millis(300), Some([3.0, 3.0]));
     assert!(live.host.with_model(|m| m.rpm(0)) > 100.0);
 }
+
+/// While unplugged, the link to the controller is gone, as a device node is on a real unplug. It
+/// used to keep pointing at the closed pty, whose number the kernel gives to the next pty opened:
+/// when another test's emulator took it during the hang-up, this driver reconnected to that
+/// stranger (CI: R19 saw 0 NAKs in 463 lines at a 10 % rate; R5 counted another driver's
+/// commands on its odometry).
+#[test]
+fn unplugged_link_never_points_at_a_stranger() {
+    let dir = tempfile::tempdir().unwrap();
+    let link = dir.path().join("roboteq");
+    let host =
+        EmulatorHost::start(Mdc2230::new(EmulatorConfig::default()), Some(&link), 7).unwrap();
+    let old = host.device();
+    host.hang_up(Duration::from_millis(400));
+    // The host's 1 kHz loop closes the master within a few milliseconds.
+    std::thread::sleep(Duration::from_millis(50));
+    // Another emulator starts meanwhile and may get the freed pty number.
+    let other = EmulatorHost::start(Mdc2230::new(EmulatorConfig::default()), None, 8).unwrap();
+    std::thread::sleep(Duration::from_millis(50));
+    if let Ok(target) = std::fs::read_link(&link) {
+        assert_ne!(
+            target,
+            other.device(),
+            "the link points at another emulator's pty"
+        );
+        assert_ne!(target, old, "the link points at the unplugged pty");
+    }
+    // Back after the hang-up, on a new pty behind the same link.
+    let t0 = Instant::now();
+    loop {
+        if let Ok(target) = std::fs::read_link(&link)
+            && target == host.device()
+            && target != old
+        {
+            break;
+        }
+        assert!(t0.elapsed() < Duration::from_secs(3), "link not re-pointed");
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    assert_ne!(host.device(), other.device());
+}
