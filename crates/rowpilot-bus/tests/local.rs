@@ -46,7 +46,7 @@ fn messages_arrive_in_order() {
 fn wrong_type_on_a_topic_is_refused() {
     let b = bus("types");
     let e = b.publisher::<VelocityCommand>(&ROW_POSE).err().unwrap();
-    assert!(e.to_string().contains("rowpilot.msgs.RowPose.v1"), "{e}");
+    assert!(e.to_string().contains("rowpilot.msgs.RowPose.v2"), "{e}");
     assert!(b.image_subscriber(&ROW_POSE).is_err());
 }
 

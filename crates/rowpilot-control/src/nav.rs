@@ -21,6 +21,12 @@
 //!
 //! Whenever a new row is about to be entered (into 3 and into 4) the output asks for the row filter to be reset
 //! (thesis 5.7: "re-initialisation when a new row is entered"). Every transition is reported with its reason.
+//!
+//! Beyond the thesis, from the end of a row until the next one is followed the output carries the row to enter
+//! (`expected_row`, in odom): the line of the robot's path while it saw the row (weighted towards the row's
+//! end, `next_row_path_m`), moved over by the turn's lateral shift ([`next_row`]). Odometry carries it
+//! through the headland, and the row filter starts the new row on the detected row that is this one
+//! (`rowpilot_estimation::association`), not on whichever row the detector reports as its centre.
 //! The machine is a pure function of its inputs and its state: the same inputs give the same outputs.
 
 use crate::end_of_row::{EndOfRow, EndOfRowConfig};
@@ -152,6 +158,12 @@ pub struct NavConfig {
     pub row_capture_offset_m: f64,
     /// See `row_capture_offset_m`.
     pub row_capture_angle_rad: f64,
+    /// The row to enter after a turn is the row just followed, moved over by the turn (beyond the thesis): the
+    /// followed row is taken as the line through the robot's path while it had row updates, weighted down
+    /// by this distance driven (m) so that a curved row counts near its end. The path is straighter than the
+    /// filter's last estimate, whose direction at a row's end was off by up to 3° (the last short stubs) —
+    /// 15 cm at the next row's start, three metres on.
+    pub next_row_path_m: f64,
 }
 
 impl Default for NavConfig {
@@ -174,6 +186,7 @@ impl Default for NavConfig {
             stopped_mps: 0.005,
             row_capture_offset_m: 0.3,
             row_capture_angle_rad: 0.5,
+            next_row_path_m: 6.0,
         }
     }
 }
@@ -205,6 +218,9 @@ impl NavConfig {
         }
         if !(self.row_capture_offset_m > 0.0 && self.row_capture_angle_rad > 0.0) {
             return Err("row_capture_offset_m and row_capture_angle_rad must be > 0".into());
+        }
+        if !(self.next_row_path_m > 0.0 && self.next_row_path_m.is_finite()) {
+            return Err("next_row_path_m must be a finite number > 0".into());
         }
         Ok(())
     }
@@ -263,6 +279,10 @@ pub struct NavOutput {
     pub distance_in_state_m: f64,
     /// d and θ of the robot from the row while following (m, rad).
     pub line_error: Option<(f64, f64)>,
+    /// The row to enter next (odom), from the end of a row until the next one is followed: the row just
+    /// followed moved over by the turn's lateral shift to the side of the turn. The row filter starts on
+    /// the detected row nearest it instead of on the detector's centre row.
+    pub expected_row: Option<Line2>,
 }
 
 /// The state machine.
@@ -283,6 +303,8 @@ pub struct Navigator {
     heading_ref: f64,
     row_index: u32,
     rows_completed: u32,
+    expected_row: Option<Line2>,
+    path: PathLine,
 }
 
 impl Navigator {
@@ -304,6 +326,8 @@ impl Navigator {
             heading_ref: 0.0,
             row_index: 0,
             rows_completed: 0,
+            expected_row: None,
+            path: PathLine::default(),
         }
     }
 
@@ -365,7 +389,13 @@ impl Navigator {
             turn_direction: self.next_turn,
             distance_in_state_m: self.distance_in_state_m,
             line_error: None,
+            expected_row: self.expected_row,
         }
+    }
+
+    /// The lateral shift of a headland turn (m): the turn's diameter, by default the track.
+    pub fn turn_shift_m(&self) -> f64 {
+        self.config.turn.diameter_m.unwrap_or(self.config.track_m)
     }
 
     /// Advance by one step.
@@ -405,6 +435,8 @@ impl Navigator {
                 if self.detections >= c.start_detections.max(1) {
                     self.widened = false;
                     self.end_of_row.reset();
+                    self.expected_row = None;
+                    self.path = PathLine::default();
                     self.enter(NavState::FollowRow, Reason::RowsFound, input.t_s, &mut out);
                 } else if in_state_s >= c.start_timeout_s {
                     self.enter(NavState::Done, Reason::SearchTimeout, input.t_s, &mut out);
@@ -427,9 +459,16 @@ impl Navigator {
                     } else {
                         self.turn = None;
                         out.reset_row_filter = true;
+                        self.expected_row = self.path.line().or(input.row).map(|row| {
+                            next_row(&row, input.pose.yaw, self.next_turn, self.turn_shift_m())
+                        });
                         self.enter(NavState::Turn, Reason::EndOfRow, input.t_s, &mut out);
                     }
                 } else {
+                    // The path counts while the row is seen (not in the blind drive out of it).
+                    if self.end_of_row.since_update_m() <= PATH_FRESH_M {
+                        self.path.add(input.pose, ds, c.next_row_path_m);
+                    }
                     out.u_mps = c.speed_mps;
                     if let Some(e) = input
                         .row
@@ -495,8 +534,75 @@ impl Navigator {
         out.row_index = self.row_index;
         out.turn_direction = self.turn.map(|t| t.direction()).unwrap_or(self.next_turn);
         out.distance_in_state_m = self.distance_in_state_m;
+        if self.state.is_final() {
+            self.expected_row = None;
+        }
+        out.expected_row = self.expected_row;
         out
     }
+}
+
+/// The path counts towards the followed row while the last row update is at most this far behind (m).
+const PATH_FRESH_M: f64 = 0.25;
+
+/// A line fitted to the robot's path (total least squares), every step weighted by its length and older
+/// steps down by exp(−distance since / scale): fixed-size sums, no allocation. The line is reported through
+/// the last pose added (where the row was last seen) with the fitted direction: on a curved row the fit's
+/// centroid lies a scale back along the curve, off the row's end.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+struct PathLine {
+    last: [f64; 2],
+    w: f64,
+    x: f64,
+    y: f64,
+    xx: f64,
+    xy: f64,
+    yy: f64,
+}
+
+impl PathLine {
+    fn add(&mut self, pose: Pose2, ds: f64, scale_m: f64) {
+        if !(ds.is_finite() && ds > 0.0 && pose.is_finite()) {
+            return;
+        }
+        let k = (-ds / scale_m).exp();
+        let (px, py) = (pose.x, pose.y);
+        self.last = [px, py];
+        self.w = self.w * k + ds;
+        self.x = self.x * k + ds * px;
+        self.y = self.y * k + ds * py;
+        self.xx = self.xx * k + ds * px * px;
+        self.xy = self.xy * k + ds * px * py;
+        self.yy = self.yy * k + ds * py * py;
+    }
+
+    /// The fitted line, once at least a metre of path is in (by weight).
+    fn line(&self) -> Option<Line2> {
+        if self.w < 1.0 {
+            return None;
+        }
+        let (mx, my) = (self.x / self.w, self.y / self.w);
+        let sxx = self.xx / self.w - mx * mx;
+        let sxy = self.xy / self.w - mx * my;
+        let syy = self.yy / self.w - my * my;
+        // Direction of the principal axis of the scatter.
+        let yaw = 0.5 * (2.0 * sxy).atan2(sxx - syy);
+        let l = Line2::new(self.last[0], self.last[1], yaw);
+        (l.point.x.is_finite() && l.point.y.is_finite() && yaw.is_finite()).then_some(l)
+    }
+}
+
+/// The row a headland turn towards `direction` leads to from `row` (followed with heading `yaw`): `row` moved
+/// by `shift_m` along its normal on that side, its point with it. Rows are undirected: the side is taken from
+/// the heading.
+pub fn next_row(row: &Line2, yaw: f64, direction: TurnDirection, shift_m: f64) -> Line2 {
+    let left = nalgebra::Vector2::new(-yaw.sin(), yaw.cos());
+    let mut n = nalgebra::Vector2::new(-row.yaw.sin(), row.yaw.cos());
+    if n.dot(&left) < 0.0 {
+        n = -n;
+    }
+    let p = row.point + n * (direction.sign() * shift_m);
+    Line2::new(p.x, p.y, row.yaw)
 }
 
 #[cfg(test)]
@@ -586,6 +692,116 @@ mod tests {
                 .state;
         }
         assert_eq!(state, NavState::FollowRow);
+    }
+
+    /// At a row's end the row to enter next is the row just followed — the line of the robot's path while it
+    /// saw the row, or the filter's estimate after less than a metre of it — one turn shift over on the
+    /// turn's side (undirected: a row stored with the opposite direction gives the same row); it is kept
+    /// through the turn and the search and dropped once the new row is followed.
+    #[test]
+    fn the_next_row_is_one_turn_shift_over_until_it_is_followed() {
+        for (row_yaw, seen) in [(0.02, 100), (0.02 + std::f64::consts::PI, 100), (0.02, 20)] {
+            let config = NavConfig::default();
+            let shift = config.track_m;
+            let mut n = Navigator::new(config);
+            let mut t = 0.0;
+            let mut x = 0.0;
+            let row = Line2::new(3.0, 0.01, row_yaw);
+            let mut expected = None;
+            // Follow along +x, then lose the row: end of row after d_r.
+            for i in 0..400 {
+                t += 0.1;
+                x += 0.03;
+                let o = n.step(&NavInput {
+                    row: Some(row),
+                    ..input(t, Pose2::new(x, 0.0, 0.0), i < seen)
+                });
+                if o.state == NavState::Turn {
+                    expected = o.expected_row;
+                    break;
+                }
+                assert_eq!(o.expected_row, None, "state {:?}", o.state);
+            }
+            let e = expected.expect("the row ended with a turn and an expected row");
+            // First turn left: the next row is `shift` to the left of the followed row: the path (y = 0) after
+            // 3 m with updates, the filter's row after 0.6 m.
+            let followed = if seen == 100 {
+                Line2::new(0.0, 0.0, 0.0)
+            } else {
+                row
+            };
+            let want = next_row(&followed, 0.0, TurnDirection::Left, shift);
+            assert!(
+                want.signed_distance(e.point).abs() < 1e-9,
+                "{e:?} against {want:?}"
+            );
+            let d = followed.signed_distance(e.point) * followed.direction().x.signum();
+            assert!((d - shift).abs() < 1e-9, "{d} against {shift}");
+            let a = angle_diff(e.yaw, followed.yaw).abs();
+            assert!(a < 1e-9 || (a - std::f64::consts::PI).abs() < 1e-9, "{a}");
+            // Turned left by 180°: in state 4, then state 1 and following again: the expectation goes.
+            let mut o = n.step(&input(t + 0.1, Pose2::new(x, 0.0, 0.0), false));
+            let mut yaw = 0.0f64;
+            let mut k = 0;
+            while o.state == NavState::Turn {
+                k += 1;
+                assert!(k < 10_000, "turn never ended");
+                t += 0.1;
+                yaw += 0.05;
+                o = n.step(&input(
+                    t,
+                    Pose2::new(x, 0.0, yaw.min(std::f64::consts::PI)),
+                    false,
+                ));
+                assert_eq!(o.expected_row, Some(e));
+            }
+            assert_eq!(o.state, NavState::DetectNewRow);
+            let mut states = vec![];
+            for _ in 0..40 {
+                t += 0.1;
+                let o = n.step(&NavInput {
+                    row: Some(e),
+                    ..input(t, Pose2::new(x, shift, std::f64::consts::PI), true)
+                });
+                states.push(o.state);
+                if o.state == NavState::FollowRow {
+                    assert_eq!(o.expected_row, None);
+                } else {
+                    assert_eq!(o.expected_row, Some(e), "{:?}", o.state);
+                }
+            }
+            assert_eq!(states.last(), Some(&NavState::FollowRow), "{states:?}");
+        }
+    }
+
+    /// On a curved path the fitted row passes through the last pose (where the row was last seen), along the
+    /// path's recent direction; on a straight one it is the path itself.
+    #[test]
+    fn the_path_line_ends_where_the_row_was_last_seen() {
+        let mut p = PathLine::default();
+        assert_eq!(p.line(), None);
+        let r = 20.0;
+        let mut last = Pose2::IDENTITY;
+        for i in 1..=200 {
+            let a = i as f64 * 0.05 / r;
+            last = Pose2::new(r * a.sin(), r * (1.0 - a.cos()), a);
+            p.add(last, 0.05, 6.0);
+        }
+        let l = p.line().unwrap();
+        assert!((l.point.x - last.x).abs() < 1e-9 && (l.point.y - last.y).abs() < 1e-9);
+        // The weights reach back about 6 m of the 10 m arc: the direction is the tangent a few metres back.
+        let back = angle_diff(last.yaw, l.yaw).abs();
+        assert!(back > 0.05 && back < 0.3, "{back}");
+        let mut q = PathLine::default();
+        for i in 0..100 {
+            q.add(
+                Pose2::new(i as f64 * 0.05, 0.3 + i as f64 * 0.005, 0.1),
+                0.05,
+                6.0,
+            );
+        }
+        let l = q.line().unwrap();
+        assert!((l.yaw - 0.1f64.atan()).abs() < 1e-9, "{}", l.yaw);
     }
 
     #[test]

@@ -35,6 +35,9 @@
 //!   mean RMS, worst 0.73; Asterix 1.11 / 1.43). (With `[vision] center_on_ground = true` the rule also
 //!   saved Asterix seed 1, whose first measurement of the third row was off: 2 of 3 rows without it.)
 //! * **Health.** Exponentially weighted means of NIS and of the rejection rate, for the state machine.
+//! * **Which row is measured.** The measurement is chosen among all rows seen by [`crate::association`]
+//!   (the detector's centre row unless the gate or the row the state machine expects says otherwise);
+//!   [`RowFilter::nis`] gives the gate's metric without folding a row in.
 //!
 //! Everything is fixed-size (nalgebra static matrices): no allocation.
 
@@ -90,6 +93,8 @@ pub struct RowFilterConfig {
     pub p0_diag: [f64; 4],
     /// The innovation gate.
     pub gate: GateConfig,
+    /// Which of the rows seen is the measurement ([`crate::association`]).
+    pub association: crate::association::AssociationConfig,
 }
 
 impl Default for RowFilterConfig {
@@ -106,6 +111,7 @@ impl RowFilterConfig {
             r_diag: [10.0, 10.0, 100.0, 100.0],
             p0_diag: [1.0; 4],
             gate: GateConfig::default(),
+            association: Default::default(),
         }
     }
 
@@ -139,7 +145,7 @@ impl RowFilterConfig {
         if !(g.sigma_lateral_m > 0.0 && g.sigma_angle_rad > 0.0 && g.chi2 > 0.0) {
             return Err("gate: sigma_lateral_m, sigma_angle_rad and chi2 must be > 0".into());
         }
-        Ok(())
+        self.association.validate()
     }
 }
 
@@ -255,6 +261,31 @@ impl RowFilter {
         self.health
     }
 
+    /// The gate's NIS of measurement `z` at `anchor` against the estimate, without folding it in (`None`
+    /// without an estimate or for non-finite numbers).
+    pub fn nis(&self, z: &Line2, anchor: Point2<f64>) -> Option<f64> {
+        self.innovation(z, anchor).map(|i| i.2)
+    }
+
+    /// Lateral and angle innovation and NIS of `z` at `anchor`, with the estimate anchored there.
+    fn innovation(
+        &self,
+        z: &Line2,
+        anchor: Point2<f64>,
+    ) -> Option<(f64, f64, f64, LineState, LineState)> {
+        let finite = z.point.x.is_finite()
+            && z.point.y.is_finite()
+            && z.yaw.is_finite()
+            && anchor.x.is_finite()
+            && anchor.y.is_finite();
+        let x = self.x.filter(|_| finite)?.anchored(anchor);
+        let (zs, d_alpha) = x.align(z, anchor);
+        let lat = x.to_line().signed_distance(Point2::new(zs.0[0], zs.0[1]));
+        let g = &self.config.gate;
+        let nis = (lat / g.sigma_lateral_m).powi(2) + (d_alpha / g.sigma_angle_rad).powi(2);
+        Some((lat, d_alpha, nis, x, zs))
+    }
+
     fn init(&mut self, z: &Line2, anchor: Point2<f64>) {
         let mut s = LineState::from_line(z).anchored(anchor);
         s.normalise();
@@ -292,17 +323,15 @@ impl RowFilter {
         if !finite {
             return upd;
         }
-        let Some(x) = self.x else {
+        if self.x.is_none() {
             self.init(z, anchor);
             upd.outcome = Outcome::Initialised;
             return upd;
+        }
+        let Some((lat, d_alpha, nis, x, zs)) = self.innovation(z, anchor) else {
+            return upd;
         };
-        let x = x.anchored(anchor);
-        let (zs, d_alpha) = x.align(z, anchor);
-        let est = x.to_line();
-        let lat = est.signed_distance(Point2::new(zs.0[0], zs.0[1]));
         let g = self.config.gate.clone();
-        let nis = (lat / g.sigma_lateral_m).powi(2) + (d_alpha / g.sigma_angle_rad).powi(2);
         upd.lateral_innovation_m = lat;
         upd.angle_innovation_rad = d_alpha;
         upd.nis = nis;

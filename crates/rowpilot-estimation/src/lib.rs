@@ -9,11 +9,13 @@
 //! * [`measurement`]: a row seen in base_link at the image's time → odom with the pose at that time (5.7.1).
 //! * [`odometry`]: encoder scale (4.1), differential drive (4.2)–(4.6), exact arc integration, gyro fusion.
 
+pub mod association;
 pub mod kalman;
 pub mod line_state;
 pub mod measurement;
 pub mod odometry;
 
+pub use association::AssociationConfig;
 pub use kalman::{GateConfig, Health, Outcome, RowFilter, RowFilterConfig, Update};
 pub use line_state::LineState;
 pub use measurement::{

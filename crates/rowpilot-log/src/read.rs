@@ -14,7 +14,7 @@ const MAGIC: &[u8] = b"\x89MCAP0\r\n";
 pub struct ChannelInfo {
     /// Topic.
     pub topic: String,
-    /// Schema name (e.g. `foxglove.RawImage`, `rowpilot.msgs.RowPose.v1`).
+    /// Schema name (e.g. `foxglove.RawImage`, `rowpilot.msgs.RowPose.v2`).
     pub schema: String,
     /// Message encoding (`json`, `protobuf`).
     pub encoding: String,

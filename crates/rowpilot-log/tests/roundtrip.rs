@@ -78,7 +78,7 @@ fn round_trip_decodes_every_message() {
         .unwrap();
     assert_eq!(
         (rp.schema.as_str(), rp.encoding.as_str()),
-        ("rowpilot.msgs.RowPose.v1", "json")
+        ("rowpilot.msgs.RowPose.v2", "json")
     );
 
     let mut poses = Vec::new();

@@ -144,9 +144,14 @@ impl ImageHeader {
     }
 }
 
+/// How many rows a [`RowPose`] carries besides its centre row (the nearest ones to it).
+pub const MAX_ROWS: usize = 8;
+
 wire_struct! {
-    /// A detected crop row: an undirected line as point + yaw in a named frame (thesis 3.19, `/row/pose`).
-    RowPose = "rowpilot.msgs.RowPose.v1", size 64, {
+    /// A detected crop row: an undirected line as point + yaw in a named frame (thesis 3.19, `/row/pose`), and
+    /// every row seen with it, so the row filter can keep to the row it follows when the detector's centre
+    /// row is another one.
+    RowPose = "rowpilot.msgs.RowPose.v2", size 264, {
         /// Stamp of the image the row was detected in (ns).
         stamp_ns: u64,
         /// x of a point on the row (m).
@@ -167,6 +172,17 @@ wire_struct! {
         rows_seen: u32,
         /// Camera frame counter this detection came from.
         image_seq: u64,
+        /// How many of the `rows_*` entries are set (≤ [`MAX_ROWS`]; 0 when `valid` = 0): the rows seen, the
+        /// centre row among them, nearest the centre row first, in the same frame.
+        rows_reported: u32,
+        /// Reserved, zero.
+        reserved: u32,
+        /// x of a point on each reported row (m).
+        rows_x_m: [f64; MAX_ROWS],
+        /// y of a point on each reported row (m).
+        rows_y_m: [f64; MAX_ROWS],
+        /// Direction of each reported row (rad).
+        rows_yaw_rad: [f64; MAX_ROWS],
     }
 }
 
@@ -275,7 +291,7 @@ wire_struct! {
 
 wire_struct! {
     /// The navigation state machine (thesis Fig. 5.17) and why it is where it is.
-    NavState = "rowpilot.msgs.NavState.v1", size 32, {
+    NavState = "rowpilot.msgs.NavState.v2", size 64, {
         /// Time (ns).
         stamp_ns: u64,
         /// Distance driven in the current state (m).
@@ -288,6 +304,16 @@ wire_struct! {
         row_index: u32,
         /// [`TurnDirection`] of the next or current turn.
         turn_direction: u32,
+        /// 1 while the row to enter next is known (from the end of a row until it is followed), 0 otherwise.
+        expected_row_valid: u32,
+        /// Reserved, zero.
+        reserved: u32,
+        /// x of a point on the row to enter next (m, odom): the row just followed, moved over by the turn.
+        expected_row_x_m: f64,
+        /// y of that point (m, odom).
+        expected_row_y_m: f64,
+        /// Direction of that row (rad, odom).
+        expected_row_yaw_rad: f64,
     }
 }
 
@@ -391,8 +417,11 @@ mod tests {
     #[test]
     fn type_names_are_versioned_and_match_iceoryx2() {
         for (name, schema) in all_wire_types() {
+            let version = name
+                .rsplit_once(".v")
+                .and_then(|(_, v)| v.parse::<u32>().ok());
             assert!(
-                name.starts_with("rowpilot.msgs.") && name.ends_with(".v1"),
+                name.starts_with("rowpilot.msgs.") && version.is_some_and(|v| v >= 1),
                 "{name}"
             );
             assert!(schema.starts_with('{') && schema.ends_with('}'));

@@ -8,7 +8,7 @@
 //! inputs every few milliseconds.
 //!
 //! The filter node resets its row whenever the controller's state enters 3 (turn) or 4 (detect new row),
-//! which is when the in-process run resets it.
+//! and takes the expected row from it (`FilterNode::on_nav_state`, the same call as in the in-process run).
 
 use crate::nodes::{ControllerNode, FilterNode, OdometryNode, VisionNode};
 use crate::run::{Report, RunConfig, RunError, Sample, Setup, TransitionRecord};
@@ -140,21 +140,8 @@ pub fn run_node(
             let nav = b.subscriber::<NavState>(&NAV_STATE).map_err(e)?;
             let est = b.publisher::<RowEstimate>(&ROW_ESTIMATE).map_err(e)?;
             let mut node = FilterNode::new(config.filter.clone());
-            let mut last_state = 1u32;
             Box::new(move |now| {
-                let mut reset = false;
-                drain(
-                    || nav.take(),
-                    |s| {
-                        if s.state != last_state && (s.state == 3 || s.state == 4) {
-                            reset = true;
-                        }
-                        last_state = s.state;
-                    },
-                )?;
-                if reset {
-                    node.reset();
-                }
+                drain(|| nav.take(), |s| node.on_nav_state(&s))?;
                 let mut latest = 0u64;
                 drain(
                     || odom.take(),

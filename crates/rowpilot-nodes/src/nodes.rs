@@ -16,8 +16,8 @@ use rowpilot_estimation::{
     Odometry, OdometryConfig, RowFilter, RowFilterConfig, row_in_odom_fresh,
 };
 use rowpilot_msgs::{
-    DetectionMethod, ImageHeader, NavState, RowEstimate, RowPose, VelocityCommand, WheelOdometry,
-    WheelSpeeds,
+    DetectionMethod, ImageHeader, MAX_ROWS, NavState, NavStateCode, RowEstimate, RowPose,
+    VelocityCommand, WheelOdometry, WheelSpeeds,
 };
 use rowpilot_vision::geometry::PinholeCamera;
 use rowpilot_vision::{Detection, RgbView, VpConfig, VpDetector};
@@ -277,43 +277,80 @@ impl VisionNode {
                 return out;
             }
         }
-        // Points along the centre row, mapped to the ground (a line in the image is a line on the ground).
+        let Some(line) = self.ground_line(&center) else {
+            return out;
+        };
+        out.x_m = line.point.x;
+        out.y_m = line.point.y;
+        out.yaw_rad = line.yaw;
+        out.valid = 1;
+        // Every row seen, nearest the centre row first (where the robot is), for the filter's association.
+        let mut best = [(f64::INFINITY, line); MAX_ROWS];
+        let mut n = 0;
+        for seg in &self.detection.rows {
+            let Some(r) = self.ground_line(seg) else {
+                continue;
+            };
+            let d = line.signed_distance(r.point).abs();
+            // Insertion into the sorted, fixed-size list.
+            let mut i = n.min(MAX_ROWS);
+            while i > 0 && best[i - 1].0 > d {
+                if i < MAX_ROWS {
+                    best[i] = best[i - 1];
+                }
+                i -= 1;
+            }
+            if i < MAX_ROWS {
+                best[i] = (d, r);
+                n = (n + 1).min(MAX_ROWS);
+            }
+        }
+        for (k, (_, r)) in best[..n].iter().enumerate() {
+            out.rows_x_m[k] = r.point.x;
+            out.rows_y_m[k] = r.point.y;
+            out.rows_yaw_rad[k] = r.yaw;
+        }
+        out.rows_reported = n as u32;
+        out
+    }
+
+    /// An image segment as a row on the ground in base_link (eq. 5.5): points along it mapped to the ground (a
+    /// line in the image is a line on the ground) and fitted, reported at its point nearest base_link's
+    /// origin.
+    fn ground_line(&self, seg: &rowpilot_vision::Segment) -> Option<Line2> {
         let mut pts = [[0.0f64; 2]; 5];
         let mut n = 0;
         for k in 0..5 {
             let t = k as f64 / 4.0;
             let px = [
-                center.x1 + t * (center.x2 - center.x1),
-                center.y1 + t * (center.y2 - center.y1),
+                seg.x1 + t * (seg.x2 - seg.x1),
+                seg.y1 + t * (seg.y2 - seg.y1),
             ];
             if let Some(g) = self.camera.pixel_to_ground(px) {
                 pts[n] = g;
                 n += 1;
             }
         }
-        let Some((c, d)) =
-            rowpilot_vision::lines::fit_tls(pts[..n].iter().map(|p| (p[0], p[1], 1.0)))
-                .filter(|_| n >= 2)
-        else {
-            return out;
-        };
+        let (c, d) = rowpilot_vision::lines::fit_tls(pts[..n].iter().map(|p| (p[0], p[1], 1.0)))
+            .filter(|_| n >= 2)?;
         let line = Line2::new(c[0], c[1], d[1].atan2(d[0])).canonical();
-        // Report the point of the row nearest base_link's origin.
         let foot = rowpilot_estimation::line_state::foot_of(&line, nalgebra::Point2::new(0.0, 0.0));
-        out.x_m = foot.x;
-        out.y_m = foot.y;
-        out.yaw_rad = line.yaw;
-        out.valid = 1;
-        out
+        Some(Line2::new(foot.x, foot.y, line.yaw))
     }
 }
 
-/// Row poses + odometry → filtered row in odom.
+/// Row poses + odometry + the state machine's state → filtered row in odom.
+///
+/// The measurement is the detected row [`rowpilot_estimation::association`] picks among the rows the vision
+/// node reports: the one nearest the estimate, or, for a new row, the one nearest the row the state machine
+/// expects (its odometry-carried position after the turn), else the detector's centre row.
 pub struct FilterNode {
     filter: RowFilter,
     tf: TransformBuffer,
     /// Row poses older than this at arrival are refused (s).
     pub max_age_s: f64,
+    expected: Option<Line2>,
+    last_state: u32,
 }
 
 impl FilterNode {
@@ -324,7 +361,28 @@ impl FilterNode {
             tf: TransformBuffer::new(512)
                 .with_max_extrapolation(std::time::Duration::from_millis(100)),
             max_age_s: 0.5,
+            expected: None,
+            last_state: NavStateCode::Start.code(),
         }
+    }
+
+    /// The controller's state arrived: entering 3 (turn) or 4 (detect new row) resets the row, as the
+    /// state machine asks (thesis 5.7), and the expected row, while one is given, guides the next start.
+    pub fn on_nav_state(&mut self, s: &NavState) {
+        let (turn, search) = (NavStateCode::Turn.code(), NavStateCode::DetectNewRow.code());
+        if s.state != self.last_state && (s.state == turn || s.state == search) {
+            self.reset();
+        }
+        self.last_state = s.state;
+        self.expected = (s.expected_row_valid == 1)
+            .then(|| {
+                Line2::new(
+                    s.expected_row_x_m,
+                    s.expected_row_y_m,
+                    s.expected_row_yaw_rad,
+                )
+            })
+            .filter(|l| l.point.x.is_finite() && l.point.y.is_finite() && l.yaw.is_finite());
     }
 
     /// Store an odometry pose (for mapping measurements at their own time).
@@ -353,7 +411,25 @@ impl FilterNode {
                 self.max_age_s,
                 &self.tf,
             ) {
-                let u = self.filter.step(&m.line, m.anchor);
+                // The centre row first, then the other rows seen, all in odom at the image's time.
+                let mut rows = [m.line; 1 + MAX_ROWS];
+                let mut n = 1;
+                for k in 0..(rp.rows_reported as usize).min(MAX_ROWS) {
+                    let r = Line2::new(rp.rows_x_m[k], rp.rows_y_m[k], rp.rows_yaw_rad[k]);
+                    if r.point.x.is_finite() && r.point.y.is_finite() && r.yaw.is_finite() {
+                        rows[n] = r.transformed(&m.pose);
+                        n += 1;
+                    }
+                }
+                let pick = rowpilot_estimation::association::choose(
+                    &self.filter,
+                    &rows[..n],
+                    0,
+                    self.expected.as_ref(),
+                    m.anchor,
+                    &self.filter.config().association,
+                );
+                let u = self.filter.step(&rows[pick], m.anchor);
                 accepted = u.outcome.accepted();
                 nis = u.nis;
             }
@@ -586,6 +662,11 @@ impl ControllerNode {
                         rowpilot_msgs::TurnDirection::Right.code()
                     }
                 },
+                expected_row_valid: nav.expected_row.is_some() as u32,
+                reserved: 0,
+                expected_row_x_m: nav.expected_row.map_or(0.0, |l| l.point.x),
+                expected_row_y_m: nav.expected_row.map_or(0.0, |l| l.point.y),
+                expected_row_yaw_rad: nav.expected_row.map_or(0.0, |l| l.yaw),
             },
             nav,
         }

@@ -119,9 +119,7 @@ pub fn replay(mcap: &Path, config: &RunConfig) -> Result<ReplayReport, RunError>
             controller.on_row_estimate(&est);
         }
         let out = controller.step(&odom, false);
-        if out.nav.reset_row_filter {
-            filter.reset();
-        }
+        filter.on_nav_state(&out.state);
         same(
             "/controller_inputs",
             find("/controller_inputs"),

@@ -406,9 +406,7 @@ pub fn run(
             row_pose = Some(rp);
         }
         let out = controller.step(&odom, false);
-        if out.nav.reset_row_filter {
-            filter.reset();
-        }
+        filter.on_nav_state(&out.state);
         cmd = WheelCommand {
             left_rad_s: out.wheels.left_radps,
             right_rad_s: out.wheels.right_radps,

@@ -101,9 +101,7 @@ fn controller_to_wheels_through_the_emulated_roboteq() {
         }
         if let Some(o) = odom {
             let out = controller.step(&o, false);
-            if out.nav.reset_row_filter {
-                filter.reset();
-            }
+            filter.on_nav_state(&out.state);
             motor.on_wheel_command(&out.wheels, t0.elapsed());
             if out.nav.state == rowpilot_control::nav::NavState::FollowRow {
                 let tr = sim.truth();
