@@ -161,8 +161,8 @@ pub struct NavConfig {
     /// The row to enter after a turn is the row just followed, moved over by the turn (beyond the thesis): the
     /// followed row is taken as the line through the robot's path while it had row updates, weighted down
     /// by this distance driven (m) so that a curved row counts near its end. The path is straighter than the
-    /// filter's last estimate, whose direction at a row's end was off by up to 3° (the last short stubs) —
-    /// 15 cm at the next row's start, three metres on.
+    /// filter's last estimate, whose direction at a row's end can be off (3° in `weedy` Dogmatix seed 15: the
+    /// last short stubs), 15 cm at the next row's start, three metres on.
     pub next_row_path_m: f64,
 }
 
@@ -281,7 +281,7 @@ pub struct NavOutput {
     pub line_error: Option<(f64, f64)>,
     /// The row to enter next (odom), from the end of a row until the next one is followed: the row just
     /// followed moved over by the turn's lateral shift to the side of the turn. The row filter starts on
-    /// the detected row nearest it instead of on the detector's centre row.
+    /// the detected row that is this one without doubt instead of on the detector's centre row.
     pub expected_row: Option<Line2>,
 }
 

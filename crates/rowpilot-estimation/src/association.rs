@@ -14,14 +14,16 @@
 //!   (the gate rejects it, and the young estimate's re-initialisation works as documented in
 //!   [`crate::kalman`]). This is what keeps a new row against a detector that keeps reporting the
 //!   neighbour while the robot is still nearer it, instead of re-initialising on the neighbour after ten
-//!   rejections. **A mature estimate** takes the centre row only, as the thesis. Both limits were measured
+//!   rejections; the price: a young estimate that started on a weed line stays on it where the
+//!   re-initialisation used to correct it (with the ground rule, `weedy` Asterix 12: 11.5 cm instead of
+//!   0.71). **A mature estimate** takes the centre row only, as the thesis. Both limits were measured
 //!   (`weedy`, 20 seeds × both robots, 0.5 m/s): the gate is wider than half a row spacing (√13.8 · 4 cm =
 //!   15 cm against 7.5–10 cm), and when weeds shift the detector's comb by half a spacing for a few frames,
 //!   or the rows seen at a row's end swing, rows seen lie within the gate either side of the estimate.
 //!   Taking the one with the smallest innovation at all times, the estimate walked between the rows (8 of
 //!   40 runs at 11–16 cm); taking it whenever the centre row failed the gate, 10 of 40 runs changed by up
-//!   to ±0.6 cm (Dogmatix 0.56 / 0.92 cm mean / worst against 0.52 / 0.76); young only, all 40 as without
-//!   association.
+//!   to ±0.6 cm (Dogmatix 0.56 / 0.92 cm mean / worst against 0.52 / 0.76); young only (with the entry rule
+//!   below), 39 of 40 identical to no association and one 0.001 cm apart.
 //! * **Before it has one, with an expected row** (from the state machine: the row just followed, moved over
 //!   by the turn, in odom, so odometry carries the row's position through the headland), the row seen that
 //!   is the expected one without doubt: nearest it, within `max_offset_m` and `max_angle_rad`, and at most
@@ -50,7 +52,7 @@ use rowpilot_core::{Line2, angle::angle_diff};
 pub struct AssociationConfig {
     /// Pick among the rows seen (false: always the detector's centre row, the thesis).
     pub enabled: bool,
-    /// Farthest a row may be from the expected row, where the robot is, to start the filter on (m).
+    /// Farthest a row seen may be from the row it is taken for (the expected row, or a young estimate) (m).
     pub max_offset_m: f64,
     /// Largest direction difference from the expected row (rad).
     pub max_angle_rad: f64,
@@ -96,9 +98,8 @@ pub fn undirected_angle(a: f64, b: f64) -> f64 {
 }
 
 /// The candidate that is `target` without doubt: the smallest distance from `target`'s point, if within
-/// `max_offset_m` of it and `max_angle_rad` of its direction,
-/// and at most `max_ratio` times the distance of the next nearest candidate (a candidate at the same
-/// distance, a duplicate, does not count as another).
+/// `max_offset_m` of it and `max_angle_rad` of its direction, and at most `max_ratio` times the distance of
+/// the next nearest candidate (a candidate at the same distance, a duplicate, does not count as another).
 pub fn nearest_to(
     candidates: &[Line2],
     target: &Line2,
