@@ -26,11 +26,11 @@ LATERAL_CM = {"carrot": 1.0, "lab": 1.0, "tiny": 2.0, "weedy": 2.0, "curved": 2.
 HEADING_DEG = {"carrot": 0.5}
 
 
-def run_one(binary, out, preset, robot, seed, speed):
+def run_one(binary, out, preset, robot, seed, speed, config=None):
     d = os.path.join(out, f"{preset}-{robot}-{seed}")
     summary = os.path.join(d, "summary.json")
     if not os.path.exists(summary):
-        cmd = [binary, "sim", "--robot", robot, "--field", preset, "--seed", str(seed), "--out", d,
+        cmd = [binary] + (["--config", config] if config else []) + ["sim", "--robot", robot, "--field", preset, "--seed", str(seed), "--out", d,
                "--no-record", "-q"]
         if speed:
             cmd += ["--speed", str(speed)]
@@ -48,6 +48,8 @@ def main():
     ap.add_argument("--presets", default=",".join(PRESETS))
     ap.add_argument("--robots", default=",".join(ROBOTS))
     ap.add_argument("--speed", type=float, default=None, help="forward speed (m/s); default: the config's")
+    ap.add_argument("--config", default=None,
+                    help="system configuration file for every run (default: the embedded one)")
     ap.add_argument("--jobs", type=int, default=os.cpu_count() or 1)
     ap.add_argument("--out", default="runs/sweep")
     a = ap.parse_args()
@@ -58,7 +60,7 @@ def main():
     t0 = time.time()
     results = {}
     with cf.ThreadPoolExecutor(max_workers=a.jobs) as ex:
-        futs = [ex.submit(run_one, a.bin, a.out, p, r, s, a.speed) for p, r, s in jobs]
+        futs = [ex.submit(run_one, a.bin, a.out, p, r, s, a.speed, a.config) for p, r, s in jobs]
         for i, f in enumerate(cf.as_completed(futs), 1):
             p, r, s, summary = f.result()
             results[(p, r, s)] = summary
