@@ -16,11 +16,7 @@ use rowpilot_core::{Line2, Pose2, angle::wrap_pi};
 /// d (m) and θ (rad) of the robot at `pose` from `row`, both in the same frame (e.g. odom).
 /// Returns `None` for NaN or infinite input.
 pub fn line_error(row: &Line2, pose: &Pose2) -> Option<(f64, f64)> {
-    if !(row.point.x.is_finite()
-        && row.point.y.is_finite()
-        && row.yaw.is_finite()
-        && pose.is_finite())
-    {
+    if !(row.is_finite() && pose.is_finite()) {
         return None;
     }
     let mut alpha = row.yaw;

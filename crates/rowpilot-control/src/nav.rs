@@ -588,7 +588,7 @@ impl PathLine {
         // Direction of the principal axis of the scatter.
         let yaw = 0.5 * (2.0 * sxy).atan2(sxx - syy);
         let l = Line2::new(self.last[0], self.last[1], yaw);
-        (l.point.x.is_finite() && l.point.y.is_finite() && yaw.is_finite()).then_some(l)
+        l.is_finite().then_some(l)
     }
 }
 

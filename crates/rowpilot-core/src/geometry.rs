@@ -120,6 +120,11 @@ impl Line2 {
         }
     }
 
+    /// True if the point and the direction are finite numbers.
+    pub fn is_finite(&self) -> bool {
+        self.point.x.is_finite() && self.point.y.is_finite() && self.yaw.is_finite()
+    }
+
     /// The same line with its direction in [-π/2, π/2).
     pub fn canonical(&self) -> Line2 {
         Line2 {

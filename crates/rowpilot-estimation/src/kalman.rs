@@ -273,11 +273,7 @@ impl RowFilter {
         z: &Line2,
         anchor: Point2<f64>,
     ) -> Option<(f64, f64, f64, LineState, LineState)> {
-        let finite = z.point.x.is_finite()
-            && z.point.y.is_finite()
-            && z.yaw.is_finite()
-            && anchor.x.is_finite()
-            && anchor.y.is_finite();
+        let finite = z.is_finite() && anchor.x.is_finite() && anchor.y.is_finite();
         let x = self.x.filter(|_| finite)?.anchored(anchor);
         let (zs, d_alpha) = x.align(z, anchor);
         let lat = x.to_line().signed_distance(Point2::new(zs.0[0], zs.0[1]));
@@ -309,11 +305,7 @@ impl RowFilter {
     /// Fold in one measured row `z` (in the filter's frame, e.g. odom), compared where the robot is (`anchor`,
     /// the robot's position in the same frame at the measurement's time).
     pub fn step(&mut self, z: &Line2, anchor: Point2<f64>) -> Update {
-        let finite = z.point.x.is_finite()
-            && z.point.y.is_finite()
-            && z.yaw.is_finite()
-            && anchor.x.is_finite()
-            && anchor.y.is_finite();
+        let finite = z.is_finite() && anchor.x.is_finite() && anchor.y.is_finite();
         let mut upd = Update {
             outcome: Outcome::Invalid,
             lateral_innovation_m: 0.0,

@@ -53,7 +53,7 @@ pub fn row_in_odom_at(
     stamp: Stamp,
     tf: &TransformBuffer,
 ) -> Result<OdomMeasurement, MeasurementError> {
-    if !(row_base.point.x.is_finite() && row_base.point.y.is_finite() && row_base.yaw.is_finite()) {
+    if !row_base.is_finite() {
         return Err(MeasurementError::NotFinite);
     }
     let pose = tf.lookup(stamp)?;

@@ -342,8 +342,9 @@ impl VisionNode {
 /// Row poses + odometry + the state machine's state → filtered row in odom.
 ///
 /// The measurement is the detected row [`rowpilot_estimation::association`] picks among the rows the vision
-/// node reports: the one nearest the estimate, or, for a new row, the one nearest the row the state machine
-/// expects (its odometry-carried position after the turn), else the detector's centre row.
+/// node reports: for a new row the one that is, without doubt, the row the state machine expects (its
+/// odometry-carried position after the turn); for a young estimate whose centre row fails the gate the one
+/// that is the estimate; otherwise the detector's centre row.
 pub struct FilterNode {
     filter: RowFilter,
     tf: TransformBuffer,
@@ -382,7 +383,7 @@ impl FilterNode {
                     s.expected_row_yaw_rad,
                 )
             })
-            .filter(|l| l.point.x.is_finite() && l.point.y.is_finite() && l.yaw.is_finite());
+            .filter(Line2::is_finite);
     }
 
     /// Store an odometry pose (for mapping measurements at their own time).
@@ -416,7 +417,7 @@ impl FilterNode {
                 let mut n = 1;
                 for k in 0..(rp.rows_reported as usize).min(MAX_ROWS) {
                     let r = Line2::new(rp.rows_x_m[k], rp.rows_y_m[k], rp.rows_yaw_rad[k]);
-                    if r.point.x.is_finite() && r.point.y.is_finite() && r.yaw.is_finite() {
+                    if r.is_finite() {
                         rows[n] = r.transformed(&m.pose);
                         n += 1;
                     }
