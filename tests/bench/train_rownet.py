@@ -14,7 +14,7 @@ being scored has not seen (README, "cross-validated"; `crdld_cv.py`):
 
     python3 tests/bench/train_rownet.py ../shared/data/crdld-train [--epochs 150] [--seed 0] [--out PATH]
         [--half all|even|odd | --leave-out-quarter Q | --leave-out-block B] [--rotate P] [--gain LO HI] [--norm]
-        [--zoom Z] [--shear P K] [--channels C] [--coords | --fine]
+        [--zoom Z] [--shear P K] [--channels C] [--coords | --fine] [--upright-from TABLE]
 
 `--half even` / `--half odd` train on one half (two-fold cross-validation; the first shipped net, session 13,
 was `--half even`); `--leave-out-quarter Q` trains on the three quarters i % 4 != Q (four-fold, 562 images per
@@ -35,7 +35,9 @@ gained rotated crops and lost upright ones, like `--rotate`; but a second seed o
 score as far (2 points overall, up to 7 on a block), so none of these is a clear loss or gain either.
 Session 22: `--coords` (each position's x and y as two more input channels, weights file RWN3) and `--fine`
 (2 x 2 px sub-cells, 48 input channels, RWN4) lost upright crops on the blocked folds (README).
-The defaults draw the same random numbers as before these options existed.
+Session 24: `--upright-from TABLE` (train on the upright images of an evaluator's per-image table only) lost
+upright crops on the blocked folds too (README). The defaults draw the same random numbers as before these
+options existed.
 
 Needs numpy, opencv-python-headless and torch (CPU). Deterministic for a given torch build, thread count (two)
 and `--seed` (0 by default; another seed shows how far a score moves between trainings of one recipe). The
@@ -191,6 +193,9 @@ def main():
     ap.add_argument("--fine", action="store_true",
                     help="the net sees the means of 2 x 2 px sub-cells (256 x 256 of a 512 image) instead of "
                          "4 x 4 px cells, unshuffled by 4 into 48 channels (weights file RWN4)")
+    ap.add_argument("--upright-from", default=None, metavar="CSV",
+                    help="train only on the upright images (|gt_theta| <= 15 deg, as crdld_halves.py) of this "
+                         "crdld_eval.py --per-image table; the rotated crops are left out of training")
     ap.add_argument("--out", default=os.path.join(os.path.dirname(__file__),
                                                   "../../crates/rowpilot-vision/src/rownet.bin"))
     a = ap.parse_args()
@@ -216,6 +221,14 @@ def main():
     else:
         first, step = {"even": (0, 2), "odd": (1, 2), "all": (0, 1)}[a.half]
         train = range(first, n, step)
+    if a.upright_from is not None:
+        import csv
+        upright = set()
+        with open(a.upright_from) as f:
+            for r in csv.DictReader(f):
+                if abs(float(r["gt_theta"])) <= 15:
+                    upright.add(int(r["image"].rsplit(".", 1)[0]))
+        train = [i for i in train if i in upright]
     for i in train:
         im = cv2.imread(os.path.join(a.data, "image", f"{i}.jpg"))[:, :, ::-1]
         lab = cv2.imread(os.path.join(a.data, "label", f"{i}.jpg"), 0)

@@ -39,6 +39,9 @@
 //!    crossing's variance (`median_weight`): its crossing is its own x error magnified by
 //!    t = (Y − V_y)/(y − V_y), so a cell weighs 1/t² and the near cells, which V moves least, decide (with
 //!    a calibrated camera's horizon the cells weigh their ExG instead: measured better in the simulator).
+//!    Optionally (`exg_center`, off by default) with the learned evidence the crossing then moves to the
+//!    same median of the *green plants'* cells (ExG) near it: the net says which row it is and where V
+//!    lies, the plants where the row runs (better on new fields, worse on fields the net has seen: README).
 //!    (With a calibrated camera's ground homography, `set_ground`, the row nearest the robot on the ground
 //!    instead.) Optionally (`refine_center`,
 //!    `refine_with_horizon`) it is then refined by a weighted total least squares fit of the plant cells in a
@@ -164,6 +167,16 @@ pub struct VpConfig {
     /// 16 lost the middle row once. (Method 1 and 2's Hough needs long segments, which texture does not give:
     /// their C_o stays 10.)
     pub dark_offset: f64,
+    /// With the learned evidence, move the centre row's bottom crossing to the weighted median (1/t², as
+    /// `median_weight`) of the ExG plant cells whose crossings lie within this fraction of the row spacing of
+    /// the net's, V kept; 0 (the default) keeps the net's. The net tells which row and where V is (robust
+    /// to weeds and dense cover); the green plants where the row runs: around the labelled CRDLD rows the
+    /// plants lie within about 3 px of the line, the nets' probability 4–5 px to the side of less lean
+    /// (README, session 20). Measured in session 24 (README) with 0.17 and one net per fold: on images of
+    /// fields the net has not seen (blocked folds) the default's upright score 77.1 → 78.6 %, the net alone
+    /// 75.4 → 77.5 %; on unseen images of fields it has seen (two interleaved folds) 79.2 → 77.5 % upright;
+    /// on its training images 84.0 → 81.5 %. Off until a choice between the two is measured.
+    pub exg_center: f64,
 }
 
 /// The vanishing-point score.
@@ -242,6 +255,7 @@ impl Default for VpConfig {
             exg_max_cover: 0.19,
             dark_kernel_frac: 0.3,
             dark_offset: 14.0,
+            exg_center: 0.0,
         }
     }
 }
@@ -325,6 +339,8 @@ pub struct VpDetector {
     /// Parameters.
     pub config: VpConfig,
     grid: ExgGrid,
+    /// The ExG cells of the centre row's crossing under the learned evidence (`exg_center`).
+    exg: ExgGrid,
     /// The plant cells by row, and merged 2×2 for the coarse search.
     fine: CellSet,
     coarse: CellSet,
@@ -877,7 +893,13 @@ impl VpDetector {
         });
         out.center = center_xb.map(|xb0| {
             let xb = if self.config.center_median {
-                let xb = self.center_median(&fr, vp, xb0, spacing);
+                let mut xb = self.center_median(&fr, vp, xb0, spacing);
+                if evidence == Evidence::Learned
+                    && self.config.exg_center > 0.0
+                    && let Some(x) = self.exg_crossing(img, cell, &fr, vp, xb, spacing)
+                {
+                    xb = x;
+                }
                 // The row list carries the same centre row.
                 if let Some(k) = self.peaks.iter().position(|p| p.0 == xb0) {
                     out.rows[k] = row_segment(&fr, vp, xb);
@@ -1397,7 +1419,7 @@ impl VpDetector {
         let (vx, vy) = (vp[0], vp[1]);
         let span = fr.bottom - vy;
         let min_reach = 20.0 / 512.0 * fr.w;
-        let mut reach = (spacing / 3.0).max(min_reach);
+        let reach = (spacing / 3.0).max(min_reach);
         // The three windows lie within 3 reaches of the start (each step moves the centre by at most the
         // window's reach, which never grows): their cells' crossings go into a histogram of half-pixel bins
         // once, and each window's weighted median is read off its cumulative sum (no sorting).
@@ -1431,28 +1453,67 @@ impl VpDetector {
                 };
             }
         }
-        let mut xb = xb0;
-        for _ in 0..3 {
-            let lo = (((xb - reach - x0) / BIN).ceil().max(0.0) as usize).min(nb);
-            let hi = (((xb + reach - x0) / BIN).floor() as usize + 1).clamp(lo, nb);
-            let win = &self.median_hist[lo..hi];
-            let total: f32 = win.iter().sum();
-            if total <= 0.0 {
-                break;
+        windowed_median(&self.median_hist, x0, BIN, xb0, reach, min_reach)
+    }
+
+    /// The centre row's bottom crossing from the ExG plant cells near the learned evidence's crossing `xb`
+    /// (`exg_center`): their crossings through V within `exg_center · spacing` of `xb`, weighted 1/t², and
+    /// their median in three shrinking windows as in `center_median`. `None` if the image has no ExG
+    /// split or fewer than about three near cells' weight there (the net's crossing stays).
+    fn exg_crossing(
+        &mut self,
+        img: RgbView<'_>,
+        cell: usize,
+        fr: &Frame,
+        vp: [f64; 2],
+        xb: f64,
+        spacing: f64,
+    ) -> Option<f64> {
+        /// Least weight (Σ 1/t², a near cell counting 1) for the ExG crossing to replace the net's.
+        const MIN_WEIGHT: f32 = 3.0;
+        const BIN: f64 = 0.5;
+        let c = &self.config;
+        let t = self.exg.evidence(
+            img,
+            cell,
+            Evidence::Exg,
+            c.min_exg,
+            c.dark_kernel_frac,
+            c.dark_offset,
+        )?;
+        let reach = c.exg_center * spacing;
+        let min_reach = (8.0 / 512.0 * fr.w).min(reach);
+        let (gw, gh) = (self.exg.width, self.exg.height);
+        let gy0 = (c.top_skip * gh as f64) as usize;
+        let (vx, vy) = (vp[0], vp[1]);
+        let span = fr.bottom - vy;
+        let cs = cell as f64;
+        let x0 = xb - reach;
+        let nb = (2.0 * reach / BIN).ceil() as usize + 1;
+        self.median_hist.clear();
+        self.median_hist.resize(nb, 0.0);
+        let mut total = 0.0f32;
+        for gy in gy0..gh {
+            let dy = (gy as f64 + 0.5) * cs - 0.5 - vy;
+            if dy <= 0.02 * span {
+                continue;
             }
-            let (half, mut acc) = (0.5 * total, 0.0f32);
-            for (i, &h) in win.iter().enumerate() {
-                if h > 0.0 && acc + h >= half {
-                    // Linear within the bin.
-                    let f = ((half - acc) / h) as f64;
-                    xb = x0 + ((lo + i) as f64 + f) * BIN;
-                    break;
+            let a = dy / span;
+            for (gx, &v) in self.exg.data[gy * gw..(gy + 1) * gw].iter().enumerate() {
+                if v <= t {
+                    continue;
                 }
-                acc += h;
+                let cxb = vx + ((gx as f64 + 0.5) * cs - 0.5 - vx) / a;
+                let b = ((cxb - x0) / BIN).floor();
+                if (cxb - xb).abs() < reach && b >= 0.0 && (b as usize) < nb {
+                    let w = (a * a) as f32;
+                    self.median_hist[b as usize] += w;
+                    total += w;
+                }
             }
-            reach = (reach * 0.6).max(min_reach);
         }
-        xb
+        (total >= MIN_WEIGHT)
+            .then(|| windowed_median(&self.median_hist, x0, BIN, xb, reach, min_reach))
     }
 
     /// The centre row refined by a band fit, and the image-y extent [far, near] of the plant cells in the
@@ -1598,6 +1659,34 @@ fn lowest_y(fr: &Frame, vp: [f64; 2], xb: f64) -> f64 {
         return f64::NEG_INFINITY;
     }
     fr.bottom + t * (vp[1] - fr.bottom)
+}
+
+/// The weighted median of the crossings binned in `hist` (bins of `bin` px from `x0`) in three windows:
+/// the first `reach` either side of `start`, each next one around the last median and 0.6 times as wide,
+/// never below `min_reach` (linear within a bin; no sorting). `start` if a window is empty.
+fn windowed_median(hist: &[f32], x0: f64, bin: f64, start: f64, reach: f64, min_reach: f64) -> f64 {
+    let nb = hist.len();
+    let (mut xb, mut reach) = (start, reach);
+    for _ in 0..3 {
+        let lo = (((xb - reach - x0) / bin).ceil().max(0.0) as usize).min(nb);
+        let hi = (((xb + reach - x0) / bin).floor().max(0.0) as usize + 1).clamp(lo, nb);
+        let win = &hist[lo..hi];
+        let total: f32 = win.iter().sum();
+        if total <= 0.0 {
+            break;
+        }
+        let (half, mut acc) = (0.5 * total, 0.0f32);
+        for (i, &h) in win.iter().enumerate() {
+            if h > 0.0 && acc + h >= half {
+                let f = ((half - acc) / h) as f64;
+                xb = x0 + ((lo + i) as f64 + f) * bin;
+                break;
+            }
+            acc += h;
+        }
+        reach = (reach * 0.6).max(min_reach);
+    }
+    xb
 }
 
 fn median_gap(peaks: &[(f64, f32)], gaps: &mut Vec<f64>) -> Option<f64> {

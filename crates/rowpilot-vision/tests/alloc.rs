@@ -55,10 +55,17 @@ fn no_allocation_per_frame_after_warm_up() {
     let mut thesis = ThesisDetector::new(ThesisMethod::Method2, ThesisConfig::default());
     let mut out = Detection::default();
     let mut out2 = Detection::default();
-    // Our detector with each evidence that has buffers of its own (the learned net's layers).
-    for evidence in [Evidence::Exg, Evidence::Learned, Evidence::ExgOrLearned] {
+    // Our detector with each evidence that has buffers of its own (the learned net's layers; with
+    // `exg_center`, the ExG grid of the centre row's crossing).
+    for (evidence, exg_center) in [
+        (Evidence::Exg, 0.0),
+        (Evidence::Learned, 0.0),
+        (Evidence::Learned, 0.17),
+        (Evidence::ExgOrLearned, 0.0),
+    ] {
         let mut det = VpDetector::new(VpConfig {
             evidence,
+            exg_center,
             ..VpConfig::default()
         });
         // Warm up on the workload so every buffer has its final size.
@@ -78,7 +85,7 @@ fn no_allocation_per_frame_after_warm_up() {
         assert_eq!(
             after - before,
             0,
-            "{evidence:?}: allocations per 12 frames after warm-up"
+            "{evidence:?}, exg_center {exg_center}: allocations per 12 frames after warm-up"
         );
     }
     for f in &frames {

@@ -142,9 +142,10 @@ fn gaps_and_weeds_between_rows() {
 }
 
 /// The learned evidence (`rownet`), trained on real sugar-beet photos only; on these rendered rows (plain green
-/// discs on speckled soil) it finds the centre row as the ExG evidence does, less precisely (the net trained on
-/// all 750 CRDLD images: 4.7 px at the bottom on the first field, 1.7 px on the second; ExG 1.6 and 0.1 px),
-/// hence 6 px here. The default on photos (`exg_or_learned`) is held to ExG's 4 px on both.
+/// discs on speckled soil) it finds the centre row as the ExG evidence does, less precisely (the nets trained
+/// on all 750 CRDLD images: 4.7 px at the bottom on the first field, 1.7 px on the second; ExG 1.6 and 0.1
+/// px), hence 6 px here (with `exg_center` the crossing comes from the plants: held to 2 px below). The
+/// default on photos (`exg_or_learned`) is held to ExG's 4 px on both.
 #[test]
 fn learned_evidence_on_synthetic_rows() {
     check(
@@ -175,6 +176,34 @@ fn learned_evidence_on_synthetic_rows() {
     ] {
         check(Evidence::ExgOrLearned, 512, 512, vp, &xbs, 0, 0, want, 4.0);
     }
+}
+
+/// With the learned evidence and `exg_center` the centre row's bottom crossing comes from the green plants
+/// near the net's (V kept): on rendered rows, whose discs sit exactly on the lines, that is ExG's precision,
+/// closer than the net's own crossing, which the default (`exg_center = 0`) keeps.
+#[test]
+fn learned_evidence_takes_the_centre_crossing_from_the_plants() {
+    let (w, h, vp, xbs, want) = (512, 512, [256.0, -120.0], [86.0, 256.0, 426.0], 256.0);
+    let img = field(w, h, vp, &xbs, 0, 0, 7);
+    let bottom = h as f64 - 1.0;
+    let crossing = |exg_center: f64| {
+        let mut det = VpDetector::new(VpConfig {
+            evidence: Evidence::Learned,
+            exg_center,
+            ..VpConfig::default()
+        });
+        let d = det.detect(RgbView::packed(&img, w, h).unwrap());
+        d.center.expect("centre row found").x_at(bottom).unwrap()
+    };
+    let (net, plants) = (crossing(VpConfig::default().exg_center), crossing(0.17));
+    assert!(
+        (plants - want).abs() < 2.0,
+        "crossing from the plants {plants} vs {want}"
+    );
+    assert!(
+        (plants - want).abs() < (net - want).abs(),
+        "from the plants {plants}, the net's own {net}, truth {want}"
+    );
 }
 
 #[test]
