@@ -169,7 +169,7 @@ pub struct VpConfig {
     pub dark_offset: f64,
     /// With the learned evidence, move the centre row's bottom crossing to the weighted median (1/t², as
     /// `median_weight`) of the ExG plant cells whose crossings lie within this fraction of the row spacing of
-    /// the net's, V kept; 0 (the default) keeps the net's. The net tells which row and where V is (robust
+    /// the net's (at most 1), V kept; 0 (the default) keeps the net's. The net tells which row and where V is (robust
     /// to weeds and dense cover); the green plants where the row runs: around the labelled CRDLD rows the
     /// plants lie within about 3 px of the line, the nets' probability 4–5 px to the side of less lean
     /// (README, session 20). Measured in session 24 (README) with 0.17 and one net per fold: on images of
@@ -1481,7 +1481,8 @@ impl VpDetector {
             c.dark_kernel_frac,
             c.dark_offset,
         )?;
-        let reach = c.exg_center * spacing;
+        // At most a whole spacing (a larger value would reach the neighbouring rows' plants).
+        let reach = c.exg_center.min(1.0) * spacing;
         let min_reach = (8.0 / 512.0 * fr.w).min(reach);
         let (gw, gh) = (self.exg.width, self.exg.height);
         let gy0 = (c.top_skip * gh as f64) as usize;
