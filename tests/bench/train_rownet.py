@@ -14,7 +14,7 @@ being scored has not seen (README, "cross-validated"; `crdld_cv.py`):
 
     python3 tests/bench/train_rownet.py ../shared/data/crdld-train [--epochs 150] [--seed 0] [--out PATH]
         [--half all|even|odd | --leave-out-quarter Q | --leave-out-block B] [--rotate P] [--gain LO HI] [--norm]
-        [--zoom Z] [--shear P K] [--channels C] [--coords | --fine] [--upright-from TABLE]
+        [--zoom Z] [--shear P K] [--color J S] [--teacher FILE [--teacher FILE2] [--teacher-weight A]] [--channels C] [--coords | --fine] [--upright-from TABLE]
 
 `--half even` / `--half odd` train on one half (two-fold cross-validation; the first shipped net, session 13,
 was `--half even`); `--leave-out-quarter Q` trains on the three quarters i % 4 != Q (four-fold, 562 images per
@@ -36,8 +36,11 @@ score as far (2 points overall, up to 7 on a block), so none of these is a clear
 Session 22: `--coords` (each position's x and y as two more input channels, weights file RWN3) and `--fine`
 (2 x 2 px sub-cells, 48 input channels, RWN4) lost upright crops on the blocked folds (README).
 Session 24: `--upright-from TABLE` (train on the upright images of an evaluator's per-image table only) lost
-upright crops on the blocked folds too (README). The defaults draw the same random numbers as before these
-options existed.
+upright crops on the blocked folds too (README). Session 25: `--color J S` (per-channel gains and a
+saturation factor per crop) scored as the default recipe on the blocked folds, and `--teacher FILE ...`
+(distillation: the targets mixed with the mean probability of given nets, e.g. the two seeds trained without
+the same block) gave one net about as good as one seed, not the pair (README). The defaults draw the same
+random numbers as before these options existed.
 
 Needs numpy, opencv-python-headless and torch (CPU). Deterministic for a given torch build, thread count (two)
 and `--seed` (0 by default; another seed shows how far a score moves between trainings of one recipe). The
@@ -157,6 +160,39 @@ def zoom(x, y, zmax):
     return warp(x + 0.5, m) - 0.5, warp(y, m)
 
 
+def load_net(path):
+    """A RowNet with the weights of an `RWN1` file (16, 24 or 32 channels, from its size), as `tensors` wrote them."""
+    raw = open(path, "rb").read()
+    if raw[:4] != b"RWN1":
+        raise SystemExit(f"{path}: not an RWN1 weights file (a teacher must be a plain net)")
+    vals = np.frombuffer(raw[4:], dtype="<f4")
+    for c in (16, 24, 32):
+        net = RowNet(c)
+        if sum(p.numel() for p in net.parameters()) == len(vals):
+            break
+    else:
+        raise SystemExit(f"{path}: {len(vals)} weights fit no RowNet of 16, 24 or 32 channels")
+    order = [net.p1, net.c2.dw, net.c2.pw, net.c3, net.c4, net.c5, net.c6, net.c7, net.c8.dw, net.c8.pw, net.out]
+    k = 0
+    with torch.no_grad():
+        for layer in order:
+            for t in (layer.weight, layer.bias):
+                t.copy_(torch.from_numpy(vals[k : k + t.numel()].copy()).reshape(t.shape))
+                k += t.numel()
+    return net.eval()
+
+
+def color_jitter(x, j, s):
+    """Each crop's R, G, B times gains uniform in [1 - j, 1 + j] (one per channel), then its saturation times a
+    factor uniform in [1 - s, 1 + s] (each pixel moved from or towards its grey, the mean of its channels):
+    a redder or yellower soil, a bluer sky light, paler or darker leaves. The input stays RGB / 255 - 0.5."""
+    n = len(x)
+    v = (x + 0.5) * (1 + j * (2 * torch.rand(n, 3, 1, 1) - 1))
+    grey = v.mean(1, keepdim=True)
+    v = grey + (v - grey) * (1 + s * (2 * torch.rand(n, 1, 1, 1) - 1))
+    return v.clamp(0, 1) - 0.5
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("data", help="crdld-train directory (image/, label/)")
@@ -182,6 +218,15 @@ def main():
                     help="shear this share P of the training crops sideways about the top row by up to K "
                          "(x' = x + k y; 0.12 moves the bottom row by up to 61 px): a camera moved sideways, so "
                          "the centre row leans (tried in session 20, not shipped)")
+    ap.add_argument("--color", type=float, nargs=2, default=(0.0, 0.0), metavar=("J", "S"),
+                    help="colour jitter per crop: each of R, G, B times its own gain in [1 - J, 1 + J], and the "
+                         "saturation (the distance of each pixel's colour from its grey) times one in [1 - S, 1 + S]: "
+                         "other soils, light and leaf colours (session 25)")
+    ap.add_argument("--teacher", action="append", default=[], metavar="FILE",
+                    help="distil: the targets become (1 - A) label + A sigmoid(mean logit of these nets) on the "
+                         "training images, computed once (repeat for an ensemble; RWN1 files)")
+    ap.add_argument("--teacher-weight", type=float, default=0.5, metavar="A",
+                    help="the teachers' share A of the targets (with --teacher)")
     ap.add_argument("--channels", type=int, default=C, metavar="C",
                     help="channels of every hidden layer (16, shipped; rownet.rs reads 16, 24 or 32 from the file's size)")
     ap.add_argument("--norm", action="store_true",
@@ -207,6 +252,8 @@ def main():
         ap.error("--coords, --norm and --fine exclude each other (no weights file format holds two)")
     if a.channels not in (16, 24, 32):
         ap.error(f"--channels {a.channels}: rownet.rs runs 16, 24 or 32")
+    if not (0.0 <= a.color[0] < 1.0 and 0.0 <= a.color[1] <= 1.0):
+        ap.error(f"--color {a.color[0]} {a.color[1]}: J must lie in [0, 1) and S in [0, 1]")
     if not a.zoom >= 1.0:
         ap.error(f"--zoom {a.zoom}: the largest zoom factor must be at least 1 (1: no zoom)")
     torch.manual_seed(a.seed)
@@ -237,6 +284,14 @@ def main():
         ys.append(cv2.resize((lab > 128).astype(np.float32), (128, 128), interpolation=cv2.INTER_AREA))
     X = torch.tensor(np.stack(xs).astype(np.float32) / 255.0 - 0.5).permute(0, 3, 1, 2).contiguous()
     Y = torch.tensor(np.stack(ys))[:, None]
+    if a.teacher:
+        if a.coords or a.norm or a.fine:
+            ap.error("--teacher: the student must be a plain RWN1 net like its teachers")
+        if not 0.0 <= a.teacher_weight <= 1.0:
+            ap.error(f"--teacher-weight {a.teacher_weight}: must lie in [0, 1]")
+        with torch.no_grad():
+            logit = sum(torch.cat([load_net(f)(X[i : i + 32]) for i in range(0, len(X), 32)]) for f in a.teacher)
+            Y = (1 - a.teacher_weight) * Y + a.teacher_weight * torch.sigmoid(logit / len(a.teacher))
     net = RowNet(a.channels, a.coords, a.fine)
     print("parameters", sum(p.numel() for p in net.parameters()), "images", len(X))
     batch = 16
@@ -263,6 +318,8 @@ def main():
             mid, span = (a.gain[0] + a.gain[1]) / 2, a.gain[1] - a.gain[0]
             gain = mid + span * (torch.rand(len(idx), 1, 1, 1) - 0.5)  # brighter and darker days
             x = (x + 0.5) * gain - 0.5
+            if a.color[0] > 0 or a.color[1] > 0:
+                x = color_jitter(x, a.color[0], a.color[1])
             if a.norm:  # each colour over its mean over the image, minus 1 (rownet.rs, RWN2)
                 x = (x + 0.5) / (x + 0.5).mean((2, 3), keepdim=True).clamp(min=1e-3) - 1
             loss = F.binary_cross_entropy_with_logits(net(x), y, pos_weight=pw)
