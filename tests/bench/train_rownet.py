@@ -38,8 +38,9 @@ Session 22: `--coords` (each position's x and y as two more input channels, weig
 Session 24: `--upright-from TABLE` (train on the upright images of an evaluator's per-image table only) lost
 upright crops on the blocked folds too (README). Session 25: `--color J S` (per-channel gains and a
 saturation factor per crop) scored as the default recipe on the blocked folds, and `--teacher FILE ...`
-(distillation: the targets mixed with the mean probability of given nets, e.g. the two seeds trained without
-the same block) gave one net about as good as one seed, not the pair (README). The defaults draw the same
+(distillation: the targets mixed with the mean probability of given nets, here the two seeds trained without
+the same block) gave one net as good as the two averaged on the blocked folds, at half their time, but 2
+points worse on its own training images (not shipped yet: the interleaved folds decide; README). The defaults draw the same
 random numbers as before these options existed.
 
 Needs numpy, opencv-python-headless and torch (CPU). Deterministic for a given torch build, thread count (two)
