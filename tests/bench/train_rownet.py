@@ -14,7 +14,8 @@ being scored has not seen (README, "cross-validated"; `crdld_cv.py`):
 
     python3 tests/bench/train_rownet.py ../shared/data/crdld-train [--epochs 150] [--seed 0] [--out PATH]
         [--half all|even|odd | --leave-out-quarter Q | --leave-out-block B] [--rotate P] [--gain LO HI] [--norm]
-        [--zoom Z] [--shear P K] [--color J S] [--teacher FILE [--teacher FILE2] [--teacher-weight A]] [--channels C] [--coords | --fine] [--upright-from TABLE]
+        [--zoom Z] [--shear P K] [--color J S] [--teacher FILE [--teacher FILE2] [--teacher-weight A]]
+        [--channels C] [--coords | --fine] [--upright-from TABLE]
 
 `--half even` / `--half odd` train on one half (two-fold cross-validation; the first shipped net, session 13,
 was `--half even`); `--leave-out-quarter Q` trains on the three quarters i % 4 != Q (four-fold, 562 images per
@@ -40,8 +41,8 @@ upright crops on the blocked folds too (README). Session 25: `--color J S` (per-
 saturation factor per crop) scored as the default recipe on the blocked folds, and `--teacher FILE ...`
 (distillation: the targets mixed with the mean probability of given nets, here the two seeds trained without
 the same block) gave one net as good as the two averaged on the blocked folds, at half their time, but 2
-points worse on its own training images (not shipped yet: the interleaved folds decide; README). The defaults draw the same
-random numbers as before these options existed.
+points worse on its own training images (not shipped yet: the interleaved folds decide; README). The
+defaults draw the same random numbers as before these options existed.
 
 Needs numpy, opencv-python-headless and torch (CPU). Deterministic for a given torch build, thread count (two)
 and `--seed` (0 by default; another seed shows how far a score moves between trainings of one recipe). The
@@ -173,13 +174,10 @@ def load_net(path):
             break
     else:
         raise SystemExit(f"{path}: {len(vals)} weights fit no RowNet of 16, 24 or 32 channels")
-    order = [net.p1, net.c2.dw, net.c2.pw, net.c3, net.c4, net.c5, net.c6, net.c7, net.c8.dw, net.c8.pw, net.out]
     k = 0
-    with torch.no_grad():
-        for layer in order:
-            for t in (layer.weight, layer.bias):
-                t.copy_(torch.from_numpy(vals[k : k + t.numel()].copy()).reshape(t.shape))
-                k += t.numel()
+    for t in tensors(net):  # detached numpy views of the parameters, in the file's order: written through
+        t[...] = vals[k : k + t.size].reshape(t.shape)
+        k += t.size
     return net.eval()
 
 
