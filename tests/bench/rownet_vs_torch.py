@@ -1,8 +1,9 @@
 #!/usr/bin/env python3
 """Checks the Rust net (crates/rowpilot-vision/src/rownet.rs) against the PyTorch nets its weights came from.
 
-Loads the embedded weight files (`rownet.bin`, `rownet_seed1.bin`: rownet.rs's `MEMBERS`) into the training
-script's `RowNet`, runs the Rust ensemble and the PyTorch nets (their logits averaged, as rownet.rs does) on the
+Loads the embedded weight file (`rownet_student.bin`: rownet.rs's `MEMBERS`, one net since session 26) into the
+training script's `RowNet`, runs the Rust ensemble and the PyTorch nets (their logits averaged, as rownet.rs does
+for several) on the
 same decoded pixels (each image is written as a PNG first, so both read identical RGB), and prints the largest
 and mean difference of the cell probabilities in levels of 255.
 
@@ -48,7 +49,7 @@ def load(path):
     return net.eval()
 
 
-MEMBERS = ("rownet.bin", "rownet_seed1.bin")
+MEMBERS = ("rownet_student.bin",)
 
 
 def main():

@@ -2,9 +2,11 @@
 """Trains rowpilot's learned row evidence (`evidence = "learned"`, crates/rowpilot-vision/src/rownet.rs) and
 writes its weights, `crates/rowpilot-vision/src/rownet.bin` by default.
 
-Two nets are shipped, averaged at run time (rownet.rs, `Ensemble`; since session 19): this script's defaults
-(`rownet.bin`, seed 0) and `--seed 1 --out crates/rowpilot-vision/src/rownet_seed1.bin`. Any weight file runs
-without rebuilding through `rowpilot detect --rownet FILE [--rownet FILE2 ...]`.
+One net is shipped since session 26, `rownet_student.bin`, distilled from two (sessions 19–25 shipped the two,
+averaged at run time: rownet.rs, `Ensemble`): this script's defaults (`rownet.bin`, seed 0), `--seed 1 --out
+crates/rowpilot-vision/src/rownet_seed1.bin`, and then the student, `--teacher crates/rowpilot-vision/src/rownet.bin
+--teacher crates/rowpilot-vision/src/rownet_seed1.bin --out crates/rowpilot-vision/src/rownet_student.bin`. Any
+weight file runs without rebuilding through `rowpilot detect --rownet FILE [--rownet FILE2 ...]`.
 
 The net sees the cell means of the image (4 x 4 px cells of a 512 x 512 CRDLD image, RGB / 255 - 0.5;
 weights file `RWN1`) and predicts, per cell, whether a labelled crop-row centre line passes through it (the

@@ -44,13 +44,16 @@ def test_config_dict_and_toml_text_agree():
 
 def test_rownet_weight_files_run_instead_of_the_embedded_nets(tmp_path):
     src = os.path.join(os.path.dirname(__file__), "../../rowpilot-vision/src")
+    student = [os.path.join(src, "rownet_student.bin")]
     files = [os.path.join(src, "rownet.bin"), os.path.join(src, "rownet_seed1.bin")]
     img = synthetic_field(seed=3)
     cfg = {"evidence": "learned"}
     a = vision.detect(img, config=cfg)
-    b = vision.detect(img, config=cfg, rownet=files)
+    b = vision.detect(img, config=cfg, rownet=student)
     assert a["evidence"] == b["evidence"] == "learned"
     assert a["rows"] == b["rows"] and a["center"] == b["center"]
+    # The student's two teachers run averaged, as shipped in sessions 19-25.
+    assert vision.detect(img, config=cfg, rownet=files)["evidence"] == "learned"
     short = tmp_path / "short.bin"
     short.write_bytes(open(files[0], "rb").read()[:100])
     with pytest.raises(rowpilot.ConfigError, match="short.bin"):

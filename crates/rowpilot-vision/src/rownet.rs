@@ -9,11 +9,15 @@
 //! then models the rows as before (all rows through one V, a comb of common spacing; nothing of the geometry is
 //! learned).
 //!
-//! Two nets are embedded, two trainings of one recipe that differ only in the seed (`rownet.bin`, seed 0;
-//! `rownet_seed1.bin`, seed 1), and their logits are averaged per cell ([`Ensemble`]): each training errs in
-//! its own places, so overall the mean is right more often than either (on images neither has seen: README,
-//! session 19). The input is computed once; the net's time doubles. `rowpilot detect --rownet FILE...` runs
-//! other weight files instead (e.g. nets trained on one's own fields).
+//! One net is embedded (`rownet_student.bin`, since session 26), distilled from two: two trainings of one recipe
+//! that differ only in the seed (`rownet.bin`, seed 0; `rownet_seed1.bin`, seed 1; shipped averaged in sessions
+//! 19–25, [`Ensemble`]: each training errs in its own places, so the mean of their logits is right more often
+//! than either) teach a third training of the recipe, whose targets mix the labels with the two teachers' mean
+//! probability (`train_rownet.py --teacher rownet.bin --teacher rownet_seed1.bin`). The student scores as the
+//! pair or better on images none of them has seen (blocked and interleaved folds, README, sessions 25–26) at
+//! one net's time. The two teachers stay in the source tree (the tests check an [`Ensemble`] of them against
+//! its members) and still run: `rowpilot detect --rownet rownet.bin --rownet rownet_seed1.bin`, as does any
+//! other weight file (e.g. nets trained on one's own fields).
 //!
 //! Each net (12 740 weights at the shipped width) works on the grid of cell means, RGB / 255 − 0.5 (weights
 //! file `RWN1`; a `RWN2` file's net sees each colour divided by its mean over the grid, minus 1, which cancels
@@ -57,9 +61,12 @@ use std::sync::OnceLock;
 const C16: usize = 16;
 /// The hidden widths the kernels are compiled for; a weight file's width follows from its size.
 pub const CHANNELS: [usize; 3] = [C16, 24, 32];
-/// The embedded nets, by file name (`tests/bench/train_rownet.py` writes them): two trainings of one recipe,
-/// seeds 0 and 1, whose logits are averaged (an ensemble; session 19, README).
-static MEMBERS: [(&str, &[u8]); 2] = [
+/// The embedded net, by file name (`tests/bench/train_rownet.py` writes it): distilled from [`TEACHERS`]
+/// (session 26, README). A list, so that an ensemble can be shipped again without touching the callers.
+static MEMBERS: [(&str, &[u8]); 1] = [("rownet_student.bin", include_bytes!("rownet_student.bin"))];
+/// The student's teachers (shipped averaged in sessions 19–25): two trainings of one recipe, seeds 0 and 1.
+#[cfg(test)]
+static TEACHERS: [(&str, &[u8]); 2] = [
     ("rownet.bin", include_bytes!("rownet.bin")),
     ("rownet_seed1.bin", include_bytes!("rownet_seed1.bin")),
 ];
@@ -261,7 +268,7 @@ impl Ensemble {
         Ensemble::new(members)
     }
 
-    /// The embedded nets (`rownet.bin`, `rownet_seed1.bin`), parsed once per process.
+    /// The embedded net (`rownet_student.bin`, one member), parsed once per process.
     pub fn embedded() -> Result<&'static Ensemble, String> {
         static PARSED: OnceLock<Result<Ensemble, String>> = OnceLock::new();
         PARSED
@@ -1098,8 +1105,12 @@ mod tests {
         let w = &nets.members()[0];
         assert_eq!(w.c3.w.len(), 9 * C16 * C16);
         assert_eq!(w.channels, C16);
-        // Two trainings, not one file twice.
-        assert!(nets.members()[0].c3.w != nets.members()[1].c3.w);
+        // The student and its two teachers are three trainings, not one file thrice.
+        let teachers = Ensemble::from_files(&TEACHERS).expect("the teachers parse");
+        let [t0, t1] = teachers.members() else {
+            panic!("two teachers")
+        };
+        assert!(t0.c3.w != t1.c3.w && t0.c3.w != w.c3.w && t1.c3.w != w.c3.w);
         let bytes = MEMBERS[0].1;
         assert!(Weights::from_bytes(b"").is_err());
         assert!(Weights::from_bytes(b"RWN2").is_err());
@@ -1157,7 +1168,7 @@ mod tests {
     /// ensemble gives that member's logits; both on a random 64 × 32 image of 4-px cells.
     #[test]
     fn ensemble_logits_are_the_mean_of_the_members() {
-        let nets = Ensemble::embedded().unwrap();
+        let nets = &Ensemble::from_files(&TEACHERS).unwrap();
         let (w, h) = (64, 32);
         let mut seed = 11u64;
         let px: Vec<u8> = (0..w * h * 3)
@@ -1206,6 +1217,13 @@ mod tests {
             ..Default::default()
         };
         let mut nets = Ensemble::embedded().unwrap().members().to_vec();
+        nets.extend(
+            Ensemble::from_files(&TEACHERS)
+                .unwrap()
+                .members()
+                .iter()
+                .cloned(),
+        );
         nets.extend([24, 32].map(|c| random_weights(c, b"RWN1", &mut seed)));
         nets.extend([16, 24].map(|c| random_weights(c, b"RWN3", &mut seed)));
         nets.extend([16, 32].map(|c| random_weights(c, b"RWN4", &mut seed)));
