@@ -3,9 +3,8 @@
 
 Loads the embedded weight file (`rownet_student.bin`: rownet.rs's `MEMBERS`, one net since session 26) into the
 training script's `RowNet`, runs the Rust ensemble and the PyTorch nets (their logits averaged, as rownet.rs does
-for several) on the
-same decoded pixels (each image is written as a PNG first, so both read identical RGB), and prints the largest
-and mean difference of the cell probabilities in levels of 255.
+for several) on the same decoded pixels (each image is written as a PNG first, so both read identical RGB), and
+prints the largest and mean difference of the cell probabilities in levels of 255.
 
     cargo build --release -p rowpilot-vision --example rownet_dump
     python3 tests/bench/rownet_vs_torch.py [--rownet A.bin,B.bin] IMAGE...
