@@ -85,9 +85,9 @@ def coord_planes(n, h, w):
 
 
 class RowNet(nn.Module):
-    def __init__(self, c=C, coords=False, fine=False):
+    def __init__(self, c=C, coords=False, fine=False, context=False):
         super().__init__()
-        self.coords, self.fine = coords, fine
+        self.coords, self.fine, self.context = coords, fine, context
         # fine (RWN4): the input is 2 x 2 sub-cells per cell (256 x 256 for a 512 image), unshuffled by 4.
         self.p1 = nn.Conv2d((48 if fine else 12) + 2 * coords, c, 1)
         self.c2 = DwPw(c)
@@ -95,6 +95,9 @@ class RowNet(nn.Module):
         self.c4 = nn.Conv2d(c, c, 3, padding=2, dilation=2)
         self.c5 = nn.Conv2d(c, c, 3, padding=1)
         self.c6 = nn.Conv2d(c, c, 3, padding=2, dilation=2)
+        if context:  # RWN5: two more layers at W/8, dilated 4 and 8 (a 16 x 16 grid's rows seen whole)
+            self.c6b = nn.Conv2d(c, c, 3, padding=4, dilation=4)
+            self.c6c = nn.Conv2d(c, c, 3, padding=8, dilation=8)
         self.c7 = nn.Conv2d(c, c, 3, padding=1)
         self.c8 = DwPw(c)
         self.out = nn.Conv2d(c, 4, 1)
@@ -108,6 +111,8 @@ class RowNet(nn.Module):
         b = F.relu(self.c4(F.relu(self.c3(b))))
         c = F.avg_pool2d(b, 2)
         c = F.relu(self.c6(F.relu(self.c5(c))))
+        if self.context:
+            c = F.relu(self.c6c(F.relu(self.c6b(c))))
         b = F.relu(self.c7(F.interpolate(c, scale_factor=2, mode="nearest") + b))
         a = F.relu(self.c8(F.interpolate(b, scale_factor=2, mode="nearest") + a))
         return F.pixel_shuffle(self.out(a), 2)
@@ -116,7 +121,8 @@ class RowNet(nn.Module):
 def tensors(net):
     """The weights in rownet.rs's order."""
     m = net
-    order = [m.p1, m.c2.dw, m.c2.pw, m.c3, m.c4, m.c5, m.c6, m.c7, m.c8.dw, m.c8.pw, m.out]
+    order = [m.p1, m.c2.dw, m.c2.pw, m.c3, m.c4, m.c5, m.c6] + ([m.c6b, m.c6c] if m.context else [])
+    order += [m.c7, m.c8.dw, m.c8.pw, m.out]
     for layer in order:
         yield layer.weight.detach().numpy()
         yield layer.bias.detach().numpy()
@@ -236,6 +242,8 @@ def main():
     ap.add_argument("--coords", action="store_true",
                     help="two more input channels, each position's x and y in the image (weights file RWN3): "
                          "where rows usually are, for rows whose plants are hard to see")
+    ap.add_argument("--context", action="store_true",
+                    help="two more 3 x 3 layers at the coarsest level, dilated 4 and 8 (weights file RWN5)")
     ap.add_argument("--fine", action="store_true",
                     help="the net sees the means of 2 x 2 px sub-cells (256 x 256 of a 512 image) instead of "
                          "4 x 4 px cells, unshuffled by 4 into 48 channels (weights file RWN4)")
@@ -249,8 +257,8 @@ def main():
         ap.error("--leave-out-quarter and --leave-out-block exclude each other")
     if not (0.0 <= a.shear[0] <= 1.0 and a.shear[1] >= 0.0):
         ap.error(f"--shear {a.shear[0]} {a.shear[1]}: the share P must lie in [0, 1] and K must not be negative")
-    if a.coords + a.norm + a.fine > 1:
-        ap.error("--coords, --norm and --fine exclude each other (no weights file format holds two)")
+    if a.coords + a.norm + a.fine + a.context > 1:
+        ap.error("--coords, --norm, --fine and --context exclude each other (no weights file format holds two)")
     if a.channels not in (16, 24, 32):
         ap.error(f"--channels {a.channels}: rownet.rs runs 16, 24 or 32")
     if not (0.0 <= a.color[0] < 1.0 and 0.0 <= a.color[1] <= 1.0):
@@ -293,7 +301,7 @@ def main():
         with torch.no_grad():
             logit = sum(torch.cat([load_net(f)(X[i : i + 32]) for i in range(0, len(X), 32)]) for f in a.teacher)
             Y = (1 - a.teacher_weight) * Y + a.teacher_weight * torch.sigmoid(logit / len(a.teacher))
-    net = RowNet(a.channels, a.coords, a.fine)
+    net = RowNet(a.channels, a.coords, a.fine, a.context)
     print("parameters", sum(p.numel() for p in net.parameters()), "images", len(X))
     batch = 16
     steps = a.epochs * ((len(X) + batch - 1) // batch)
@@ -332,7 +340,7 @@ def main():
         if ep % 10 == 9 or ep == a.epochs - 1:
             print(f"epoch {ep + 1}: loss {total / len(X):.4f} ({time.time() - t0:.0f} s)", flush=True)
     with open(a.out, "wb") as f:
-        f.write(b"RWN2" if a.norm else b"RWN3" if a.coords else b"RWN4" if a.fine else b"RWN1")
+        f.write(b"RWN2" if a.norm else b"RWN3" if a.coords else b"RWN4" if a.fine else b"RWN5" if a.context else b"RWN1")
         for t in tensors(net):
             f.write(np.ascontiguousarray(t, dtype="<f4").tobytes())
     print("wrote", a.out)

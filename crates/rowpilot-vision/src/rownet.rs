@@ -89,6 +89,9 @@ pub struct Weights {
     c4: Layer,
     c5: Layer,
     c6: Layer,
+    /// `RWN5`: two more layers at the coarsest level, 3 × 3 dilated 4 and 8 (empty otherwise).
+    c6b: Layer,
+    c6c: Layer,
     c7: Layer,
     c8dw: Layer,
     c8pw: Layer,
@@ -100,6 +103,8 @@ pub struct Weights {
     /// `RWN4`: the input is the means of 2 × 2 sub-cells (half the cell's side), unshuffled by 4 into 48
     /// channels, instead of the cell means unshuffled by 2 into 12.
     fine: bool,
+    /// `RWN5`: the coarsest level has the two layers `c6b`, `c6c` after `c6` (its rows seen whole).
+    context: bool,
     /// `RWN3`: the first layer's weights of the two position channels (`[x: C][y: C]`), or empty. The
     /// position is not an input plane here: it is added to the first layer's output as `wx·X + wy·Y`.
     pos: Vec<f32>,
@@ -164,15 +169,16 @@ impl Weights {
     pub fn from_bytes(bytes: &[u8]) -> Result<Weights, String> {
         let tag = bytes.get(..4).unwrap_or_default();
         let rest = bytes.get(4..).unwrap_or_default();
-        let (normalise, coords, fine) = match tag {
-            b"RWN1" => (false, false, false),
-            b"RWN2" => (true, false, false),
-            b"RWN3" => (false, true, false),
-            b"RWN4" => (false, false, true),
-            _ => return Err("rownet weights: not a RWN1, RWN2, RWN3 or RWN4 file".into()),
+        let (normalise, coords, fine, context) = match tag {
+            b"RWN1" => (false, false, false, false),
+            b"RWN2" => (true, false, false, false),
+            b"RWN3" => (false, true, false, false),
+            b"RWN4" => (false, false, true, false),
+            b"RWN5" => (false, false, false, true),
+            _ => return Err("rownet weights: not a RWN1, RWN2, RWN3, RWN4 or RWN5 file".into()),
         };
         // 47·C² + 44·C + 4 floats for C hidden channels (the layers below), 2·C more with the positions,
-        // 36·C more with the sub-cells.
+        // 36·C more with the sub-cells, 18·C² + 2·C more with the two context layers.
         let floats = rest.len() / 4;
         let inputs = if coords {
             14
@@ -181,7 +187,8 @@ impl Weights {
         } else {
             12
         };
-        let size = |c: usize| 47 * c * c + (inputs + 32) * c + 4;
+        let size =
+            |c: usize| 47 * c * c + (inputs + 32) * c + 4 + context as usize * (18 * c * c + 2 * c);
         let Some(c) = CHANNELS.into_iter().find(|&c| size(c) == floats) else {
             return Err(format!(
                 "rownet weights: {} bytes after the tag, not the layers of a net of {CHANNELS:?} channels \
@@ -201,6 +208,7 @@ impl Weights {
         let w = Weights {
             normalise,
             fine,
+            context,
             channels: c,
             pos,
             p1,
@@ -210,6 +218,16 @@ impl Weights {
             c4: r.conv(c, c, 9)?,
             c5: r.conv(c, c, 9)?,
             c6: r.conv(c, c, 9)?,
+            c6b: if context {
+                r.conv(c, c, 9)?
+            } else {
+                Layer::default()
+            },
+            c6c: if context {
+                r.conv(c, c, 9)?
+            } else {
+                Layer::default()
+            },
             c7: r.conv(c, c, 9)?,
             c8dw: r.depthwise(c)?,
             c8pw: r.conv(c, c, 1)?,
@@ -620,6 +638,10 @@ fn forward_impl<const F: bool, const C: usize, const K: usize>(
     avg_pool::<C>(&net.b, w2, h2, &mut net.tc);
     conv3::<F, C, K>(&net.tc, w4, h4, 1, &wt.c5, &mut net.c);
     conv3::<F, C, K>(&net.c, w4, h4, 2, &wt.c6, &mut net.tc);
+    if wt.context {
+        conv3::<F, C, K>(&net.tc, w4, h4, 4, &wt.c6b, &mut net.c);
+        conv3::<F, C, K>(&net.c, w4, h4, 8, &wt.c6c, &mut net.tc);
+    }
     // Up to level 2, then 1.
     upsample_add::<C>(&net.tc, w4, h4, &net.b, &mut net.tb);
     conv3::<F, C, K>(&net.tb, w2, h2, 1, &wt.c7, &mut net.b);
@@ -1084,7 +1106,11 @@ mod tests {
         let b = conv(&pool(&a, w, h), w2, h2, n, n, 3, 1, &wt.c3, true);
         let b = conv(&b, w2, h2, n, n, 3, 2, &wt.c4, true);
         let c = conv(&pool(&b, w2, h2), w4, h4, n, n, 3, 1, &wt.c5, true);
-        let c = conv(&c, w4, h4, n, n, 3, 2, &wt.c6, true);
+        let mut c = conv(&c, w4, h4, n, n, 3, 2, &wt.c6, true);
+        if wt.context {
+            c = conv(&c, w4, h4, n, n, 3, 4, &wt.c6b, true);
+            c = conv(&c, w4, h4, n, n, 3, 8, &wt.c6c, true);
+        }
         let b = conv(&up(&c, w4, h4, &b), w2, h2, n, n, 3, 1, &wt.c7, true);
         let a = dw(&up(&b, w2, h2, &a), w, h, n, &wt.c8dw);
         let a = conv(&a, w, h, n, n, 1, 1, &wt.c8pw, true);
@@ -1162,6 +1188,14 @@ mod tests {
         let fine = random_weights(16, b"RWN4", &mut seed);
         let e = Ensemble::new(vec![w.clone(), fine]).unwrap_err();
         assert!(e.contains("different inputs"), "{e}");
+        // RWN5 nets see the cells as RWN1 nets do: one ensemble. An RWN1 file's size under the RWN5 tag
+        // (the context layers missing) is an error.
+        let context = random_weights(16, b"RWN5", &mut seed);
+        assert!(Ensemble::new(vec![w.clone(), context]).is_ok());
+        let mut short = bytes.to_vec();
+        short[..4].copy_from_slice(b"RWN5");
+        let e = Weights::from_bytes(&short).unwrap_err();
+        assert!(e.contains("channels"), "{e}");
     }
 
     /// An ensemble's logits are the mean of its members' (each by the naive reference) and a one-member
@@ -1207,15 +1241,12 @@ mod tests {
 
     /// Both builds (the dispatched one, AVX2 + FMA where the CPU has it, and the baseline one) give the
     /// reference's logits on a random input with the embedded weights, including the borders and an odd
-    /// number of columns at the coarsest level (12 × 20 half-resolution cells → 3 × 5).
+    /// number of columns at the coarsest level (12 × 20 half-resolution cells → 3 × 5); the `RWN5` nets
+    /// also on 88 × 72 cells (22 × 18 at the coarsest level, where the taps of the layers dilated 4 and 8
+    /// reach inside and the blocked kernels run, not only the border's).
     #[test]
     fn optimised_layers_equal_the_naive_reference() {
-        let (w, h) = (12, 20);
         let mut seed = 7u64;
-        let mut net = RowNet {
-            x0: (0..w * h * 12).map(|_| lcg(&mut seed)).collect(),
-            ..Default::default()
-        };
         let mut nets = Ensemble::embedded().unwrap().members().to_vec();
         nets.extend(
             Ensemble::from_files(&TEACHERS)
@@ -1227,11 +1258,23 @@ mod tests {
         nets.extend([24, 32].map(|c| random_weights(c, b"RWN1", &mut seed)));
         nets.extend([16, 24].map(|c| random_weights(c, b"RWN3", &mut seed)));
         nets.extend([16, 32].map(|c| random_weights(c, b"RWN4", &mut seed)));
-        let (x12, x48): (Vec<f32>, Vec<f32>) = (
-            net.x0.clone(),
-            (0..w * h * 48).map(|_| lcg(&mut seed)).collect(),
-        );
-        for wt in &nets {
+        let context: Vec<Weights> = [16, 24]
+            .map(|c| random_weights(c, b"RWN5", &mut seed))
+            .into();
+        nets.extend(context.iter().cloned());
+        same_as_reference(&nets, 12, 20, &mut seed);
+        same_as_reference(&context, 88, 72, &mut seed);
+    }
+
+    /// [`optimised_layers_equal_the_naive_reference`] for `nets` on a random input of `w × h` cells.
+    fn same_as_reference(nets: &[Weights], w: usize, h: usize, seed: &mut u64) {
+        let mut net = RowNet {
+            x0: (0..w * h * 12).map(|_| lcg(seed)).collect(),
+            ..Default::default()
+        };
+        let (x12, x48): (Vec<f32>, Vec<f32>) =
+            (net.x0.clone(), (0..w * h * 48).map(|_| lcg(seed)).collect());
+        for wt in nets {
             net.x0 = if wt.fine { x48.clone() } else { x12.clone() };
             let want = reference(wt, &net.x0, w, h);
             // The logits vary over the grid (the layers did something a wrong index would change).
@@ -1260,6 +1303,27 @@ mod tests {
                     wt.channels
                 );
             }
+            if wt.context && w4_has_inner_taps(w, h) {
+                // The dilated taps matter: with only their centre taps the logits are not these.
+                let mut centre_only = wt.clone();
+                for l in [&mut centre_only.c6b, &mut centre_only.c6c] {
+                    let c = wt.channels;
+                    l.w.iter_mut()
+                        .enumerate()
+                        .filter(|(i, _)| i / (c * c) != 4)
+                        .for_each(|(_, v)| *v = 0.0);
+                }
+                let moved = reference(&centre_only, &net.x0, w, h)
+                    .iter()
+                    .zip(&want)
+                    .map(|(a, b)| (a - b).abs())
+                    .fold(0.0f32, f32::max);
+                assert!(
+                    moved > 0.1,
+                    "{} channels: the dilated taps move the logits by {moved}",
+                    wt.channels
+                );
+            }
             forward(&mut net, wt, w, h);
             let fast = net.o.clone();
             forward_width::<false>(&mut net, wt, w, h);
@@ -1271,17 +1335,25 @@ mod tests {
                     .fold(0.0f32, f32::max);
                 assert!(
                     worst < 1e-3,
-                    "{} channels, positions {}, sub-cells {}, {name}: worst logit difference {worst}",
+                    "{} channels, positions {}, sub-cells {}, context {}, {name}: worst logit difference \
+                     {worst}",
                     wt.channels,
                     !wt.pos.is_empty(),
-                    wt.fine
+                    wt.fine,
+                    wt.context
                 );
             }
         }
     }
 
+    /// Whether a `w × h` input's coarsest level (a quarter of each side) is large enough for the taps 8 cells
+    /// away to lie inside.
+    fn w4_has_inner_taps(w: usize, h: usize) -> bool {
+        w / 4 > 8 && h / 4 > 8
+    }
+
     /// A weight file of `c` hidden channels with random weights, `tag` `RWN1`, `RWN3` (the two position
-    /// channels) or `RWN4` (48 input channels of sub-cells). Each layer's weights are uniform with variance 2 / fan-in (He), so the activations
+    /// channels), `RWN4` (48 input channels of sub-cells) or `RWN5` (the two context layers). Each layer's weights are uniform with variance 2 / fan-in (He), so the activations
     /// keep their size through the ten layers and a wrong index shows in the logits (uniform weights of one
     /// scale die out in the depthwise layers: the logits would be the last bias, whatever the layers did).
     fn random_weights(c: usize, tag: &[u8; 4], seed: &mut u64) -> Weights {
@@ -1290,13 +1362,19 @@ mod tests {
             b"RWN4" => 48,
             _ => 12,
         };
-        let floats = 47 * c * c + (inputs + 32) * c + 4;
+        let context = tag == b"RWN5";
+        let floats = 47 * c * c + (inputs + 32) * c + 4 + context as usize * (18 * c * c + 2 * c);
         let mut bytes = tag.to_vec();
         bytes.resize(4 + 4 * floats, 0);
         let mut w = Weights::from_bytes(&bytes).expect("a file of the right size parses");
         assert_eq!(
-            (w.channels, w.pos.len(), w.fine),
-            (c, if inputs == 14 { 2 * c } else { 0 }, inputs == 48)
+            (w.channels, w.pos.len(), w.fine, w.context),
+            (
+                c,
+                if inputs == 14 { 2 * c } else { 0 },
+                inputs == 48,
+                context
+            )
         );
         // The first layer's colour inputs (RWN3's positions are apart, in `pos`).
         let colours = if w.fine { 48 } else { 12 };
@@ -1308,6 +1386,8 @@ mod tests {
             (&mut w.c4, 9 * c),
             (&mut w.c5, 9 * c),
             (&mut w.c6, 9 * c),
+            (&mut w.c6b, 9 * c),
+            (&mut w.c6c, 9 * c),
             (&mut w.c7, 9 * c),
             (&mut w.c8dw, 9),
             (&mut w.c8pw, c),
