@@ -8,8 +8,8 @@ With K tables (K folds), image i is taken from TABLE_{i % K}, which must come fr
 images i % K == k: for two folds the nets of `train_rownet.py --half odd` (TABLE_0) and `--half even`
 (TABLE_1); for four, those of `--leave-out-quarter 0 ... 3`. Each table is `crdld.sh`'s per-image table with
 that net run through `--rownet` (one net alone; absolute paths, since crdld.sh runs from the repository's
-root). Do not embed a fold's net in place of a shipped file: the embedded net (rownet_student.bin since session
-26) and its teachers (rownet.bin, rownet_seed1.bin) were trained on all images.
+root). Do not embed a fold's net in place of a shipped file: the embedded net (rownet_context.bin since session
+27) and the earlier ones (rownet_student.bin, rownet.bin, rownet_seed1.bin) were trained on all images.
 
     printf 'evidence = "learned"\n' > /tmp/learned.toml
     for q in 0 1 2 3; do

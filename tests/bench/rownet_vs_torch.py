@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """Checks the Rust net (crates/rowpilot-vision/src/rownet.rs) against the PyTorch nets its weights came from.
 
-Loads the embedded weight file (`rownet_student.bin`: rownet.rs's `MEMBERS`, one net since session 26) into the
+Loads the embedded weight file (`rownet_context.bin`: rownet.rs's `MEMBERS`, one net since session 26) into the
 training script's `RowNet`, runs the Rust ensemble and the PyTorch nets (their logits averaged, as rownet.rs does
 for several) on the same decoded pixels (each image is written as a PNG first, so both read identical RGB), and
 prints the largest and mean difference of the cell probabilities in levels of 255.
@@ -9,7 +9,7 @@ prints the largest and mean difference of the cell probabilities in levels of 25
     cargo build --release -p rowpilot-vision --example rownet_dump
     python3 tests/bench/rownet_vs_torch.py [--rownet A.bin,B.bin] IMAGE...
 
-`--rownet` checks other weight files instead (any width rownet.rs reads: 16, 24 or 32 channels).
+`--rownet` checks other weight files instead (any width rownet.rs reads: 16, 24 or 32 channels; RWN1–RWN5).
 
 Needs numpy, opencv-python-headless and torch.
 """
@@ -51,7 +51,7 @@ def load(path):
     return net.eval()
 
 
-MEMBERS = ("rownet_student.bin",)
+MEMBERS = ("rownet_context.bin",)
 
 
 def main():

@@ -2,11 +2,13 @@
 """Trains rowpilot's learned row evidence (`evidence = "learned"`, crates/rowpilot-vision/src/rownet.rs) and
 writes its weights, `crates/rowpilot-vision/src/rownet.bin` by default.
 
-One net is shipped since session 26, `rownet_student.bin`, distilled from two (sessions 19–25 shipped the two,
-averaged at run time: rownet.rs, `Ensemble`): this script's defaults (`rownet.bin`, seed 0), `--seed 1 --out
-crates/rowpilot-vision/src/rownet_seed1.bin`, and then the student, `--teacher crates/rowpilot-vision/src/rownet.bin
---teacher crates/rowpilot-vision/src/rownet_seed1.bin --out crates/rowpilot-vision/src/rownet_student.bin`. Any
-weight file runs without rebuilding through `rowpilot detect --rownet FILE [--rownet FILE2 ...]`.
+The shipped net (since session 27) is `--context --out crates/rowpilot-vision/src/rownet_context.bin` (seed 0,
+all images): two more 3 x 3 layers at the coarsest level, dilated 4 and 8, weights file `RWN5`. The nets shipped
+before stay in the tree: session 26's `rownet_student.bin`, distilled from sessions 19–25's pair (averaged at run
+time: rownet.rs, `Ensemble`), this script's defaults (`rownet.bin`, seed 0) and `--seed 1 --out
+crates/rowpilot-vision/src/rownet_seed1.bin`, by `--teacher crates/rowpilot-vision/src/rownet.bin --teacher
+crates/rowpilot-vision/src/rownet_seed1.bin --out crates/rowpilot-vision/src/rownet_student.bin`. Any weight file
+runs without rebuilding through `rowpilot detect --rownet FILE [--rownet FILE2 ...]`.
 
 The net sees the cell means of the image (4 x 4 px cells of a 512 x 512 CRDLD image, RGB / 255 - 0.5;
 weights file `RWN1`) and predicts, per cell, whether a labelled crop-row centre line passes through it (the
@@ -17,7 +19,7 @@ being scored has not seen (README, "cross-validated"; `crdld_cv.py`):
     python3 tests/bench/train_rownet.py ../shared/data/crdld-train [--epochs 150] [--seed 0] [--out PATH]
         [--half all|even|odd | --leave-out-quarter Q | --leave-out-block B] [--rotate P] [--gain LO HI] [--norm]
         [--zoom Z] [--shear P K] [--color J S] [--teacher FILE [--teacher FILE2] [--teacher-weight A]]
-        [--channels C] [--coords | --fine] [--upright-from TABLE]
+        [--channels C] [--coords | --fine | --context] [--upright-from TABLE]
 
 `--half even` / `--half odd` train on one half (two-fold cross-validation; the first shipped net, session 13,
 was `--half even`); `--leave-out-quarter Q` trains on the three quarters i % 4 != Q (four-fold, 562 images per
@@ -43,8 +45,10 @@ upright crops on the blocked folds too (README). Session 25: `--color J S` (per-
 saturation factor per crop) scored as the default recipe on the blocked folds, and `--teacher FILE ...`
 (distillation: the targets mixed with the mean probability of given nets, here the two seeds trained without
 the same block) gave one net as good as the two averaged on the blocked folds, at half their time, but 2
-points worse on its own training images (not shipped yet: the interleaved folds decide; README). The
-defaults draw the same random numbers as before these options existed.
+points worse on its own training images (shipped in session 26, after the interleaved folds; README).
+Session 27: `--context` (two more layers at 16 x 16, dilated 4 and 8, RWN5) beat the plain recipe and the
+student on both kinds of folds and ships (README). The defaults draw the same random numbers as before these
+options existed.
 
 Needs numpy, opencv-python-headless and torch (CPU). Deterministic for a given torch build, thread count (two)
 and `--seed` (0 by default; another seed shows how far a score moves between trainings of one recipe). The

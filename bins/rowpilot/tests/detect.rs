@@ -286,7 +286,8 @@ fn calibrate_fits_the_ground_homography_of_a_board() {
 }
 
 /// `--rownet` runs the learned evidence with the nets of the given weight files: the embedded file given
-/// explicitly detects what the embedded net does, and the student's two teachers run averaged; a missing or
+/// explicitly detects what the embedded net does, and the nets shipped before run (session 26's student alone,
+/// sessions 19–25's pair averaged); a missing or
 /// truncated file, or `--rownet` with a thesis method, is an error naming the file or the flag.
 #[test]
 fn rownet_flag_loads_weight_files_and_names_bad_ones() {
@@ -294,6 +295,7 @@ fn rownet_flag_loads_weight_files_and_names_bad_ones() {
     write_field(&dir.path().join("f.png"));
     let src =
         std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../crates/rowpilot-vision/src");
+    let shipped = src.join("rownet_context.bin");
     let student = src.join("rownet_student.bin");
     let (w0, w1) = (src.join("rownet.bin"), src.join("rownet_seed1.bin"));
     let cfg = dir.path().join("vision.toml");
@@ -317,11 +319,14 @@ fn rownet_flag_loads_weight_files_and_names_bad_ones() {
     let r = run("embedded", &[]);
     assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
     let flag = std::ffi::OsStr::new("--rownet");
-    let r = run("files", &[flag, student.as_os_str()]);
+    let r = run("files", &[flag, shipped.as_os_str()]);
     assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
     let (a, b) = (json("embedded"), json("files"));
     assert_eq!(a["evidence"], "learned");
     assert_eq!((&a["rows"], &a["center"]), (&b["rows"], &b["center"]));
+    let r = run("student", &[flag, student.as_os_str()]);
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    assert_eq!(json("student")["evidence"], "learned");
     let r = run("teachers", &[flag, w0.as_os_str(), flag, w1.as_os_str()]);
     assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
     assert_eq!(json("teachers")["evidence"], "learned");

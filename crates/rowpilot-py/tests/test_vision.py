@@ -44,15 +44,17 @@ def test_config_dict_and_toml_text_agree():
 
 def test_rownet_weight_files_run_instead_of_the_embedded_nets(tmp_path):
     src = os.path.join(os.path.dirname(__file__), "../../rowpilot-vision/src")
+    shipped = [os.path.join(src, "rownet_context.bin")]
     student = [os.path.join(src, "rownet_student.bin")]
     files = [os.path.join(src, "rownet.bin"), os.path.join(src, "rownet_seed1.bin")]
     img = synthetic_field(seed=3)
     cfg = {"evidence": "learned"}
     a = vision.detect(img, config=cfg)
-    b = vision.detect(img, config=cfg, rownet=student)
+    b = vision.detect(img, config=cfg, rownet=shipped)
     assert a["evidence"] == b["evidence"] == "learned"
     assert a["rows"] == b["rows"] and a["center"] == b["center"]
-    # The student's two teachers run averaged, as shipped in sessions 19-25.
+    # The nets shipped before run: session 26's student alone, sessions 19-25's pair averaged.
+    assert vision.detect(img, config=cfg, rownet=student)["evidence"] == "learned"
     assert vision.detect(img, config=cfg, rownet=files)["evidence"] == "learned"
     short = tmp_path / "short.bin"
     short.write_bytes(open(files[0], "rb").read()[:100])

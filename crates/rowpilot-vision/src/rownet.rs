@@ -9,38 +9,41 @@
 //! then models the rows as before (all rows through one V, a comb of common spacing; nothing of the geometry is
 //! learned).
 //!
-//! One net is embedded (`rownet_student.bin`, since session 26), distilled from two: two trainings of one recipe
-//! that differ only in the seed (`rownet.bin`, seed 0; `rownet_seed1.bin`, seed 1; shipped averaged in sessions
-//! 19–25, [`Ensemble`]: each training errs in its own places, so the mean of their logits is right more often
-//! than either) teach a third training of the recipe, whose targets mix the labels with the two teachers' mean
-//! probability (`train_rownet.py --teacher rownet.bin --teacher rownet_seed1.bin`). The student scores as the
-//! pair or better on images none of them has seen (blocked and interleaved folds, README, sessions 25–26) at
-//! one net's time. The two teachers stay in the source tree (the tests check an [`Ensemble`] of them against
-//! its members) and still run: `rowpilot detect --rownet rownet.bin --rownet rownet_seed1.bin`, as does any
-//! other weight file (e.g. nets trained on one's own fields).
+//! One net is embedded (`rownet_context.bin`, since session 27): the recipe's net with two more layers at its
+//! coarsest level, dilated 4 and 8 (`RWN5`, `train_rownet.py --context`, seed 0), so that the coarsest level
+//! sees a row whole: the nets without them place a leaning centre row's near end as if it ran straight down
+//! from V, even on their own training images. It scores above the nets shipped before on images it has not
+//! seen (blocked and interleaved folds, README, session 27) at about a tenth more multiply-adds. The nets
+//! shipped before stay in the source tree and still run, as does any other weight file (e.g. nets trained on
+//! one's own fields): `rowpilot detect --rownet rownet_student.bin` (session 26: distilled from the two
+//! below), `--rownet rownet.bin --rownet rownet_seed1.bin` (sessions 19–25: two trainings of one recipe that
+//! differ only in the seed, their logits averaged, [`Ensemble`]; the tests check an ensemble of them against
+//! its members).
 //!
-//! Each net (12 740 weights at the shipped width) works on the grid of cell means, RGB / 255 − 0.5 (weights
-//! file `RWN1`; a `RWN2` file's net sees each colour divided by its mean over the grid, minus 1, which cancels
+//! Each net (12 740 weights at the shipped width, 17 380 with the two context layers) works on the grid of
+//! cell means, RGB / 255 − 0.5 (weights file `RWN1`, or `RWN5` with the context layers; a `RWN2` file's net sees each colour divided by its mean over the grid, minus 1, which cancels
 //! a gain per colour: tried in session 17, `train_rownet.py --norm`, and not shipped, README), with the cell a
 //! 128th of the image side (4 px on a 512 × 512 image, as trained):
 //!
 //! ```text
 //! cells W×H×3 ─unshuffle 2→ W/2×H/2×12 ─1×1→16, ReLU ─dw 3×3, ReLU, 1×1, ReLU─┐ a
 //!   a ─avg 2→ ─3×3, ReLU ─3×3 dilated 2, ReLU─┐ b (W/4)
-//!   b ─avg 2→ ─3×3, ReLU ─3×3 dilated 2, ReLU─┐ c (W/8)
+//!   b ─avg 2→ ─3×3, ReLU ─3×3 dilated 2, ReLU [─3×3 dilated 4, ReLU ─3×3 dilated 8, ReLU: RWN5]─┐ c (W/8)
 //!   up(c) + b ─3×3, ReLU→ b′;  up(b′) + a ─dw 3×3, ReLU, 1×1, ReLU→ a′
 //!   a′ ─1×1→4 ─shuffle 2→ W×H logits
 //! ```
 //!
 //! (zero padding, nearest-neighbour up-sampling, as PyTorch's `pixel_unshuffle`, `avg_pool2d`, `interpolate`,
-//! `pixel_shuffle`). About 12 million multiply-adds per net per 512 × 512 image; the cell value is the
+//! `pixel_shuffle`). About 12.6 million multiply-adds per net per 512 × 512 image, 13.8 million for `RWN5`
+//! (the taps of its dilated layers that fall in the zero padding, more than half at dilation 8 on the 16 × 16
+//! grid, are skipped); the cell value is the
 //! probability in 0–255 (by comparing the mean logit with the 255 logits of the level boundaries: no
 //! exponential per cell). A grid whose sides are not multiples of 8 is cropped to the largest that is (the
 //! rest of its cells: 0).
 //!
 //! The shipped nets are 16 channels wide; a weight file may hold a net of 24 or 32 channels per hidden layer
 //! instead (`train_rownet.py --channels C`; the width follows from the file's size, 47·C² + 44·C + 4 floats,
-//! and every kernel is compiled for the three widths).
+//! 18·C² + 2·C more for `RWN5`, and every kernel is compiled for the three widths).
 //!
 //! Two more inputs were tried in session 22 and not shipped (README): a `RWN3` file's net
 //! (`train_rownet.py --coords`) also sees where each position is, two more input channels at the 1 × 1 layer,
@@ -61,10 +64,11 @@ use std::sync::OnceLock;
 const C16: usize = 16;
 /// The hidden widths the kernels are compiled for; a weight file's width follows from its size.
 pub const CHANNELS: [usize; 3] = [C16, 24, 32];
-/// The embedded net, by file name (`tests/bench/train_rownet.py` writes it): distilled from [`TEACHERS`]
-/// (session 26, README). A list, so that an ensemble can be shipped again without touching the callers.
-static MEMBERS: [(&str, &[u8]); 1] = [("rownet_student.bin", include_bytes!("rownet_student.bin"))];
-/// The student's teachers (shipped averaged in sessions 19–25): two trainings of one recipe, seeds 0 and 1.
+/// The embedded net, by file name (`tests/bench/train_rownet.py --context` writes it; session 27, README). A
+/// list, so that an ensemble can be shipped again without touching the callers.
+static MEMBERS: [(&str, &[u8]); 1] = [("rownet_context.bin", include_bytes!("rownet_context.bin"))];
+/// The nets shipped averaged in sessions 19–25 (two trainings of one recipe, seeds 0 and 1; session 26's
+/// `rownet_student.bin` was distilled from them): plain `RWN1` nets, for the tests of ensembles and formats.
 #[cfg(test)]
 static TEACHERS: [(&str, &[u8]); 2] = [
     ("rownet.bin", include_bytes!("rownet.bin")),
@@ -239,7 +243,11 @@ impl Weights {
                 r.bytes.len()
             ));
         }
-        if [&w.p1, &w.c3, &w.out]
+        let layers = [
+            &w.p1, &w.c2dw, &w.c2pw, &w.c3, &w.c4, &w.c5, &w.c6, &w.c6b, &w.c6c, &w.c7, &w.c8dw,
+            &w.c8pw, &w.out,
+        ];
+        if layers
             .iter()
             .any(|l| l.w.iter().chain(&l.b).any(|v| !v.is_finite()))
             || w.pos.iter().any(|v| !v.is_finite())
@@ -286,7 +294,7 @@ impl Ensemble {
         Ensemble::new(members)
     }
 
-    /// The embedded net (`rownet_student.bin`, one member), parsed once per process.
+    /// The embedded net (`rownet_context.bin`, one member), parsed once per process.
     pub fn embedded() -> Result<&'static Ensemble, String> {
         static PARSED: OnceLock<Result<Ensemble, String>> = OnceLock::new();
         PARSED
@@ -1128,16 +1136,19 @@ mod tests {
     fn embedded_weights_parse_and_bad_files_are_errors() {
         let nets = Ensemble::embedded().expect("the embedded weights parse");
         assert_eq!(nets.members().len(), MEMBERS.len());
-        let w = &nets.members()[0];
-        assert_eq!(w.c3.w.len(), 9 * C16 * C16);
-        assert_eq!(w.channels, C16);
-        // The student and its two teachers are three trainings, not one file thrice.
-        let teachers = Ensemble::from_files(&TEACHERS).expect("the teachers parse");
+        let shipped = &nets.members()[0];
+        assert_eq!(shipped.c3.w.len(), 9 * C16 * C16);
+        assert_eq!(shipped.c6c.w.len(), 9 * C16 * C16);
+        assert_eq!((shipped.channels, shipped.context), (C16, true));
+        // The shipped net and the two earlier ones are three trainings, not one file thrice.
+        let teachers = Ensemble::from_files(&TEACHERS).expect("the earlier nets parse");
         let [t0, t1] = teachers.members() else {
-            panic!("two teachers")
+            panic!("two earlier nets")
         };
-        assert!(t0.c3.w != t1.c3.w && t0.c3.w != w.c3.w && t1.c3.w != w.c3.w);
-        let bytes = MEMBERS[0].1;
+        assert!(t0.c3.w != t1.c3.w && t0.c3.w != shipped.c3.w && t1.c3.w != shipped.c3.w);
+        assert!(!t0.context && t0.c6b.w.is_empty());
+        // The file checks on a plain `RWN1` net (one of the earlier ones).
+        let (w, bytes) = (t0, TEACHERS[0].1);
         assert!(Weights::from_bytes(b"").is_err());
         assert!(Weights::from_bytes(b"RWN2").is_err());
         assert!(Weights::from_bytes(b"RWN3").is_err());
@@ -1192,6 +1203,16 @@ mod tests {
         // (the context layers missing) is an error.
         let context = random_weights(16, b"RWN5", &mut seed);
         assert!(Ensemble::new(vec![w.clone(), context]).is_ok());
+        // A NaN in a context layer (the second one's last bias: the float before the layers after it, c7
+        // 9·16² + 16, c8 dw 9·16 + 16 and 1×1 16² + 16, out 4·16 + 4) is an error like one elsewhere.
+        let mut bad = MEMBERS[0].1.to_vec();
+        let at = bad.len() - 4 * (4 * 16 + 4 + 16 + 16 * 16 + 16 + 9 * 16 + 16 * 16 * 9 + 16) - 4;
+        bad[at..at + 4].copy_from_slice(&f32::NAN.to_le_bytes());
+        assert!(
+            Weights::from_bytes(&bad)
+                .unwrap_err()
+                .contains("not finite")
+        );
         let mut short = bytes.to_vec();
         short[..4].copy_from_slice(b"RWN5");
         let e = Weights::from_bytes(&short).unwrap_err();

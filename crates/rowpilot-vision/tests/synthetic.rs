@@ -179,23 +179,37 @@ fn learned_evidence_on_synthetic_rows() {
 }
 
 /// With the learned evidence and `exg_center` the centre row's bottom crossing comes from the green plants
-/// near the net's (V kept): on rendered rows, whose discs sit exactly on the lines, that is ExG's precision,
-/// closer than the net's own crossing, which the default (`exg_center = 0`) keeps.
+/// near the net's (V kept): on rendered rows, whose discs sit exactly on the lines, that is ExG's precision.
+/// Shown with session 26's net (`rownet_student.bin`, still runnable through `--rownet`), whose own crossing is
+/// further off here, which the default (`exg_center = 0`) keeps; the shipped net's crossing is within 2 px
+/// either way.
 #[test]
 fn learned_evidence_takes_the_centre_crossing_from_the_plants() {
     let (w, h, vp, xbs, want) = (512, 512, [256.0, -120.0], [86.0, 256.0, 426.0], 256.0);
     let img = field(w, h, vp, &xbs, 0, 0, 7);
     let bottom = h as f64 - 1.0;
-    let crossing = |exg_center: f64| {
+    let student = std::sync::Arc::new(
+        rowpilot_vision::rownet::Ensemble::from_files(&[(
+            "rownet_student.bin",
+            include_bytes!("../src/rownet_student.bin"),
+        )])
+        .unwrap(),
+    );
+    let crossing = |exg_center: f64, nets: Option<std::sync::Arc<_>>| {
         let mut det = VpDetector::new(VpConfig {
             evidence: Evidence::Learned,
             exg_center,
             ..VpConfig::default()
         });
+        det.set_rownet(nets);
         let d = det.detect(RgbView::packed(&img, w, h).unwrap());
         d.center.expect("centre row found").x_at(bottom).unwrap()
     };
-    let (net, plants) = (crossing(VpConfig::default().exg_center), crossing(0.17));
+    let off = VpConfig::default().exg_center;
+    let (net, plants) = (
+        crossing(off, Some(student.clone())),
+        crossing(0.17, Some(student)),
+    );
     assert!(
         (plants - want).abs() < 2.0,
         "crossing from the plants {plants} vs {want}"
@@ -204,6 +218,13 @@ fn learned_evidence_takes_the_centre_crossing_from_the_plants() {
         (plants - want).abs() < (net - want).abs(),
         "from the plants {plants}, the net's own {net}, truth {want}"
     );
+    for exg_center in [off, 0.17] {
+        let got = crossing(exg_center, None);
+        assert!(
+            (got - want).abs() < 2.0,
+            "shipped net, exg_center {exg_center}: {got} vs {want}"
+        );
+    }
 }
 
 #[test]
