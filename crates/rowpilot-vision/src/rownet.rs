@@ -35,8 +35,8 @@
 //!
 //! (zero padding, nearest-neighbour up-sampling, as PyTorch's `pixel_unshuffle`, `avg_pool2d`, `interpolate`,
 //! `pixel_shuffle`). About 12.6 million multiply-adds per net per 512 × 512 image, 13.8 million for `RWN5`
-//! (the taps of its dilated layers that fall in the zero padding, more than half at dilation 8 on the 16 × 16
-//! grid, are skipped); the cell value is the
+//! (nominal: taps that fall in the zero padding are skipped, and at dilations 4 and 8 on the 16 × 16 grid
+//! those are many, so of the 1.2 million more about 0.7 million are computed); the cell value is the
 //! probability in 0–255 (by comparing the mean logit with the 255 logits of the level boundaries: no
 //! exponential per cell). A grid whose sides are not multiples of 8 is cropped to the largest that is (the
 //! rest of its cells: 0).
