@@ -1125,6 +1125,14 @@ mod tests {
         conv(&a, w, h, n, 4, 1, 1, &wt.out, false)
     }
 
+    /// The largest absolute difference between two logit grids.
+    fn max_abs_diff(a: &[f32], b: &[f32]) -> f32 {
+        a.iter()
+            .zip(b)
+            .map(|(x, y)| (x - y).abs())
+            .fold(0.0f32, f32::max)
+    }
+
     fn lcg(seed: &mut u64) -> f32 {
         *seed = seed
             .wrapping_mul(6364136223846793005)
@@ -1247,12 +1255,7 @@ mod tests {
         for (i, m) in nets.members().iter().enumerate() {
             let one = Ensemble::from(m.clone());
             assert!(net.run(&one, img, 4, &mut out));
-            let worst = net
-                .o
-                .iter()
-                .zip(&refs[i])
-                .map(|(a, b)| (a - b).abs())
-                .fold(0.0f32, f32::max);
+            let worst = max_abs_diff(&net.o, &refs[i]);
             assert!(worst < 1e-3, "member {i}: worst logit difference {worst}");
         }
         // The levels come from the mean: at least one cell differs from the last member's alone.
@@ -1313,11 +1316,7 @@ mod tests {
                     pos: vec![0.0; wt.pos.len()],
                     ..wt.clone()
                 };
-                let moved = reference(&blind, &net.x0, w, h)
-                    .iter()
-                    .zip(&want)
-                    .map(|(a, b)| (a - b).abs())
-                    .fold(0.0f32, f32::max);
+                let moved = max_abs_diff(&reference(&blind, &net.x0, w, h), &want);
                 assert!(
                     moved > 0.1,
                     "{} channels: positions move the logits by {moved}",
@@ -1334,11 +1333,7 @@ mod tests {
                         .filter(|(i, _)| i / (c * c) != 4)
                         .for_each(|(_, v)| *v = 0.0);
                 }
-                let moved = reference(&centre_only, &net.x0, w, h)
-                    .iter()
-                    .zip(&want)
-                    .map(|(a, b)| (a - b).abs())
-                    .fold(0.0f32, f32::max);
+                let moved = max_abs_diff(&reference(&centre_only, &net.x0, w, h), &want);
                 assert!(
                     moved > 0.1,
                     "{} channels: the dilated taps move the logits by {moved}",
@@ -1349,11 +1344,7 @@ mod tests {
             let fast = net.o.clone();
             forward_width::<false>(&mut net, wt, w, h);
             for (got, name) in [(&fast, "dispatched"), (&net.o, "baseline")] {
-                let worst = got
-                    .iter()
-                    .zip(&want)
-                    .map(|(a, b)| (a - b).abs())
-                    .fold(0.0f32, f32::max);
+                let worst = max_abs_diff(got, &want);
                 assert!(
                     worst < 1e-3,
                     "{} channels, positions {}, sub-cells {}, context {}, {name}: worst logit difference \
