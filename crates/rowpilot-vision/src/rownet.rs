@@ -21,9 +21,10 @@
 //! its members).
 //!
 //! Each net (12 740 weights at the shipped width, 17 380 with the two context layers) works on the grid of
-//! cell means, RGB / 255 − 0.5 (weights file `RWN1`, or `RWN5` with the context layers; a `RWN2` file's net sees each colour divided by its mean over the grid, minus 1, which cancels
-//! a gain per colour: tried in session 17, `train_rownet.py --norm`, and not shipped, README), with the cell a
-//! 128th of the image side (4 px on a 512 × 512 image, as trained):
+//! cell means, RGB / 255 − 0.5 (weights file `RWN1`, or `RWN5` with the context layers; a `RWN2` file's net
+//! sees each colour divided by its mean over the grid, minus 1, which cancels a gain per colour: tried in
+//! session 17, `train_rownet.py --norm`, and not shipped, README), with the cell a 128th of the image side
+//! (4 px on a 512 × 512 image, as trained):
 //!
 //! ```text
 //! cells W×H×3 ─unshuffle 2→ W/2×H/2×12 ─1×1→16, ReLU ─dw 3×3, ReLU, 1×1, ReLU─┐ a
@@ -267,8 +268,8 @@ pub struct Ensemble {
 }
 
 impl Ensemble {
-    /// At least one member, all with the same input (all `RWN2`, all `RWN4`, or none of either: `RWN1` and
-    /// `RWN3` nets see the same colours).
+    /// At least one member, all with the same input (all `RWN2`, all `RWN4`, or none of either: `RWN1`,
+    /// `RWN3` and `RWN5` nets see the same colours).
     pub fn new(members: Vec<Weights>) -> Result<Ensemble, String> {
         let Some(first) = members.first() else {
             return Err("rownet ensemble: no member".into());
