@@ -344,7 +344,8 @@ def main():
         if ep % 10 == 9 or ep == a.epochs - 1:
             print(f"epoch {ep + 1}: loss {total / len(X):.4f} ({time.time() - t0:.0f} s)", flush=True)
     with open(a.out, "wb") as f:
-        f.write(b"RWN2" if a.norm else b"RWN3" if a.coords else b"RWN4" if a.fine else b"RWN5" if a.context else b"RWN1")
+        tag = b"RWN2" if a.norm else b"RWN3" if a.coords else b"RWN4" if a.fine else b"RWN5" if a.context else b"RWN1"
+        f.write(tag)
         for t in tensors(net):
             f.write(np.ascontiguousarray(t, dtype="<f4").tobytes())
     print("wrote", a.out)

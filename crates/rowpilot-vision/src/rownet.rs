@@ -1366,9 +1366,10 @@ mod tests {
     }
 
     /// A weight file of `c` hidden channels with random weights, `tag` `RWN1`, `RWN3` (the two position
-    /// channels), `RWN4` (48 input channels of sub-cells) or `RWN5` (the two context layers). Each layer's weights are uniform with variance 2 / fan-in (He), so the activations
-    /// keep their size through the ten layers and a wrong index shows in the logits (uniform weights of one
-    /// scale die out in the depthwise layers: the logits would be the last bias, whatever the layers did).
+    /// channels), `RWN4` (48 input channels of sub-cells) or `RWN5` (the two context layers). Each layer's
+    /// weights are uniform with variance 2 / fan-in (He), so the activations keep their size through the
+    /// layers and a wrong index shows in the logits (uniform weights of one scale die out in the depthwise
+    /// layers: the logits would be the last bias, whatever the layers did).
     fn random_weights(c: usize, tag: &[u8; 4], seed: &mut u64) -> Weights {
         let inputs = match tag {
             b"RWN3" => 14,
