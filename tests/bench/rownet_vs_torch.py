@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """Checks the Rust net (crates/rowpilot-vision/src/rownet.rs) against the PyTorch nets its weights came from.
 
-Loads the embedded weight file (`rownet_context.bin`: rownet.rs's `MEMBERS`, one net since session 26) into the
+Loads the embedded weight file (rownet.rs's `MEMBERS`: `rownet_context.bin` since session 27, one net) into the
 training script's `RowNet`, runs the Rust ensemble and the PyTorch nets (their logits averaged, as rownet.rs does
 for several) on the same decoded pixels (each image is written as a PNG first, so both read identical RGB), and
 prints the largest and mean difference of the cell probabilities in levels of 255.
