@@ -89,8 +89,10 @@ def coord_planes(n, h, w):
 
 
 class RowNet(nn.Module):
-    def __init__(self, c=C, coords=False, fine=False, context=False):
+    def __init__(self, c=C, coords=False, fine=False, context=0):
         super().__init__()
+        # context: the number of layers at W/8 after c6 (0; 2: RWN5; 4: RWN6), dilated 4, 8, 4, 8.
+        context = {False: 0, True: 2}.get(context, context)
         self.coords, self.fine, self.context = coords, fine, context
         # fine (RWN4): the input is 2 x 2 sub-cells per cell (256 x 256 for a 512 image), unshuffled by 4.
         self.p1 = nn.Conv2d((48 if fine else 12) + 2 * coords, c, 1)
@@ -99,9 +101,8 @@ class RowNet(nn.Module):
         self.c4 = nn.Conv2d(c, c, 3, padding=2, dilation=2)
         self.c5 = nn.Conv2d(c, c, 3, padding=1)
         self.c6 = nn.Conv2d(c, c, 3, padding=2, dilation=2)
-        if context:  # RWN5: two more layers at W/8, dilated 4 and 8 (a 16 x 16 grid's rows seen whole)
-            self.c6b = nn.Conv2d(c, c, 3, padding=4, dilation=4)
-            self.c6c = nn.Conv2d(c, c, 3, padding=8, dilation=8)
+        # RWN5: two more layers at W/8, dilated 4 and 8 (a 16 x 16 grid's rows seen whole); RWN6: four.
+        self.ctx = nn.ModuleList(nn.Conv2d(c, c, 3, padding=d, dilation=d) for d in (4, 8, 4, 8)[:context])
         self.c7 = nn.Conv2d(c, c, 3, padding=1)
         self.c8 = DwPw(c)
         self.out = nn.Conv2d(c, 4, 1)
@@ -115,8 +116,8 @@ class RowNet(nn.Module):
         b = F.relu(self.c4(F.relu(self.c3(b))))
         c = F.avg_pool2d(b, 2)
         c = F.relu(self.c6(F.relu(self.c5(c))))
-        if self.context:
-            c = F.relu(self.c6c(F.relu(self.c6b(c))))
+        for layer in self.ctx:
+            c = F.relu(layer(c))
         b = F.relu(self.c7(F.interpolate(c, scale_factor=2, mode="nearest") + b))
         a = F.relu(self.c8(F.interpolate(b, scale_factor=2, mode="nearest") + a))
         return F.pixel_shuffle(self.out(a), 2)
@@ -125,7 +126,7 @@ class RowNet(nn.Module):
 def tensors(net):
     """The weights in rownet.rs's order."""
     m = net
-    order = [m.p1, m.c2.dw, m.c2.pw, m.c3, m.c4, m.c5, m.c6] + ([m.c6b, m.c6c] if m.context else [])
+    order = [m.p1, m.c2.dw, m.c2.pw, m.c3, m.c4, m.c5, m.c6] + list(m.ctx)
     order += [m.c7, m.c8.dw, m.c8.pw, m.out]
     for layer in order:
         yield layer.weight.detach().numpy()
@@ -248,6 +249,8 @@ def main():
                          "where rows usually are, for rows whose plants are hard to see")
     ap.add_argument("--context", action="store_true",
                     help="two more 3 x 3 layers at the coarsest level, dilated 4 and 8 (weights file RWN5)")
+    ap.add_argument("--context-layers", type=int, choices=(2, 4), default=2, metavar="N",
+                    help="with --context: 2 (RWN5) or 4 layers, dilated 4, 8, 4, 8 (weights file RWN6)")
     ap.add_argument("--fine", action="store_true",
                     help="the net sees the means of 2 x 2 px sub-cells (256 x 256 of a 512 image) instead of "
                          "4 x 4 px cells, unshuffled by 4 into 48 channels (weights file RWN4)")
@@ -305,7 +308,7 @@ def main():
         with torch.no_grad():
             logit = sum(torch.cat([load_net(f)(X[i : i + 32]) for i in range(0, len(X), 32)]) for f in a.teacher)
             Y = (1 - a.teacher_weight) * Y + a.teacher_weight * torch.sigmoid(logit / len(a.teacher))
-    net = RowNet(a.channels, a.coords, a.fine, a.context)
+    net = RowNet(a.channels, a.coords, a.fine, a.context_layers if a.context else 0)
     print("parameters", sum(p.numel() for p in net.parameters()), "images", len(X))
     batch = 16
     steps = a.epochs * ((len(X) + batch - 1) // batch)
@@ -344,7 +347,9 @@ def main():
         if ep % 10 == 9 or ep == a.epochs - 1:
             print(f"epoch {ep + 1}: loss {total / len(X):.4f} ({time.time() - t0:.0f} s)", flush=True)
     with open(a.out, "wb") as f:
-        tag = b"RWN2" if a.norm else b"RWN3" if a.coords else b"RWN4" if a.fine else b"RWN5" if a.context else b"RWN1"
+        tag = b"RWN2" if a.norm else b"RWN3" if a.coords else b"RWN4" if a.fine else b"RWN1"
+        if a.context:
+            tag = b"RWN5" if a.context_layers == 2 else b"RWN6"
         f.write(tag)
         for t in tensors(net):
             f.write(np.ascontiguousarray(t, dtype="<f4").tobytes())

@@ -30,6 +30,7 @@
 //! cells W×H×3 ─unshuffle 2→ W/2×H/2×12 ─1×1→16, ReLU ─dw 3×3, ReLU, 1×1, ReLU─┐ a
 //!   a ─avg 2→ ─3×3, ReLU ─3×3 dilated 2, ReLU─┐ b (W/4)
 //!   b ─avg 2→ ─3×3, ReLU ─3×3 dilated 2, ReLU [─3×3 dilated 4, ReLU ─3×3 dilated 8, ReLU: RWN5]─┐ c (W/8)
+//!     (RWN6: the two bracketed layers twice, dilated 4, 8, 4, 8)
 //!   up(c) + b ─3×3, ReLU→ b′;  up(b′) + a ─dw 3×3, ReLU, 1×1, ReLU→ a′
 //!   a′ ─1×1→4 ─shuffle 2→ W×H logits
 //! ```
@@ -44,7 +45,8 @@
 //!
 //! The shipped nets are 16 channels wide; a weight file may hold a net of 24 or 32 channels per hidden layer
 //! instead (`train_rownet.py --channels C`; the width follows from the file's size, 47·C² + 44·C + 4 floats,
-//! 18·C² + 2·C more for `RWN5`, and every kernel is compiled for the three widths).
+//! 9·C² + C more per context layer, two for `RWN5` and four for `RWN6`, `train_rownet.py --context
+//! --context-layers 4`; every kernel is compiled for the three widths).
 //!
 //! Two more inputs were tried in session 22 and not shipped (README): a `RWN3` file's net
 //! (`train_rownet.py --coords`) also sees where each position is, two more input channels at the 1 × 1 layer,
@@ -65,6 +67,9 @@ use std::sync::OnceLock;
 const C16: usize = 16;
 /// The hidden widths the kernels are compiled for; a weight file's width follows from its size.
 pub const CHANNELS: [usize; 3] = [C16, 24, 32];
+/// The dilations of the context layers at the coarsest level, in order: `RWN5` has the first two, `RWN6`
+/// all four.
+const CONTEXT_DILATIONS: [usize; 4] = [4, 8, 4, 8];
 /// The embedded net, by file name (`tests/bench/train_rownet.py --context` writes it; session 27, README). A
 /// list, so that an ensemble can be shipped again without touching the callers.
 static MEMBERS: [(&str, &[u8]); 1] = [("rownet_context.bin", include_bytes!("rownet_context.bin"))];
@@ -94,9 +99,9 @@ pub struct Weights {
     c4: Layer,
     c5: Layer,
     c6: Layer,
-    /// `RWN5`: two more layers at the coarsest level, 3 × 3 dilated 4 and 8 (empty otherwise).
-    c6b: Layer,
-    c6c: Layer,
+    /// `RWN5` / `RWN6`: two / four more layers at the coarsest level after `c6`, 3 × 3 dilated as
+    /// [`CONTEXT_DILATIONS`] (4, 8, 4, 8; none for the other tags): its rows seen whole.
+    context: Vec<Layer>,
     c7: Layer,
     c8dw: Layer,
     c8pw: Layer,
@@ -108,8 +113,6 @@ pub struct Weights {
     /// `RWN4`: the input is the means of 2 × 2 sub-cells (half the cell's side), unshuffled by 4 into 48
     /// channels, instead of the cell means unshuffled by 2 into 12.
     fine: bool,
-    /// `RWN5`: the coarsest level has the two layers `c6b`, `c6c` after `c6` (its rows seen whole).
-    context: bool,
     /// `RWN3`: the first layer's weights of the two position channels (`[x: C][y: C]`), or empty. The
     /// position is not an input plane here: it is added to the first layer's output as `wx·X + wy·Y`.
     pos: Vec<f32>,
@@ -169,21 +172,27 @@ impl Reader<'_> {
 impl Weights {
     /// Parses a weight file: `RWN1` (the net sees the cell means, RGB / 255 − 0.5), `RWN2` (each colour
     /// divided by its mean over the image, minus 1), `RWN3` (as `RWN1`, and each position's x and y in the
-    /// image as two more input channels) or `RWN4` (as `RWN1` on sub-cells of half the cell's side), then the
-    /// layers in the training script's order.
+    /// image as two more input channels), `RWN4` (as `RWN1` on sub-cells of half the cell's side), `RWN5` /
+    /// `RWN6` (as `RWN1`, with two / four context layers at the coarsest level), then the layers in the
+    /// training script's order.
     pub fn from_bytes(bytes: &[u8]) -> Result<Weights, String> {
         let tag = bytes.get(..4).unwrap_or_default();
         let rest = bytes.get(4..).unwrap_or_default();
         let (normalise, coords, fine, context) = match tag {
-            b"RWN1" => (false, false, false, false),
-            b"RWN2" => (true, false, false, false),
-            b"RWN3" => (false, true, false, false),
-            b"RWN4" => (false, false, true, false),
-            b"RWN5" => (false, false, false, true),
-            _ => return Err("rownet weights: not a RWN1, RWN2, RWN3, RWN4 or RWN5 file".into()),
+            b"RWN1" => (false, false, false, 0),
+            b"RWN2" => (true, false, false, 0),
+            b"RWN3" => (false, true, false, 0),
+            b"RWN4" => (false, false, true, 0),
+            b"RWN5" => (false, false, false, 2),
+            b"RWN6" => (false, false, false, 4),
+            _ => {
+                return Err(
+                    "rownet weights: not a RWN1, RWN2, RWN3, RWN4, RWN5 or RWN6 file".into(),
+                );
+            }
         };
         // 47·C² + 44·C + 4 floats for C hidden channels (the layers below), 2·C more with the positions,
-        // 36·C more with the sub-cells, 18·C² + 2·C more with the two context layers.
+        // 36·C more with the sub-cells, 9·C² + C more per context layer.
         let floats = rest.len() / 4;
         let inputs = if coords {
             14
@@ -192,8 +201,7 @@ impl Weights {
         } else {
             12
         };
-        let size =
-            |c: usize| 47 * c * c + (inputs + 32) * c + 4 + context as usize * (18 * c * c + 2 * c);
+        let size = |c: usize| 47 * c * c + (inputs + 32) * c + 4 + context * (9 * c * c + c);
         let Some(c) = CHANNELS.into_iter().find(|&c| size(c) == floats) else {
             return Err(format!(
                 "rownet weights: {} bytes after the tag, not the layers of a net of {CHANNELS:?} channels \
@@ -213,7 +221,6 @@ impl Weights {
         let w = Weights {
             normalise,
             fine,
-            context,
             channels: c,
             pos,
             p1,
@@ -223,16 +230,9 @@ impl Weights {
             c4: r.conv(c, c, 9)?,
             c5: r.conv(c, c, 9)?,
             c6: r.conv(c, c, 9)?,
-            c6b: if context {
-                r.conv(c, c, 9)?
-            } else {
-                Layer::default()
-            },
-            c6c: if context {
-                r.conv(c, c, 9)?
-            } else {
-                Layer::default()
-            },
+            context: (0..context)
+                .map(|_| r.conv(c, c, 9))
+                .collect::<Result<_, _>>()?,
             c7: r.conv(c, c, 9)?,
             c8dw: r.depthwise(c)?,
             c8pw: r.conv(c, c, 1)?,
@@ -245,11 +245,11 @@ impl Weights {
             ));
         }
         let layers = [
-            &w.p1, &w.c2dw, &w.c2pw, &w.c3, &w.c4, &w.c5, &w.c6, &w.c6b, &w.c6c, &w.c7, &w.c8dw,
-            &w.c8pw, &w.out,
+            &w.p1, &w.c2dw, &w.c2pw, &w.c3, &w.c4, &w.c5, &w.c6, &w.c7, &w.c8dw, &w.c8pw, &w.out,
         ];
         if layers
-            .iter()
+            .into_iter()
+            .chain(&w.context)
             .any(|l| l.w.iter().chain(&l.b).any(|v| !v.is_finite()))
             || w.pos.iter().any(|v| !v.is_finite())
         {
@@ -269,7 +269,7 @@ pub struct Ensemble {
 
 impl Ensemble {
     /// At least one member, all with the same input (all `RWN2`, all `RWN4`, or none of either: `RWN1`,
-    /// `RWN3` and `RWN5` nets see the same colours).
+    /// `RWN3`, `RWN5` and `RWN6` nets see the same colours).
     pub fn new(members: Vec<Weights>) -> Result<Ensemble, String> {
         let Some(first) = members.first() else {
             return Err("rownet ensemble: no member".into());
@@ -647,9 +647,9 @@ fn forward_impl<const F: bool, const C: usize, const K: usize>(
     avg_pool::<C>(&net.b, w2, h2, &mut net.tc);
     conv3::<F, C, K>(&net.tc, w4, h4, 1, &wt.c5, &mut net.c);
     conv3::<F, C, K>(&net.c, w4, h4, 2, &wt.c6, &mut net.tc);
-    if wt.context {
-        conv3::<F, C, K>(&net.tc, w4, h4, 4, &wt.c6b, &mut net.c);
-        conv3::<F, C, K>(&net.c, w4, h4, 8, &wt.c6c, &mut net.tc);
+    for (l, &dil) in wt.context.iter().zip(&CONTEXT_DILATIONS) {
+        conv3::<F, C, K>(&net.tc, w4, h4, dil, l, &mut net.c);
+        std::mem::swap(&mut net.c, &mut net.tc);
     }
     // Up to level 2, then 1.
     upsample_add::<C>(&net.tc, w4, h4, &net.b, &mut net.tb);
@@ -1116,9 +1116,8 @@ mod tests {
         let b = conv(&b, w2, h2, n, n, 3, 2, &wt.c4, true);
         let c = conv(&pool(&b, w2, h2), w4, h4, n, n, 3, 1, &wt.c5, true);
         let mut c = conv(&c, w4, h4, n, n, 3, 2, &wt.c6, true);
-        if wt.context {
-            c = conv(&c, w4, h4, n, n, 3, 4, &wt.c6b, true);
-            c = conv(&c, w4, h4, n, n, 3, 8, &wt.c6c, true);
+        for (l, &dil) in wt.context.iter().zip(&CONTEXT_DILATIONS) {
+            c = conv(&c, w4, h4, n, n, 3, dil, l, true);
         }
         let b = conv(&up(&c, w4, h4, &b), w2, h2, n, n, 3, 1, &wt.c7, true);
         let a = dw(&up(&b, w2, h2, &a), w, h, n, &wt.c8dw);
@@ -1147,15 +1146,16 @@ mod tests {
         assert_eq!(nets.members().len(), MEMBERS.len());
         let shipped = &nets.members()[0];
         assert_eq!(shipped.c3.w.len(), 9 * C16 * C16);
-        assert_eq!(shipped.c6c.w.len(), 9 * C16 * C16);
-        assert_eq!((shipped.channels, shipped.context), (C16, true));
+        assert_eq!(shipped.context.len(), 2);
+        assert_eq!(shipped.context[1].w.len(), 9 * C16 * C16);
+        assert_eq!(shipped.channels, C16);
         // The shipped net and the two earlier ones are three trainings, not one file thrice.
         let teachers = Ensemble::from_files(&TEACHERS).expect("the earlier nets parse");
         let [t0, t1] = teachers.members() else {
             panic!("two earlier nets")
         };
         assert!(t0.c3.w != t1.c3.w && t0.c3.w != shipped.c3.w && t1.c3.w != shipped.c3.w);
-        assert!(!t0.context && t0.c6b.w.is_empty());
+        assert!(t0.context.is_empty());
         // The file checks on a plain `RWN1` net (one of the earlier ones).
         let (w, bytes) = (t0, TEACHERS[0].1);
         assert!(Weights::from_bytes(b"").is_err());
@@ -1226,6 +1226,17 @@ mod tests {
         short[..4].copy_from_slice(b"RWN5");
         let e = Weights::from_bytes(&short).unwrap_err();
         assert!(e.contains("channels"), "{e}");
+        // RWN6 holds two context layers more than RWN5: the shipped RWN5 layers under it are an error, and
+        // an RWN6 net goes in one ensemble with the others that see cells.
+        let mut retagged = MEMBERS[0].1.to_vec();
+        retagged[..4].copy_from_slice(b"RWN6");
+        let e = Weights::from_bytes(&retagged).unwrap_err();
+        assert!(e.contains("channels"), "{e}");
+        let deep = random_weights(16, b"RWN6", &mut seed);
+        assert_eq!(deep.context.len(), 4);
+        assert!(Ensemble::new(vec![w.clone(), shipped.clone(), deep]).is_ok());
+        let e = Weights::from_bytes(b"RWN7").unwrap_err();
+        assert!(e.contains("RWN6"), "{e}");
     }
 
     /// An ensemble's logits are the mean of its members' (each by the naive reference) and a one-member
@@ -1283,9 +1294,10 @@ mod tests {
         nets.extend([24, 32].map(|c| random_weights(c, b"RWN1", &mut seed)));
         nets.extend([16, 24].map(|c| random_weights(c, b"RWN3", &mut seed)));
         nets.extend([16, 32].map(|c| random_weights(c, b"RWN4", &mut seed)));
-        let context: Vec<Weights> = [16, 24]
+        let mut context: Vec<Weights> = [16, 24]
             .map(|c| random_weights(c, b"RWN5", &mut seed))
             .into();
+        context.push(random_weights(16, b"RWN6", &mut seed));
         nets.extend(context.iter().cloned());
         same_as_reference(&nets, 12, 20, &mut seed);
         same_as_reference(&context, 88, 72, &mut seed);
@@ -1324,10 +1336,10 @@ mod tests {
                     wt.channels
                 );
             }
-            if wt.context && w4_has_inner_taps(w, h) {
+            if !wt.context.is_empty() && w4_has_inner_taps(w, h) {
                 // The dilated taps matter: with only their centre taps the logits are not these.
                 let mut centre_only = wt.clone();
-                for l in [&mut centre_only.c6b, &mut centre_only.c6c] {
+                for l in &mut centre_only.context {
                     let c = wt.channels;
                     l.w.iter_mut()
                         .enumerate()
@@ -1348,12 +1360,12 @@ mod tests {
                 let worst = max_abs_diff(got, &want);
                 assert!(
                     worst < 1e-3,
-                    "{} channels, positions {}, sub-cells {}, context {}, {name}: worst logit difference \
-                     {worst}",
+                    "{} channels, positions {}, sub-cells {}, context layers {}, {name}: worst logit \
+                     difference {worst}",
                     wt.channels,
                     !wt.pos.is_empty(),
                     wt.fine,
-                    wt.context
+                    wt.context.len()
                 );
             }
         }
@@ -1376,13 +1388,17 @@ mod tests {
             b"RWN4" => 48,
             _ => 12,
         };
-        let context = tag == b"RWN5";
-        let floats = 47 * c * c + (inputs + 32) * c + 4 + context as usize * (18 * c * c + 2 * c);
+        let context = match tag {
+            b"RWN5" => 2,
+            b"RWN6" => 4,
+            _ => 0,
+        };
+        let floats = 47 * c * c + (inputs + 32) * c + 4 + context * (9 * c * c + c);
         let mut bytes = tag.to_vec();
         bytes.resize(4 + 4 * floats, 0);
         let mut w = Weights::from_bytes(&bytes).expect("a file of the right size parses");
         assert_eq!(
-            (w.channels, w.pos.len(), w.fine, w.context),
+            (w.channels, w.pos.len(), w.fine, w.context.len()),
             (
                 c,
                 if inputs == 14 { 2 * c } else { 0 },
@@ -1400,14 +1416,13 @@ mod tests {
             (&mut w.c4, 9 * c),
             (&mut w.c5, 9 * c),
             (&mut w.c6, 9 * c),
-            (&mut w.c6b, 9 * c),
-            (&mut w.c6c, 9 * c),
             (&mut w.c7, 9 * c),
             (&mut w.c8dw, 9),
             (&mut w.c8pw, c),
             (&mut w.out, c),
         ];
-        for (l, fan_in) in layers {
+        let context = w.context.iter_mut().map(|l| (l, 9 * c));
+        for (l, fan_in) in layers.into_iter().chain(context) {
             let a = 2.0 * (6.0 / fan_in as f32).sqrt();
             l.w.iter_mut().for_each(|v| *v = lcg(seed) * a);
             l.b.iter_mut().for_each(|v| *v = lcg(seed) * 0.2);
