@@ -20,36 +20,9 @@ import numpy as np
 import torch
 
 sys.path.insert(0, os.path.dirname(__file__))
-from train_rownet import RowNet, tensors  # noqa: E402
+from train_rownet import load_net as load  # noqa: E402  (other bench scripts import it from here)
 
 ROOT = os.path.join(os.path.dirname(__file__), "../..")
-
-
-def load(path):
-    data = open(path, "rb").read()
-    tags = (b"RWN1", b"RWN2", b"RWN3", b"RWN4", b"RWN5", b"RWN6")
-    assert data[:4] in tags, "not a RWN1, RWN2, RWN3, RWN4, RWN5 or RWN6 file"
-    coords = data[:4] == b"RWN3"  # two position channels more at the input: 2·C weights more
-    fine = data[:4] == b"RWN4"  # 48 input channels of 2 x 2 px sub-cells: 36·C weights more
-    # two (RWN5) or four (RWN6) more 3 x 3 layers at the coarsest level: 9·C² + C more each
-    context = {b"RWN5": 2, b"RWN6": 4}.get(data[:4], 0)
-    # 47·C² + 44·C + 4 floats for C hidden channels (rownet.rs reads 16, 24 or 32), + 2·C or 36·C
-    k = 46 if coords else 80 if fine else 44
-    q = 47 + 9 * context
-    widths = [c for c in (16, 24, 32) if 4 * (q * c * c + (k + context) * c + 4) == len(data) - 4]
-    assert widths, f"{len(data) - 4} bytes after the tag: not a net of 16, 24 or 32 channels"
-    net = RowNet(widths[0], coords, fine, context)
-    net.normalise = data[:4] == b"RWN2"
-    off = 4
-    with torch.no_grad():
-        for t in tensors(net):
-            n = t.size
-            vals = np.frombuffer(data, "<f4", n, off).reshape(t.shape)
-            off += 4 * n
-            # tensors() yields detached views of the parameters: write through them.
-            t[...] = vals
-    assert off == len(data), "trailing bytes"
-    return net.eval()
 
 
 MEMBERS = ("rownet_context.bin",)

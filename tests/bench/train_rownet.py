@@ -176,17 +176,25 @@ def zoom(x, y, zmax):
 
 
 def load_net(path):
-    """A RowNet with the weights of an `RWN1` file (16, 24 or 32 channels, from its size), as `tensors` wrote them."""
-    raw = open(path, "rb").read()
-    if raw[:4] != b"RWN1":
-        raise SystemExit(f"{path}: not an RWN1 weights file (a teacher must be a plain net)")
-    vals = np.frombuffer(raw[4:], dtype="<f4")
-    for c in (16, 24, 32):
-        net = RowNet(c)
-        if sum(p.numel() for p in net.parameters()) == len(vals):
-            break
-    else:
-        raise SystemExit(f"{path}: {len(vals)} weights fit no RowNet of 16, 24 or 32 channels")
+    """A RowNet with the weights of any file rownet.rs reads (`RWN1`–`RWN6`; 16, 24 or 32 channels, from its
+    size), as `tensors` wrote them; `net.normalise` is set for `RWN2` (its input: each colour over its image
+    mean, minus 1). `rownet_vs_torch.py` and the other bench scripts load nets through this."""
+    data = open(path, "rb").read()
+    tag = data[:4]
+    if tag not in (b"RWN1", b"RWN2", b"RWN3", b"RWN4", b"RWN5", b"RWN6"):
+        raise SystemExit(f"{path}: not a RWN1, RWN2, RWN3, RWN4, RWN5 or RWN6 weights file")
+    coords = tag == b"RWN3"  # two position channels more at the input: 2·C weights more
+    fine = tag == b"RWN4"  # 48 input channels of 2 x 2 px sub-cells: 36·C weights more
+    context = {b"RWN5": 2, b"RWN6": 4}.get(tag, 0)  # 3 x 3 layers at the coarsest level: 9·C² + C each
+    # 47·C² + 44·C + 4 floats for C hidden channels, + 2·C or 36·C, + the context layers
+    k = 46 if coords else 80 if fine else 44
+    floats = (len(data) - 4) // 4
+    widths = [c for c in (16, 24, 32) if (47 + 9 * context) * c * c + (k + context) * c + 4 == floats]
+    if not widths or len(data) % 4:
+        raise SystemExit(f"{path}: {len(data) - 4} bytes after the tag fit no RowNet of 16, 24 or 32 channels")
+    net = RowNet(widths[0], coords, fine, context)
+    net.normalise = tag == b"RWN2"
+    vals = np.frombuffer(data, dtype="<f4", offset=4)
     k = 0
     for t in tensors(net):  # detached numpy views of the parameters, in the file's order: written through
         t[...] = vals[k : k + t.size].reshape(t.shape)
@@ -236,7 +244,7 @@ def main():
                          "other soils, light and leaf colours (session 25)")
     ap.add_argument("--teacher", action="append", default=[], metavar="FILE",
                     help="distil: the targets become (1 - A) label + A sigmoid(mean logit of these nets) on the "
-                         "training images, computed once (repeat for an ensemble; RWN1 files)")
+                         "training images, computed once (repeat for an ensemble; RWN1, RWN3, RWN5 or RWN6 files)")
     ap.add_argument("--teacher-weight", type=float, default=0.5, metavar="A",
                     help="the teachers' share A of the targets (with --teacher)")
     ap.add_argument("--channels", type=int, default=C, metavar="C",
@@ -301,12 +309,15 @@ def main():
     X = torch.tensor(np.stack(xs).astype(np.float32) / 255.0 - 0.5).permute(0, 3, 1, 2).contiguous()
     Y = torch.tensor(np.stack(ys))[:, None]
     if a.teacher:
-        if a.coords or a.norm or a.fine:
-            ap.error("--teacher: the student must be a plain RWN1 net like its teachers")
+        if a.norm or a.fine:
+            ap.error("--teacher: the student must see the cell colours as its teachers do (not --norm or --fine)")
         if not 0.0 <= a.teacher_weight <= 1.0:
             ap.error(f"--teacher-weight {a.teacher_weight}: must lie in [0, 1]")
         with torch.no_grad():
-            logit = sum(torch.cat([load_net(f)(X[i : i + 32]) for i in range(0, len(X), 32)]) for f in a.teacher)
+            teachers = [load_net(f) for f in a.teacher]
+            if any(t.normalise or t.fine for t in teachers):
+                ap.error("--teacher: a teacher must see the cell colours as RWN1 (not an RWN2 or RWN4 file)")
+            logit = sum(torch.cat([t(X[i : i + 32]) for i in range(0, len(X), 32)]) for t in teachers)
             Y = (1 - a.teacher_weight) * Y + a.teacher_weight * torch.sigmoid(logit / len(a.teacher))
     net = RowNet(a.channels, a.coords, a.fine, a.context_layers if a.context else 0)
     print("parameters", sum(p.numel() for p in net.parameters()), "images", len(X))
