@@ -19,7 +19,8 @@ being scored has not seen (README, "cross-validated"; `crdld_cv.py`):
     python3 tests/bench/train_rownet.py ../shared/data/crdld-train [--epochs 150] [--seed 0] [--out PATH]
         [--half all|even|odd | --leave-out-quarter Q | --leave-out-block B] [--rotate P] [--gain LO HI] [--norm]
         [--zoom Z] [--shear P K] [--color J S] [--teacher FILE [--teacher FILE2] [--teacher-weight A]]
-        [--channels C] [--coords | --fine | --context] [--upright-from TABLE]
+        [--channels C] [--coords | --fine | --context [--context-layers 2|4]] [--upright-from TABLE]
+        [--no-mirror] [--centre-weight K GT_DIR]
 
 `--half even` / `--half odd` train on one half (two-fold cross-validation; the first shipped net, session 13,
 was `--half even`); `--leave-out-quarter Q` trains on the three quarters i % 4 != Q (four-fold, 562 images per
@@ -47,8 +48,10 @@ saturation factor per crop) scored as the default recipe on the blocked folds, a
 the same block) gave one net as good as the two averaged on the blocked folds, at half their time, but 2
 points worse on its own training images (shipped in session 26, after the interleaved folds; README).
 Session 27: `--context` (two more layers at 16 x 16, dilated 4 and 8, RWN5) beat the plain recipe and the
-student on both kinds of folds and ships (README). The defaults draw the same random numbers as before these
-options existed.
+student on both kinds of folds and ships (README). Session 28, against it on the blocked folds (README):
+`--context-layers 4` (four layers there, dilated 4, 8, 4, 8, RWN6), `--no-mirror` (no left-right mirroring)
+and `--centre-weight` (the scored centre row's cells weigh more) did not gain. The defaults draw the same
+random numbers as before these options existed.
 
 Needs numpy, opencv-python-headless and torch (CPU). Deterministic for a given torch build, thread count (two)
 and `--seed` (0 by default; another seed shows how far a score moves between trainings of one recipe). The
@@ -202,6 +205,24 @@ def load_net(path):
     return net.eval()
 
 
+def centre_weights(k, gt_json):
+    """`--centre-weight`: the 128 x 128 loss weights of one image, 1 + k exp(-d^2 / (2 (12 px)^2)) with d the
+    distance across (in px of the 512 x 512 image) from its centre row in the evaluator's ground truth (`center`
+    of `crdld_eval.py --dump-gt`), 1 everywhere without one."""
+    wm = np.ones((128, 128), np.float32)
+    try:
+        import json
+        g = json.load(open(gt_json))["center"]
+    except (OSError, ValueError, KeyError) as e:
+        raise SystemExit(f"{gt_json}: {e}")
+    if g is not None and abs(g[3] - g[1]) > 1e-6:
+        x1, y1, x2, y2 = g
+        c = (np.arange(128) + 0.5) * 4 - 0.5  # cell centres, px of a 512 image
+        d = c[None, :] - (x1 + (x2 - x1) * (c - y1) / (y2 - y1))[:, None]
+        wm += k * np.exp(-d * d / (2 * 12.0**2))
+    return wm
+
+
 def color_jitter(x, j, s):
     """Each crop's R, G, B times gains uniform in [1 - j, 1 + j] (one per channel), then its saturation times a
     factor uniform in [1 - s, 1 + s] (each pixel moved from or towards its grey, the mean of its channels):
@@ -262,6 +283,13 @@ def main():
     ap.add_argument("--fine", action="store_true",
                     help="the net sees the means of 2 x 2 px sub-cells (256 x 256 of a 512 image) instead of "
                          "4 x 4 px cells, unshuffled by 4 into 48 channels (weights file RWN4)")
+    ap.add_argument("--no-mirror", action="store_true",
+                    help="do not mirror half the crops left to right (CRDLD's upright rows lean mostly one way: "
+                         "76-82 %% of them by more than +1 deg in every block; tried in session 28, not shipped)")
+    ap.add_argument("--centre-weight", nargs=2, default=None, metavar=("K", "GT_DIR"),
+                    help="weigh each cell's loss by 1 + K exp(-d^2 / (2 (12 px)^2)), d its distance across from the "
+                         "image's centre row in GT_DIR/<i>.json (crdld_eval.py --dump-gt): the row that is scored "
+                         "(tried in session 28)")
     ap.add_argument("--upright-from", default=None, metavar="CSV",
                     help="train only on the upright images (|gt_theta| <= 15 deg, as crdld_halves.py) of this "
                          "crdld_eval.py --per-image table; the rotated crops are left out of training")
@@ -283,7 +311,7 @@ def main():
     torch.manual_seed(a.seed)
     np.random.seed(a.seed)
     torch.set_num_threads(2)
-    xs, ys = [], []
+    xs, ys, ws = [], [], []
     n = len([f for f in os.listdir(os.path.join(a.data, "image")) if f.endswith(".jpg")])
     if a.leave_out_quarter is not None:
         train = [i for i in range(n) if i % 4 != a.leave_out_quarter]
@@ -306,8 +334,11 @@ def main():
         side = 256 if a.fine else 128
         xs.append(cv2.resize(im, (side, side), interpolation=cv2.INTER_AREA))
         ys.append(cv2.resize((lab > 128).astype(np.float32), (128, 128), interpolation=cv2.INTER_AREA))
+        if a.centre_weight is not None:
+            ws.append(centre_weights(float(a.centre_weight[0]), os.path.join(a.centre_weight[1], f"{i}.json")))
     X = torch.tensor(np.stack(xs).astype(np.float32) / 255.0 - 0.5).permute(0, 3, 1, 2).contiguous()
     Y = torch.tensor(np.stack(ys))[:, None]
+    WM = torch.tensor(np.stack(ws))[:, None] if ws else None
     if a.teacher:
         if a.norm or a.fine:
             ap.error("--teacher: the student must see the cell colours as its teachers do (not --norm or --fine)")
@@ -334,8 +365,11 @@ def main():
         for i in range(0, len(perm), batch):
             idx = perm[i : i + batch]
             x, y = X[idx].clone(), Y[idx].clone()
-            flip = torch.rand(len(idx)) < 0.5  # mirrored fields are fields
+            wm = None if WM is None else WM[idx].clone()
+            flip = (torch.rand(len(idx)) < 0.5) & (not a.no_mirror)  # mirrored fields are fields
             x[flip], y[flip] = x[flip].flip(-1), y[flip].flip(-1)
+            if wm is not None:
+                wm[flip] = wm[flip].flip(-1)
             if a.rotate > 0:
                 x, y = rotate(x, y, a.rotate)
             if a.zoom > 1.0:
@@ -349,7 +383,7 @@ def main():
                 x = color_jitter(x, a.color[0], a.color[1])
             if a.norm:  # each colour over its mean over the image, minus 1 (rownet.rs, RWN2)
                 x = (x + 0.5) / (x + 0.5).mean((2, 3), keepdim=True).clamp(min=1e-3) - 1
-            loss = F.binary_cross_entropy_with_logits(net(x), y, pos_weight=pw)
+            loss = F.binary_cross_entropy_with_logits(net(x), y, pos_weight=pw, weight=wm)
             opt.zero_grad()
             loss.backward()
             opt.step()
