@@ -59,7 +59,7 @@ architecture must match rownet.rs: a small U-Net-like net at 64 x 64 / 32 x 32 /
 `--channels 24` / `32`, which rownet.rs also runs: tried in session 21, not shipped, README),
 pixel-unshuffled input, pixel-shuffled output.
 """
-import argparse, os, time
+import argparse, json, os, time
 
 import cv2
 import numpy as np
@@ -95,7 +95,6 @@ class RowNet(nn.Module):
     def __init__(self, c=C, coords=False, fine=False, context=0):
         super().__init__()
         # context: the number of layers at W/8 after c6 (0; 2: RWN5; 4: RWN6), dilated 4, 8, 4, 8.
-        context = {False: 0, True: 2}.get(context, context)
         self.coords, self.fine, self.context = coords, fine, context
         # fine (RWN4): the input is 2 x 2 sub-cells per cell (256 x 256 for a 512 image), unshuffled by 4.
         self.p1 = nn.Conv2d((48 if fine else 12) + 2 * coords, c, 1)
@@ -190,9 +189,9 @@ def load_net(path):
     fine = tag == b"RWN4"  # 48 input channels of 2 x 2 px sub-cells: 36·C weights more
     context = {b"RWN5": 2, b"RWN6": 4}.get(tag, 0)  # 3 x 3 layers at the coarsest level: 9·C² + C each
     # 47·C² + 44·C + 4 floats for C hidden channels, + 2·C or 36·C, + the context layers
-    k = 46 if coords else 80 if fine else 44
+    linear = 46 if coords else 80 if fine else 44
     floats = (len(data) - 4) // 4
-    widths = [c for c in (16, 24, 32) if (47 + 9 * context) * c * c + (k + context) * c + 4 == floats]
+    widths = [c for c in (16, 24, 32) if (47 + 9 * context) * c * c + (linear + context) * c + 4 == floats]
     if not widths or len(data) % 4:
         raise SystemExit(f"{path}: {len(data) - 4} bytes after the tag fit no RowNet of 16, 24 or 32 channels")
     net = RowNet(widths[0], coords, fine, context)
@@ -211,7 +210,6 @@ def centre_weights(k, gt_json):
     of `crdld_eval.py --dump-gt`), 1 everywhere without one."""
     wm = np.ones((128, 128), np.float32)
     try:
-        import json
         g = json.load(open(gt_json))["center"]
     except (OSError, ValueError, KeyError) as e:
         raise SystemExit(f"{gt_json}: {e}")
