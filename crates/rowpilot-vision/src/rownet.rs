@@ -169,6 +169,26 @@ impl Reader<'_> {
     }
 }
 
+/// What a weight file's tag says: (input scaled per image, `RWN2`; first-layer inputs, 12, 14 with the
+/// positions of `RWN3` or 48 sub-cell channels of `RWN4`; context layers, 2 for `RWN5` and 4 for `RWN6`).
+fn tag_layout(tag: &[u8]) -> Option<(bool, usize, usize)> {
+    Some(match tag {
+        b"RWN1" => (false, 12, 0),
+        b"RWN2" => (true, 12, 0),
+        b"RWN3" => (false, 14, 0),
+        b"RWN4" => (false, 48, 0),
+        b"RWN5" => (false, 12, 2),
+        b"RWN6" => (false, 12, 4),
+        _ => return None,
+    })
+}
+
+/// Floats after the tag for `c` hidden channels: 47·C² + 44·C + 4 (the layers of `Weights` with 12 inputs),
+/// 2·C more with the positions, 36·C more with the sub-cells, 9·C² + C more per context layer.
+fn float_count(c: usize, inputs: usize, context: usize) -> usize {
+    47 * c * c + (inputs + 32) * c + 4 + context * (9 * c * c + c)
+}
+
 impl Weights {
     /// Parses a weight file: `RWN1` (the net sees the cell means, RGB / 255 − 0.5), `RWN2` (each colour
     /// divided by its mean over the image, minus 1), `RWN3` (as `RWN1`, and each position's x and y in the
@@ -178,30 +198,12 @@ impl Weights {
     pub fn from_bytes(bytes: &[u8]) -> Result<Weights, String> {
         let tag = bytes.get(..4).unwrap_or_default();
         let rest = bytes.get(4..).unwrap_or_default();
-        let (normalise, coords, fine, context) = match tag {
-            b"RWN1" => (false, false, false, 0),
-            b"RWN2" => (true, false, false, 0),
-            b"RWN3" => (false, true, false, 0),
-            b"RWN4" => (false, false, true, 0),
-            b"RWN5" => (false, false, false, 2),
-            b"RWN6" => (false, false, false, 4),
-            _ => {
-                return Err(
-                    "rownet weights: not a RWN1, RWN2, RWN3, RWN4, RWN5 or RWN6 file".into(),
-                );
-            }
+        let Some((normalise, inputs, context)) = tag_layout(tag) else {
+            return Err("rownet weights: not a RWN1, RWN2, RWN3, RWN4, RWN5 or RWN6 file".into());
         };
-        // 47·C² + 44·C + 4 floats for C hidden channels (the layers below), 2·C more with the positions,
-        // 36·C more with the sub-cells, 9·C² + C more per context layer.
+        let (coords, fine) = (inputs == 14, inputs == 48);
         let floats = rest.len() / 4;
-        let inputs = if coords {
-            14
-        } else if fine {
-            48
-        } else {
-            12
-        };
-        let size = |c: usize| 47 * c * c + (inputs + 32) * c + 4 + context * (9 * c * c + c);
+        let size = |c: usize| float_count(c, inputs, context);
         let Some(c) = CHANNELS.into_iter().find(|&c| size(c) == floats) else {
             return Err(format!(
                 "rownet weights: {} bytes after the tag, not the layers of a net of {CHANNELS:?} channels \
@@ -1378,24 +1380,14 @@ mod tests {
     }
 
     /// A weight file of `c` hidden channels with random weights, `tag` `RWN1`, `RWN3` (the two position
-    /// channels), `RWN4` (48 input channels of sub-cells) or `RWN5` (the two context layers). Each layer's
+    /// channels), `RWN4` (48 input channels of sub-cells), `RWN5` or `RWN6` (two or four context layers). Each layer's
     /// weights are uniform with variance 2 / fan-in (He), so the activations keep their size through the
     /// layers and a wrong index shows in the logits (uniform weights of one scale die out in the depthwise
     /// layers: the logits would be the last bias, whatever the layers did).
     fn random_weights(c: usize, tag: &[u8; 4], seed: &mut u64) -> Weights {
-        let inputs = match tag {
-            b"RWN3" => 14,
-            b"RWN4" => 48,
-            _ => 12,
-        };
-        let context = match tag {
-            b"RWN5" => 2,
-            b"RWN6" => 4,
-            _ => 0,
-        };
-        let floats = 47 * c * c + (inputs + 32) * c + 4 + context * (9 * c * c + c);
+        let (_, inputs, context) = tag_layout(tag).expect("a known tag");
         let mut bytes = tag.to_vec();
-        bytes.resize(4 + 4 * floats, 0);
+        bytes.resize(4 + 4 * float_count(c, inputs, context), 0);
         let mut w = Weights::from_bytes(&bytes).expect("a file of the right size parses");
         assert_eq!(
             (w.channels, w.pos.len(), w.fine, w.context.len()),
