@@ -221,6 +221,53 @@ def centre_weights(k, gt_json):
     return wm
 
 
+def label_vp(rows):
+    """The labelled rows' vanishing point (px): the least-squares intersection of the lines `rows` ([x1, y1, x2,
+    y2] each, the evaluator's ground truth), in homogeneous coordinates so that parallel rows work; a point at
+    infinity (or fewer than two rows) is pushed to 1e5 px away in its direction (straight up without rows), where
+    the rectifying warp is the identity within a fraction of a pixel."""
+    if rows is None or len(rows) < 2:
+        return (256.0, -1e5)
+    lines = []
+    for x1, y1, x2, y2 in rows:
+        l = np.cross([x1, y1, 1.0], [x2, y2, 1.0])
+        lines.append(l / max(np.hypot(l[0], l[1]), 1e-12))
+    v = np.linalg.svd(np.array(lines))[2][-1]
+    if abs(v[2]) < 1e-5 * np.hypot(v[0], v[1]):
+        d = v[:2] / np.hypot(v[0], v[1])
+        d = -d if d[1] > 0 else d
+        return (256 + 1e5 * d[0], 256 + 1e5 * d[1])
+    return (v[0] / v[2], v[1] / v[2])
+
+
+RECTIFIED_MAX_T = 8.0  # rownet.rs: rows magnified more than this (near V) are mid-grey
+
+
+def rectify(x, y, vp, cell=4.0):
+    """rownet.rs's `RowNet::run_rectified` on a batch: the cell grids `x` (N, 3, H, W; RGB / 255 - 0.5) and
+    targets `y` (N, 1, H, W) warped about the vanishing points `vp` (N, 2; px of the image, whose bottom row is
+    H * cell - 1) so that every line through V is vertical. Cell row j keeps its y (centre (j + 0.5) cell - 0.5);
+    the cell at x' samples its row at x = Vx + (x' - Vx) / t, t = (bottom - Vy) / (y - Vy), linearly between the
+    two nearest cell centres (clamped to the grid within half a cell of it); rows above V or with t >
+    RECTIFIED_MAX_T and samples further outside are 0 (mid-grey; no row)."""
+    n, _, h, w = x.shape
+    bottom = h * cell - 1.0
+    xc = (torch.arange(w, dtype=torch.float64) + 0.5) * cell - 0.5
+    yc = (torch.arange(h, dtype=torch.float64) + 0.5) * cell - 0.5
+    vx, vy = vp[:, 0:1, None], vp[:, 1:2, None]
+    den = yc[None, :, None] - vy
+    t = (bottom - vy) / den
+    row_ok = (den > 0) & (t <= RECTIFIED_MAX_T)
+    u = (vx + (xc[None, None, :] - vx) / torch.where(row_ok, t, torch.ones_like(t)) + 0.5) / cell - 0.5
+    ok = row_ok & (u >= -0.5) & (u <= w - 0.5)
+    gx = (2 * u.clamp(0, w - 1) + 1) / w - 1
+    gy = ((2 * torch.arange(h, dtype=torch.float64) + 1) / h - 1)[None, :, None].expand_as(gx)
+    grid = torch.stack([gx, gy], -1).float()
+    m = ok.float()[:, None]
+    sample = lambda t_: F.grid_sample(t_, grid, align_corners=False, padding_mode="border") * m
+    return sample(x), sample(y)
+
+
 def color_jitter(x, j, s):
     """Each crop's R, G, B times gains uniform in [1 - j, 1 + j] (one per channel), then its saturation times a
     factor uniform in [1 - s, 1 + s] (each pixel moved from or towards its grey, the mean of its channels):
@@ -288,6 +335,12 @@ def main():
                     help="weigh each cell's loss by 1 + K exp(-d^2 / (2 (12 px)^2)), d its distance across from the "
                          "image's centre row in GT_DIR/<i>.json (crdld_eval.py --dump-gt): the row that is scored "
                          "(tried in session 28)")
+    ap.add_argument("--rectified", nargs=2, default=None, metavar=("GT_DIR", "DET_DIR"),
+                    help="train the net of the rectified pass (rownet.rs run_rectified, [vp] rectified): each "
+                         "image's cells warped about a vanishing point so that its rows are vertical, the labelled "
+                         "rows' (GT_DIR/<i>.json, crdld_eval.py --dump-gt) or, half the time, a detection's "
+                         "(DET_DIR/<i>.json of rowpilot detect, its vanishing_point: V as the detector finds it, "
+                         "errors included; session 29 used the blocked folds' detections); with --context")
     ap.add_argument("--upright-from", default=None, metavar="CSV",
                     help="train only on the upright images (|gt_theta| <= 15 deg, as crdld_halves.py) of this "
                          "crdld_eval.py --per-image table; the rotated crops are left out of training")
@@ -298,6 +351,8 @@ def main():
         ap.error("--leave-out-quarter and --leave-out-block exclude each other")
     if not (0.0 <= a.shear[0] <= 1.0 and a.shear[1] >= 0.0):
         ap.error(f"--shear {a.shear[0]} {a.shear[1]}: the share P must lie in [0, 1] and K must not be negative")
+    if a.rectified is not None and (not a.context or a.rotate or a.zoom > 1 or a.shear[0] or a.teacher or a.centre_weight):
+        ap.error("--rectified: with --context, and without --rotate, --zoom, --shear, --teacher, --centre-weight")
     if a.coords + a.norm + a.fine + a.context > 1:
         ap.error("--coords, --norm, --fine and --context exclude each other (no weights file format holds two)")
     if a.channels not in (16, 24, 32):
@@ -309,7 +364,7 @@ def main():
     torch.manual_seed(a.seed)
     np.random.seed(a.seed)
     torch.set_num_threads(2)
-    xs, ys, ws = [], [], []
+    xs, ys, ws, vps = [], [], [], []
     n = len([f for f in os.listdir(os.path.join(a.data, "image")) if f.endswith(".jpg")])
     if a.leave_out_quarter is not None:
         train = [i for i in range(n) if i % 4 != a.leave_out_quarter]
@@ -334,9 +389,17 @@ def main():
         ys.append(cv2.resize((lab > 128).astype(np.float32), (128, 128), interpolation=cv2.INTER_AREA))
         if a.centre_weight is not None:
             ws.append(centre_weights(float(a.centre_weight[0]), os.path.join(a.centre_weight[1], f"{i}.json")))
+        if a.rectified is not None:
+            try:
+                vp = label_vp(json.load(open(os.path.join(a.rectified[0], f"{i}.json")))["rows"])
+                det = json.load(open(os.path.join(a.rectified[1], f"{i}.json"))).get("vanishing_point") or vp
+            except (OSError, ValueError, KeyError) as e:
+                raise SystemExit(f"--rectified, image {i}: {e}")
+            vps.append((vp, det))
     X = torch.tensor(np.stack(xs).astype(np.float32) / 255.0 - 0.5).permute(0, 3, 1, 2).contiguous()
     Y = torch.tensor(np.stack(ys))[:, None]
     WM = torch.tensor(np.stack(ws))[:, None] if ws else None
+    VP = torch.tensor(vps, dtype=torch.float64) if vps else None  # (N, 2 [label, detection], 2)
     if a.teacher:
         if a.norm or a.fine:
             ap.error("--teacher: the student must see the cell colours as its teachers do (not --norm or --fine)")
@@ -364,6 +427,9 @@ def main():
             idx = perm[i : i + batch]
             x, y = X[idx].clone(), Y[idx].clone()
             wm = None if WM is None else WM[idx].clone()
+            if VP is not None:  # the labelled rows' V or, half the time, the detector's (before mirroring)
+                use_det = (torch.rand(len(idx)) < 0.5)[:, None]
+                x, y = rectify(x, y, torch.where(use_det, VP[idx, 1], VP[idx, 0]))
             flip = (torch.rand(len(idx)) < 0.5) & (not a.no_mirror)  # mirrored fields are fields
             x[flip], y[flip] = x[flip].flip(-1), y[flip].flip(-1)
             if wm is not None:

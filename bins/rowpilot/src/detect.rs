@@ -27,6 +27,10 @@ pub struct DetectArgs {
     /// given more than once, an ensemble whose logits are averaged. Only with `--method ours`.
     #[arg(long, value_name = "WEIGHTS")]
     pub rownet: Vec<PathBuf>,
+    /// The rectified pass's net instead of the embedded one (`[vp] rectified = true`; `train_rownet.py
+    /// --rectified` writes one); given more than once, an ensemble. Only with `--method ours`.
+    #[arg(long, value_name = "WEIGHTS")]
+    pub rownet_rectified: Vec<PathBuf>,
     /// Also write STEM.png with the rows drawn.
     #[arg(long)]
     pub overlay: bool,
@@ -95,22 +99,43 @@ impl Detector {
 
     /// The learned evidence's nets from weight files (an ensemble if more than one; see `--rownet`).
     pub fn set_rownet(&mut self, files: &[PathBuf]) -> Result<(), String> {
-        let Detector::Ours(vp) = self else {
-            return Err("--rownet: only with --method ours".into());
-        };
+        let nets = self.nets("--rownet", files)?;
+        if let Detector::Ours(vp) = self {
+            vp.set_rownet(Some(nets));
+        }
+        Ok(())
+    }
+
+    /// The rectified pass's nets from weight files (see `--rownet-rectified`).
+    pub fn set_rectified_rownet(&mut self, files: &[PathBuf]) -> Result<(), String> {
+        let nets = self.nets("--rownet-rectified", files)?;
+        if let Detector::Ours(vp) = self {
+            vp.set_rectified_rownet(Some(nets));
+        }
+        Ok(())
+    }
+
+    /// An ensemble from weight files, for the option `flag` (which only our detector has).
+    fn nets(
+        &self,
+        flag: &str,
+        files: &[PathBuf],
+    ) -> Result<std::sync::Arc<rowpilot_vision::rownet::Ensemble>, String> {
+        if !matches!(self, Detector::Ours(_)) {
+            return Err(format!("{flag}: only with --method ours"));
+        }
         let bytes = files
             .iter()
             .map(|f| {
                 std::fs::read(f)
                     .map(|b| (f.display().to_string(), b))
-                    .map_err(|e| format!("--rownet {}: {e}", f.display()))
+                    .map_err(|e| format!("{flag} {}: {e}", f.display()))
             })
             .collect::<Result<Vec<_>, _>>()?;
         let named: Vec<(&str, &[u8])> = bytes.iter().map(|(n, b)| (n.as_str(), &b[..])).collect();
         let nets = rowpilot_vision::rownet::Ensemble::from_files(&named)
-            .map_err(|e| format!("--rownet {e}"))?;
-        vp.set_rownet(Some(std::sync::Arc::new(nets)));
-        Ok(())
+            .map_err(|e| format!("{flag} {e}"))?;
+        Ok(std::sync::Arc::new(nets))
     }
 
     /// Detect the rows of one image.
@@ -138,6 +163,9 @@ pub fn run(a: &DetectArgs) -> Result<(), Box<dyn std::error::Error>> {
     })?;
     if !a.rownet.is_empty() {
         det.set_rownet(&a.rownet)?;
+    }
+    if !a.rownet_rectified.is_empty() {
+        det.set_rectified_rownet(&a.rownet_rectified)?;
     }
     let files = collect(&a.inputs)?;
     std::fs::create_dir_all(&a.out).map_err(|e| format!("{}: {e}", a.out.display()))?;

@@ -6,6 +6,8 @@
 //! CELL defaults to a 128th of the shorter image side, as the detector's default grid. `ROWNET_FILES=A,B`
 //! runs those weight files (an ensemble) instead of the embedded nets. With `ROWNET_REPS=N`
 //! in the environment it also runs the net N more times and prints the median time per run (ms) to stderr.
+//! `ROWNET_RECTIFIED=VX,VY` writes the rectified pass's evidence instead (`RowNet::run_rectified` about that
+//! vanishing point, px, with the embedded `rownet_rectified.bin`; `ROWNET_REPS` then times that pass).
 use rowpilot_vision::RgbView;
 use rowpilot_vision::rownet::{Ensemble, RowNet};
 
@@ -69,6 +71,51 @@ fn run(args: &[String]) -> Result<(), String> {
         );
     }
     let (gw, gh) = (w / cell, h / cell);
+    if let Ok(v) = std::env::var("ROWNET_RECTIFIED") {
+        let vp: Vec<f64> = v
+            .split(',')
+            .map(|x| {
+                x.trim()
+                    .parse()
+                    .map_err(|e| format!("ROWNET_RECTIFIED {v:?}: {e}"))
+            })
+            .collect::<Result<_, _>>()?;
+        let [vx, vy] = vp[..] else {
+            return Err(format!("ROWNET_RECTIFIED {v:?}: expected VX,VY"));
+        };
+        let rect = Ensemble::embedded_rectified()?;
+        let bottom = h as f64 - 1.0;
+        let mut rout = Vec::new();
+        if !net.run_rectified(rect, [vx, vy], bottom, gw, gh, &mut rout) {
+            eprintln!("{input}: the rectified pass did not run: all cells 0");
+        }
+        if let Ok(reps) = std::env::var("ROWNET_REPS") {
+            let reps: usize = reps
+                .parse()
+                .map_err(|e| format!("ROWNET_REPS {reps:?}: {e}"))?;
+            let mut ms: Vec<f64> = (0..reps.max(1))
+                .map(|_| {
+                    let t = std::time::Instant::now();
+                    std::hint::black_box(net.run_rectified(
+                        rect,
+                        [vx, vy],
+                        bottom,
+                        gw,
+                        gh,
+                        &mut rout,
+                    ));
+                    t.elapsed().as_secs_f64() * 1e3
+                })
+                .collect();
+            ms.sort_by(f64::total_cmp);
+            eprintln!(
+                "{input}: rectified pass {:.3} ms (median of {})",
+                ms[ms.len() / 2],
+                ms.len()
+            );
+        }
+        out = rout;
+    }
     let mut pgm = format!("P5\n{gw} {gh}\n255\n").into_bytes();
     pgm.extend(out.iter().map(|&v| v.clamp(0, 255) as u8));
     std::fs::write(output, pgm).map_err(|e| format!("{output}: {e}"))

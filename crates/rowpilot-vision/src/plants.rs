@@ -102,6 +102,23 @@ impl ExgGrid {
         self.nets = nets;
     }
 
+    /// The rectified pass of the learned evidence on the cells of the last `Evidence::Learned` run
+    /// ([`crate::rownet::RowNet::run_rectified`]: every line through `vp` made vertical, the bottom image row
+    /// `bottom` kept): the probabilities 0–255 in that frame into `out` (this grid's size). `false` without
+    /// such a run.
+    pub fn rectified(
+        &mut self,
+        nets: &crate::rownet::Ensemble,
+        vp: [f64; 2],
+        bottom: f64,
+        out: &mut Vec<i32>,
+    ) -> bool {
+        match &mut self.net {
+            Some(net) => net.run_rectified(nets, vp, bottom, self.width, self.height, out),
+            None => false,
+        }
+    }
+
     /// True when a reference histogram is set.
     pub fn has_histogram(&self) -> bool {
         self.lut.is_some()

@@ -20,6 +20,14 @@
 //! differ only in the seed, their logits averaged, [`Ensemble`]; the tests check an ensemble of them against
 //! its members).
 //!
+//! A second net of the same architecture (`rownet_rectified.bin`, since session 29) runs a *rectified pass*
+//! ([`RowNet::run_rectified`], `[vp] rectified`): once the detector has V, the last run's cells are warped so
+//! that every line through V is vertical (each cell row keeps its y and is stretched about V_x by its
+//! magnification t = (bottom − V_y)/(y − V_y), the bottom row unchanged), and that net, trained on cells
+//! warped the same way (about the labelled rows' V, or half the time the V a detector found, errors
+//! included: `train_rownet.py --context --rectified GT_DIR DET_DIR`), marks the rows there, where each is a
+//! column whatever its lean and its column is where it crosses the bottom row.
+//!
 //! Each net (12 740 weights at the shipped width, 17 380 with the two context layers) works on the grid of
 //! cell means, RGB / 255 − 0.5 (weights file `RWN1`, or `RWN5` with the context layers; a `RWN2` file's net
 //! sees each colour divided by its mean over the grid, minus 1, which cancels a gain per colour: tried in
@@ -73,6 +81,13 @@ const CONTEXT_DILATIONS: [usize; 4] = [4, 8, 4, 8];
 /// The embedded net, by file name (`tests/bench/train_rownet.py --context` writes it; session 27, README). A
 /// list, so that an ensemble can be shipped again without touching the callers.
 static MEMBERS: [(&str, &[u8]); 1] = [("rownet_context.bin", include_bytes!("rownet_context.bin"))];
+/// The embedded net of the rectified pass (`train_rownet.py --context --rectified GT_DIR`, all 750 images;
+/// session 29, README): the same architecture as the embedded net (`RWN5`), trained on images warped about
+/// their labelled rows' vanishing point so that the rows are vertical.
+static RECTIFIED: (&str, &[u8]) = (
+    "rownet_rectified.bin",
+    include_bytes!("rownet_rectified.bin"),
+);
 /// The nets shipped averaged in sessions 19–25 (two trainings of one recipe, seeds 0 and 1; session 26's
 /// `rownet_student.bin` was distilled from them): plain `RWN1` nets, for the tests of ensembles and formats.
 #[cfg(test)]
@@ -306,6 +321,16 @@ impl Ensemble {
             .map_err(Clone::clone)
     }
 
+    /// The embedded net of the rectified pass (`rownet_rectified.bin`, [`RowNet::run_rectified`]), parsed
+    /// once per process.
+    pub fn embedded_rectified() -> Result<&'static Ensemble, String> {
+        static PARSED: OnceLock<Result<Ensemble, String>> = OnceLock::new();
+        PARSED
+            .get_or_init(|| Ensemble::from_files(&[RECTIFIED]))
+            .as_ref()
+            .map_err(Clone::clone)
+    }
+
     /// The members, in the order their logits are summed.
     pub fn members(&self) -> &[Weights] {
         &self.members
@@ -335,7 +360,17 @@ pub struct RowNet {
     sum: Vec<f32>,
     line: Vec<u16>,
     levels: Option<Box<Levels>>,
+    /// The last [`RowNet::run`]'s cell colours as `RWN1` sees them (RGB / 255 − 0.5, `nw × nh × 3`,
+    /// row-major), for [`RowNet::run_rectified`]; empty when that run's first member was `RWN2` or `RWN4`.
+    cells: Vec<f32>,
+    /// The grid of `cells` (`nw`, `nh`, cell side in px).
+    cells_grid: (usize, usize, usize),
 }
+
+/// The rectified pass ([`RowNet::run_rectified`]) leaves the image rows whose magnification t exceeds this
+/// mid-grey (as trained: `train_rownet.py --rectified`): near V a cell row is a few pixels of the source
+/// stretched across the whole grid.
+pub const RECTIFIED_MAX_T: f64 = 8.0;
 
 impl RowNet {
     /// Runs the nets on `img` with `cell`-pixel cells: `out` (row-major, `gw × gh` = the image's whole cells)
@@ -354,12 +389,94 @@ impl RowNet {
         out.clear();
         out.resize(gw * gh, 0);
         let (nw, nh) = (gw & !7, gh & !7);
-        let [first, rest @ ..] = nets.members() else {
+        let [first, ..] = nets.members() else {
             return false;
         };
+        self.cells.clear();
         if nw == 0 || nh == 0 || !self.input(img, cell, nw, nh, first.normalise, first.fine) {
             return false;
         }
+        self.cells_grid = (nw, nh, cell);
+        self.members_into(nets, gw, nw, nh, out);
+        true
+    }
+
+    /// Runs the nets of a rectified pass (trained by `train_rownet.py --rectified`) on the last
+    /// [`RowNet::run`]'s cells warped about the vanishing point `vp` (px) so that every line through it is
+    /// vertical: cell row j keeps its image y, and the cell at x′ takes the colours at
+    /// x = V_x + (x′ − V_x) / t, t = (`bottom` − V_y) / (y − V_y), linearly between the two nearest cells of
+    /// that row (the bottom image row stays put; a row of crop through V becomes one column, whose x′ is
+    /// where it crosses the bottom row). Rows above V or with t > [`RECTIFIED_MAX_T`], and samples outside
+    /// the grid, are mid-grey. `out` gets the probabilities 0–255 in the rectified frame (`gw × gh`, as
+    /// `run`). `false` (every cell 0) when the last run saw nothing, had other cells (`RWN2`/`RWN4`), or
+    /// `nets` are not plain-colour nets.
+    pub fn run_rectified(
+        &mut self,
+        nets: &Ensemble,
+        vp: [f64; 2],
+        bottom: f64,
+        gw: usize,
+        gh: usize,
+        out: &mut Vec<i32>,
+    ) -> bool {
+        out.clear();
+        out.resize(gw * gh, 0);
+        let (nw, nh, cell) = self.cells_grid;
+        let [first, ..] = nets.members() else {
+            return false;
+        };
+        if self.cells.len() != nw * nh * 3
+            || nw < 2
+            || nw > gw
+            || nh > gh
+            || first.normalise
+            || first.fine
+            || !first.pos.is_empty()
+            || !(vp[0].is_finite() && vp[1].is_finite() && bottom.is_finite())
+        {
+            return false;
+        }
+        let (hw, k) = (nw / 2, 12);
+        self.x0.resize(hw * (nh / 2) * k, 0.0);
+        let cs = cell as f64;
+        let (vx, vy) = (vp[0], vp[1]);
+        for sy in 0..nh {
+            let y = (sy as f64 + 0.5) * cs - 0.5;
+            let den = y - vy;
+            let t = (bottom - vy) / den;
+            let row = &self.cells[sy * nw * 3..][..nw * 3];
+            let (yy, i) = (sy / 2, sy % 2);
+            for sx in 0..nw {
+                let mut v = [0f32; 3];
+                if den > 0.0 && t <= RECTIFIED_MAX_T {
+                    let x = vx + ((sx as f64 + 0.5) * cs - 0.5 - vx) / t;
+                    let u = (x + 0.5) / cs - 0.5;
+                    if (-0.5..=nw as f64 - 0.5).contains(&u) {
+                        let uc = u.clamp(0.0, (nw - 1) as f64);
+                        let i0 = (uc.floor() as usize).min(nw - 2);
+                        let f = (uc - i0 as f64) as f32;
+                        for (ch, vc) in v.iter_mut().enumerate() {
+                            *vc = row[i0 * 3 + ch] * (1.0 - f) + row[(i0 + 1) * 3 + ch] * f;
+                        }
+                    }
+                }
+                let (xx, j) = (sx / 2, sx % 2);
+                let dst = &mut self.x0[(yy * hw + xx) * k..][..k];
+                for ch in 0..3 {
+                    dst[ch * 4 + i * 2 + j] = v[ch];
+                }
+            }
+        }
+        self.members_into(nets, gw, nw, nh, out);
+        true
+    }
+
+    /// Runs every member on `x0` (`nw/2 × nh/2` after unshuffling), the mean of their logits as levels
+    /// 0–255 into `out` (`gw` wide).
+    fn members_into(&mut self, nets: &Ensemble, gw: usize, nw: usize, nh: usize, out: &mut [i32]) {
+        let [first, rest @ ..] = nets.members() else {
+            return;
+        };
         let (hw, hh) = (nw / 2, nh / 2);
         forward(self, first, hw, hh);
         if !rest.is_empty() {
@@ -389,7 +506,6 @@ impl RowNet {
                 }
             }
         }
-        true
     }
 
     /// Cell means of R, G, B (the `nw × nh` top-left cells), scaled to [−0.5, 0.5] (or, `normalise`, each
@@ -455,6 +571,10 @@ impl RowNet {
             }
             let f = *first.get_or_insert([self.sums[0], self.sums[1], self.sums[2]]);
             varied |= self.sums.chunks_exact(3).any(|s| s != f);
+            if !normalise && !fine {
+                self.cells
+                    .extend(self.sums[..3 * sw].iter().map(|&v| v as f32 * scale - 0.5));
+            }
             let (y, i) = (sy / u, sy % u);
             for sx in 0..sw {
                 let (x, j) = (sx / u, sx % u);
@@ -1560,5 +1680,134 @@ mod tests {
         assert_eq!(out.len(), 37 * 35);
         assert!(out.iter().all(|&v| (0..=255).contains(&v)));
         assert!(out[32..37].iter().all(|&v| v == 0) && out[32 * 37..].iter().all(|&v| v == 0));
+    }
+
+    /// The rectified pass warps the last run's cells as its doc says (a naive per-cell warp of cell means
+    /// computed here in f64, then unshuffled) and runs the nets on that (the naive reference's logits), on
+    /// a random 64 × 64 image of 4-px cells, V left of the image and above it, inside it, and far away.
+    #[test]
+    fn rectified_pass_is_the_documented_warp_then_the_net() {
+        let (w, h, cell) = (64usize, 64usize, 4usize);
+        let mut seed = 5u64;
+        let px: Vec<u8> = (0..w * h * 3)
+            .map(|_| ((lcg(&mut seed) + 0.5) * 255.0) as u8)
+            .collect();
+        let img = RgbView::new(&px, w, h, w * 3).unwrap();
+        let plain = Ensemble::embedded().unwrap();
+        let rect = Ensemble::embedded_rectified().unwrap();
+        let (mut net, mut out, mut rout) = (RowNet::default(), Vec::new(), Vec::new());
+        // Before any run there are no cells to warp.
+        assert!(!net.run_rectified(rect, [10.0, -30.0], 63.0, 16, 16, &mut rout));
+        assert!(rout.iter().all(|&v| v == 0) && rout.len() == 16 * 16);
+        assert!(net.run(plain, img, cell, &mut out));
+        let (gw, gh) = (w / cell, h / cell);
+        let mean = |cx: usize, cy: usize, ch: usize| {
+            let mut s = 0.0f64;
+            for y in cy * cell..(cy + 1) * cell {
+                for x in cx * cell..(cx + 1) * cell {
+                    s += px[(y * w + x) * 3 + ch] as f64;
+                }
+            }
+            s / (cell * cell) as f64 / 255.0 - 0.5
+        };
+        for (vp, bottom) in [
+            ([-20.0, -30.0], 63.0),
+            ([40.0, 10.0], 63.0),
+            ([30.0, -1e6], 63.0),
+        ] {
+            assert!(net.run_rectified(rect, vp, bottom, gw, gh, &mut rout));
+            let mut x0 = vec![0f32; (gw / 2) * (gh / 2) * 12];
+            let mut grey_rows = 0;
+            for sy in 0..gh {
+                let y = (sy as f64 + 0.5) * cell as f64 - 0.5;
+                let t = (bottom - vp[1]) / (y - vp[1]);
+                if y <= vp[1] || t > RECTIFIED_MAX_T {
+                    grey_rows += 1;
+                    continue;
+                }
+                for sx in 0..gw {
+                    let x = vp[0] + ((sx as f64 + 0.5) * cell as f64 - 0.5 - vp[0]) / t;
+                    let u = (x + 0.5) / cell as f64 - 0.5;
+                    if u < -0.5 || u > gw as f64 - 0.5 {
+                        continue;
+                    }
+                    let uc = u.clamp(0.0, (gw - 1) as f64);
+                    let i0 = (uc.floor() as usize).min(gw - 2);
+                    let f = uc - i0 as f64;
+                    for ch in 0..3 {
+                        let v = mean(i0, sy, ch) * (1.0 - f) + mean(i0 + 1, sy, ch) * f;
+                        x0[((sy / 2) * (gw / 2) + sx / 2) * 12 + ch * 4 + (sy % 2) * 2 + sx % 2] =
+                            v as f32;
+                    }
+                }
+            }
+            // V inside the image: its rows and the ones just below (t > 8) are grey; V far away: none.
+            assert_eq!(
+                grey_rows > 0,
+                vp[1] > 0.0,
+                "V {vp:?}: {grey_rows} grey rows"
+            );
+            assert_eq!(net.x0.len(), x0.len());
+            let worst = max_abs_diff(&net.x0, &x0);
+            assert!(worst < 1e-5, "V {vp:?}: warped cells differ by {worst}");
+            let want = reference(&rect.members()[0], &x0, gw / 2, gh / 2);
+            let worst = max_abs_diff(&net.o, &want);
+            assert!(worst < 1e-3, "V {vp:?}: logits differ by {worst}");
+            assert!(rout.iter().all(|&v| (0..=255).contains(&v)));
+        }
+        // Without finite numbers, or after a run on other cells (RWN2), nothing runs.
+        assert!(!net.run_rectified(rect, [f64::NAN, 0.0], 63.0, gw, gh, &mut rout));
+        let mut seed = 9u64;
+        let norm = Ensemble::from(random_weights(16, b"RWN2", &mut seed));
+        assert!(net.run(&norm, img, cell, &mut out));
+        assert!(!net.run_rectified(rect, [20.0, -30.0], 63.0, gw, gh, &mut rout));
+        assert!(!net.run_rectified(&norm, [20.0, -30.0], 63.0, gw, gh, &mut rout));
+    }
+
+    /// What the warp is for: a line through V becomes one column. A thin bright line from V to the bottom
+    /// row on a dark image: in every warped row the brightest cell (the warped cells, `x0`, read back) is
+    /// the one whose centre is nearest the line's bottom crossing, within the source cells' quantisation
+    /// magnified by the row's t (half a cell of the source is t/2 cells there), and exactly so near the
+    /// bottom (t < 1.3).
+    #[test]
+    fn rectified_warp_makes_lines_through_v_vertical() {
+        let (w, h, cell) = (128usize, 128usize, 4usize);
+        let (vp, xb, bottom) = ([20.0f64, -60.0f64], 90.0f64, 127.0f64);
+        let mut px = vec![20u8; w * h * 3];
+        for y in 0..h {
+            let x = vp[0] + (xb - vp[0]) * (y as f64 - vp[1]) / (bottom - vp[1]);
+            for dx in -1i32..=1 {
+                let xi = x.round() as i32 + dx;
+                if (0..w as i32).contains(&xi) {
+                    px[(y * w + xi as usize) * 3 + 1] = 250;
+                }
+            }
+        }
+        let img = RgbView::new(&px, w, h, w * 3).unwrap();
+        let (mut net, mut out, mut rout) = (RowNet::default(), Vec::new(), Vec::new());
+        assert!(net.run(Ensemble::embedded().unwrap(), img, cell, &mut out));
+        let (gw, gh) = (w / cell, h / cell);
+        assert!(net.run_rectified(
+            Ensemble::embedded_rectified().unwrap(),
+            vp,
+            bottom,
+            gw,
+            gh,
+            &mut rout
+        ));
+        let want = ((xb + 0.5) / cell as f64 - 0.5).round() as i64;
+        for sy in 0..gh {
+            let t = (bottom - vp[1]) / ((sy as f64 + 0.5) * cell as f64 - 0.5 - vp[1]);
+            let green =
+                |sx: usize| net.x0[((sy / 2) * (gw / 2) + sx / 2) * 12 + 4 + (sy % 2) * 2 + sx % 2];
+            let best = (0..gw)
+                .max_by(|&a, &b| green(a).total_cmp(&green(b)))
+                .unwrap() as i64;
+            let tol = if t < 1.3 { 0 } else { (t / 2.0).ceil() as i64 };
+            assert!(
+                (best - want).abs() <= tol,
+                "row {sy} (t {t:.2}): brightest warped cell {best}, the line's column {want}"
+            );
+        }
     }
 }

@@ -42,6 +42,13 @@
 //!    Optionally (`exg_center`, off by default) with the learned evidence the crossing then moves to the
 //!    same median of the *green plants'* cells (ExG) near it: the net says which row it is and where V
 //!    lies, the plants where the row runs (better on new fields, worse on fields the net has seen: README).
+//!    With the learned evidence (`rectified`, the default since session 29) the crossing then moves once
+//!    more, to the same median of a second net's evidence in the *rectified* frame: the cells warped about
+//!    V so that every line through V is vertical (`RowNet::run_rectified`; t as above, each cell row keeps
+//!    its y and is stretched by t about V_x), where a row is one column whatever its lean and the net was
+//!    trained on rows that are columns. The plain net, which sees rows at every lean, places a leaning row's
+//!    near end as if it leaned less (README, sessions 20 and 28); in the rectified frame there is no lean
+//!    to shrink. Only for centre rows within `rectified_max_deg` (20°) of the vertical.
 //!    (With a calibrated camera's ground homography, `set_ground`, the row nearest the robot on the ground
 //!    instead.) Optionally (`refine_center`,
 //!    `refine_with_horizon`) it is then refined by a weighted total least squares fit of the plant cells in a
@@ -177,7 +184,22 @@ pub struct VpConfig {
     /// 75.4 → 77.5 %; on unseen images of fields it has seen (two interleaved folds) 79.2 → 77.5 % upright;
     /// on its training images 84.0 → 81.5 %. Off until a choice between the two is measured.
     pub exg_center: f64,
+    /// With the learned evidence, move the centre row's bottom crossing to the weighted median of a second
+    /// net's evidence in the *rectified* frame ([`crate::rownet::RowNet::run_rectified`]: the cells warped
+    /// about the detected V so that every line through it is vertical; that net, `rownet_rectified.bin`, was
+    /// trained on images warped about their labelled rows' V). There a row is one column, whatever its lean,
+    /// and a cell's column is its crossing: cells above `RECTIFIED_MIN_LEVEL`, weighted by probability / t²,
+    /// three shrinking windows as `center_median`. One more net pass on the images that use the net.
+    pub rectified: bool,
+    /// `rectified` only for a centre row within this many degrees of the image's vertical (the line from V
+    /// to its crossing): the rotated crops' rows (CRDLD's ±45° augmentations) warp into views the rectified
+    /// net places worse than the plain one (README, session 29: any limit from 10° to 25° gave the same
+    /// scores on the blocked folds, 90° lost 2 points overall).
+    pub rectified_max_deg: f64,
 }
+
+/// Least probability (of 255) of a rectified-pass cell that counts in the centre crossing (0.3).
+const RECTIFIED_MIN_LEVEL: i32 = 77;
 
 /// The vanishing-point score.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Deserialize)]
@@ -256,6 +278,8 @@ impl Default for VpConfig {
             dark_kernel_frac: 0.3,
             dark_offset: 14.0,
             exg_center: 0.0,
+            rectified: true,
+            rectified_max_deg: 20.0,
         }
     }
 }
@@ -341,6 +365,9 @@ pub struct VpDetector {
     grid: ExgGrid,
     /// The ExG cells of the centre row's crossing under the learned evidence (`exg_center`).
     exg: ExgGrid,
+    /// The rectified pass's probabilities (`rectified`), and its nets when not the embedded one.
+    rect: Vec<i32>,
+    rect_nets: Option<std::sync::Arc<crate::rownet::Ensemble>>,
     /// The plant cells by row, and merged 2×2 for the coarse search.
     fine: CellSet,
     coarse: CellSet,
@@ -751,6 +778,11 @@ impl VpDetector {
         self.grid.set_rownet(nets);
     }
 
+    /// The nets of the rectified pass (`rectified`; `train_rownet.py --rectified`); `None`: the embedded one.
+    pub fn set_rectified_rownet(&mut self, nets: Option<std::sync::Arc<crate::rownet::Ensemble>>) {
+        self.rect_nets = nets;
+    }
+
     /// The horizon of a calibrated camera over flat ground ([`crate::geometry::PinholeCamera::horizon`], in the
     /// pixels of the images to come). Parallel ground rows meet on it, so V is searched along it (one angle)
     /// instead of over the plane (angle and distance): a frame in which the rows are short — the end of a
@@ -894,6 +926,14 @@ impl VpDetector {
         out.center = center_xb.map(|xb0| {
             let xb = if self.config.center_median {
                 let mut xb = self.center_median(&fr, vp, xb0, spacing);
+                if evidence == Evidence::Learned
+                    && self.config.rectified
+                    && (xb - vp[0]).atan2(fr.bottom - vp[1]).to_degrees().abs()
+                        <= self.config.rectified_max_deg
+                    && let Some(x) = self.rectified_crossing(&fr, vp, xb, spacing)
+                {
+                    xb = x;
+                }
                 if evidence == Evidence::Learned
                     && self.config.exg_center > 0.0
                     && let Some(x) = self.exg_crossing(img, cell, &fr, vp, xb, spacing)
@@ -1515,6 +1555,55 @@ impl VpDetector {
         }
         (total >= MIN_WEIGHT)
             .then(|| windowed_median(&self.median_hist, x0, BIN, xb, reach, min_reach))
+    }
+
+    /// The centre row's bottom crossing from the rectified pass (`rectified`) near `xb0`: each cell of the
+    /// rectified grid above [`RECTIFIED_MIN_LEVEL`] crosses the bottom row at its own x, weighted by its
+    /// probability / t² (t its row's magnification, as `center_median`); the windowed median around `xb0`.
+    /// `None` when the pass cannot run (no learned cells, other nets) or no cell is near.
+    fn rectified_crossing(
+        &mut self,
+        fr: &Frame,
+        vp: [f64; 2],
+        xb0: f64,
+        spacing: f64,
+    ) -> Option<f64> {
+        const BIN: f64 = 0.5;
+        let nets = match &self.rect_nets {
+            Some(n) => &**n,
+            None => crate::rownet::Ensemble::embedded_rectified().ok()?,
+        };
+        if !self.grid.rectified(nets, vp, fr.bottom, &mut self.rect) {
+            return None;
+        }
+        let (gw, gh, cs) = (self.grid.width, self.grid.height, self.grid.cell as f64);
+        let (vy, span) = (vp[1], fr.bottom - vp[1]);
+        let min_reach = 20.0 / 512.0 * fr.w;
+        let reach = (spacing / 3.0).max(min_reach);
+        let x0 = xb0 - 3.0 * reach;
+        let nb = (6.0 * reach / BIN).ceil() as usize + 1;
+        self.median_hist.clear();
+        self.median_hist.resize(nb, 0.0);
+        let mut total = 0.0f32;
+        for gy in 0..gh {
+            let dy = (gy as f64 + 0.5) * cs - 0.5 - vy;
+            if dy <= 0.0 || span <= 0.0 {
+                continue;
+            }
+            let inv_t = (dy / span) as f32;
+            for (gx, &v) in self.rect[gy * gw..(gy + 1) * gw].iter().enumerate() {
+                if v < RECTIFIED_MIN_LEVEL {
+                    continue;
+                }
+                let b = (((gx as f64 + 0.5) * cs - 0.5 - x0) / BIN).floor();
+                if b >= 0.0 && (b as usize) < nb {
+                    let w = v as f32 / 255.0 * inv_t * inv_t;
+                    self.median_hist[b as usize] += w;
+                    total += w;
+                }
+            }
+        }
+        (total > 0.0).then(|| windowed_median(&self.median_hist, x0, BIN, xb0, reach, min_reach))
     }
 
     /// The centre row refined by a band fit, and the image-y extent [far, near] of the plant cells in the

@@ -73,8 +73,10 @@ fn check(
     max_dx: f64,
 ) {
     let img = field(w, h, vp, xbs, gap_every, weeds, 7);
+    // The plain net's evidence (the rectified pass on rendered rows: `rectified_pass_on_rendered_rows`).
     let mut det = VpDetector::new(VpConfig {
         evidence,
+        rectified: false,
         ..VpConfig::default()
     });
     let d = det.detect(RgbView::packed(&img, w, h).unwrap());
@@ -199,6 +201,7 @@ fn learned_evidence_takes_the_centre_crossing_from_the_plants() {
         let mut det = VpDetector::new(VpConfig {
             evidence: Evidence::Learned,
             exg_center,
+            rectified: false,
             ..VpConfig::default()
         });
         det.set_rownet(nets);
@@ -225,6 +228,53 @@ fn learned_evidence_takes_the_centre_crossing_from_the_plants() {
             "shipped net, exg_center {exg_center}: {got} vs {want}"
         );
     }
+}
+
+/// The rectified pass (`rectified`, on by default) on rendered rows (green discs on brown soil, which the
+/// nets have never been trained on), with the learned evidence. Where the centre row leans by about 6°
+/// either way, the plain net puts its crossing 6–7 px toward less lean (as on the real images, README
+/// sessions 20 and 28) and the pass within 3.5 px, closer; on a straight centre row the pass is off by
+/// about 6.5 px where the plain net is within 1 px: a bias of the rectified net on these fields, asserted
+/// within 7 px so that a change shows (README, session 29). Beyond `rectified_max_deg` (here 1°) the plain
+/// crossing stays exactly.
+#[test]
+fn rectified_pass_on_rendered_rows() {
+    let (w, h) = (512, 512);
+    let bottom = h as f64 - 1.0;
+    assert!(VpConfig::default().rectified);
+    let crossing = |img: &[u8], rectified: bool, max_deg: f64| {
+        let mut det = VpDetector::new(VpConfig {
+            evidence: Evidence::Learned,
+            rectified,
+            rectified_max_deg: max_deg,
+            ..VpConfig::default()
+        });
+        let d = det.detect(RgbView::packed(img, w, h).unwrap());
+        d.center.expect("centre row found").x_at(bottom).unwrap()
+    };
+    for (vp, xbs, want) in [
+        ([330.0, -150.0], [90.0, 260.0, 430.0], 260.0),
+        ([180.0, -150.0], [100.0, 250.0, 400.0], 250.0),
+    ] {
+        let img = field(w, h, vp, &xbs, 0, 0, 3);
+        let (plain, rect) = (crossing(&img, false, 20.0), crossing(&img, true, 20.0));
+        assert!(
+            (rect - want).abs() < 3.5 && (rect - want).abs() < (plain - want).abs(),
+            "V {vp:?}: rectified {rect}, plain {plain}, rendered {want}"
+        );
+        assert_eq!(
+            crossing(&img, true, 1.0),
+            plain,
+            "V {vp:?}: beyond the limit"
+        );
+    }
+    let img = field(w, h, [256.0, -120.0], &[86.0, 256.0, 426.0], 0, 0, 3);
+    let (plain, rect) = (crossing(&img, false, 20.0), crossing(&img, true, 20.0));
+    assert!((plain - 256.0).abs() < 1.5, "straight row, plain: {plain}");
+    assert!(
+        (rect - 256.0).abs() < 7.0,
+        "straight row, rectified: {rect}"
+    );
 }
 
 #[test]
