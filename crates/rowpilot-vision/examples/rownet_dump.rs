@@ -52,23 +52,10 @@ fn run(args: &[String]) -> Result<(), String> {
     if !net.run(weights, view, cell, &mut out) {
         eprintln!("{input}: nothing to see (one colour, or too small for the net): all cells 0");
     }
-    if let Ok(reps) = std::env::var("ROWNET_REPS") {
-        let reps: usize = reps
-            .parse()
-            .map_err(|e| format!("ROWNET_REPS {reps:?}: {e}"))?;
-        let mut ms: Vec<f64> = (0..reps.max(1))
-            .map(|_| {
-                let t = std::time::Instant::now();
-                std::hint::black_box(net.run(weights, view, cell, &mut out));
-                t.elapsed().as_secs_f64() * 1e3
-            })
-            .collect();
-        ms.sort_by(f64::total_cmp);
-        eprintln!(
-            "{input}: {:.3} ms per run (median of {})",
-            ms[ms.len() / 2],
-            ms.len()
-        );
+    if let Some(ms) = median_ms(|| {
+        std::hint::black_box(net.run(weights, view, cell, &mut out));
+    })? {
+        eprintln!("{input}: {ms:.3} ms per run (median)");
     }
     let (gw, gh) = (w / cell, h / cell);
     if let Ok(v) = std::env::var("ROWNET_RECTIFIED") {
@@ -89,36 +76,35 @@ fn run(args: &[String]) -> Result<(), String> {
         if !net.run_rectified(rect, [vx, vy], bottom, gw, gh, &mut rout) {
             eprintln!("{input}: the rectified pass did not run: all cells 0");
         }
-        if let Ok(reps) = std::env::var("ROWNET_REPS") {
-            let reps: usize = reps
-                .parse()
-                .map_err(|e| format!("ROWNET_REPS {reps:?}: {e}"))?;
-            let mut ms: Vec<f64> = (0..reps.max(1))
-                .map(|_| {
-                    let t = std::time::Instant::now();
-                    std::hint::black_box(net.run_rectified(
-                        rect,
-                        [vx, vy],
-                        bottom,
-                        gw,
-                        gh,
-                        &mut rout,
-                    ));
-                    t.elapsed().as_secs_f64() * 1e3
-                })
-                .collect();
-            ms.sort_by(f64::total_cmp);
-            eprintln!(
-                "{input}: rectified pass {:.3} ms (median of {})",
-                ms[ms.len() / 2],
-                ms.len()
-            );
+        if let Some(ms) = median_ms(|| {
+            std::hint::black_box(net.run_rectified(rect, [vx, vy], bottom, gw, gh, &mut rout));
+        })? {
+            eprintln!("{input}: rectified pass {ms:.3} ms (median)");
         }
         out = rout;
     }
     let mut pgm = format!("P5\n{gw} {gh}\n255\n").into_bytes();
     pgm.extend(out.iter().map(|&v| v.clamp(0, 255) as u8));
     std::fs::write(output, pgm).map_err(|e| format!("{output}: {e}"))
+}
+
+/// With `ROWNET_REPS=N` in the environment, the median time of N runs of `f` (ms); `None` without it.
+fn median_ms(mut f: impl FnMut()) -> Result<Option<f64>, String> {
+    let Ok(reps) = std::env::var("ROWNET_REPS") else {
+        return Ok(None);
+    };
+    let reps: usize = reps
+        .parse()
+        .map_err(|e| format!("ROWNET_REPS {reps:?}: {e}"))?;
+    let mut ms: Vec<f64> = (0..reps.max(1))
+        .map(|_| {
+            let t = std::time::Instant::now();
+            f();
+            t.elapsed().as_secs_f64() * 1e3
+        })
+        .collect();
+    ms.sort_by(f64::total_cmp);
+    Ok(Some(ms[ms.len() / 2]))
 }
 
 fn main() {
