@@ -9,7 +9,10 @@ images i % K == k: for two folds the nets of `train_rownet.py --half odd` (TABLE
 (TABLE_1); for four, those of `--leave-out-quarter 0 ... 3`. Each table is `crdld.sh`'s per-image table with
 that net run through `--rownet` (one net alone; absolute paths, since crdld.sh runs from the repository's
 root). Do not embed a fold's net in place of a shipped file: the embedded net (rownet_context.bin since session
-27) and the earlier ones (rownet_student.bin, rownet.bin, rownet_seed1.bin) were trained on all images.
+27) and the earlier ones (rownet_student.bin, rownet.bin, rownet_seed1.bin) were trained on all images. So was
+the rectified pass's net (rownet_rectified.bin, on by default since session 29): a fold also needs its own
+rectified net (`train_rownet.py --context --rectified GT DET --leave-out-block B`, README session 29) given as
+`--rownet-rectified`, or the pass switched off (`rectified = false` in the configuration) to score the plain net.
 
     printf 'evidence = "learned"\n' > /tmp/learned.toml
     for q in 0 1 2 3; do

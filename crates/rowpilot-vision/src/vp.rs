@@ -47,8 +47,9 @@
 //!    V so that every line through V is vertical (`RowNet::run_rectified`; t as above, each cell row keeps
 //!    its y and is stretched by t about V_x), where a row is one column whatever its lean and the net was
 //!    trained on rows that are columns. The plain net, which sees rows at every lean, places a leaning row's
-//!    near end as if it leaned less (README, sessions 20 and 28); in the rectified frame there is no lean
-//!    to shrink. Only for centre rows within `rectified_max_deg` (20°) of the vertical.
+//!    near end as if it leaned less (README, sessions 20 and 28); in the rectified frame no row leans
+//!    (measured: 2.3 points more upright centre rows on the blocked folds, README, session 29). Only for
+//!    centre rows within `rectified_max_deg` (20°) of the vertical.
 //!    (With a calibrated camera's ground homography, `set_ground`, the row nearest the robot on the ground
 //!    instead.) Optionally (`refine_center`,
 //!    `refine_with_horizon`) it is then refined by a weighted total least squares fit of the plant cells in a
@@ -187,7 +188,8 @@ pub struct VpConfig {
     /// With the learned evidence, move the centre row's bottom crossing to the weighted median of a second
     /// net's evidence in the *rectified* frame ([`crate::rownet::RowNet::run_rectified`]: the cells warped
     /// about the detected V so that every line through it is vertical; that net, `rownet_rectified.bin`, was
-    /// trained on images warped about their labelled rows' V). There a row is one column, whatever its lean,
+    /// trained on cells warped about their labelled rows' V or, half the time, the V a detector found). There
+    /// a row is one column, whatever its lean,
     /// and a cell's column is its crossing: cells above `RECTIFIED_MIN_LEVEL`, weighted by probability / t²,
     /// three shrinking windows as `center_median`. One more net pass on the images that use the net.
     pub rectified: bool,
