@@ -48,7 +48,7 @@
 //!    its y and is stretched by t about V_x), where a row is one column whatever its lean and the net was
 //!    trained on rows that are columns. The plain net, which sees rows at every lean, places a leaning row's
 //!    near end as if it leaned less (README, sessions 20 and 28); in the rectified frame no row leans
-//!    (measured: 2.3 points more upright centre rows on the blocked folds, README, session 29). Only for
+//!    (measured: 2.1 points more upright centre rows on the blocked folds, README, session 29). Only for
 //!    centre rows within `rectified_max_deg` (20°) of the vertical.
 //!    (With a calibrated camera's ground homography, `set_ground`, the row nearest the robot on the ground
 //!    instead.) Optionally (`refine_center`,
