@@ -14,12 +14,11 @@ import copy
 import os
 import sys
 
-import numpy as np
 import torch
 
 sys.path.insert(0, os.path.dirname(__file__))
 from rownet_vs_torch import load  # noqa: E402
-from train_rownet import tensors  # noqa: E402
+from train_rownet import write_net  # noqa: E402
 
 
 def mirror(net):
@@ -53,10 +52,7 @@ def main():
     print(f"max |net_m(x) - flip(net(flip(x)))| = {d:.2e} (logits)")
     if d > 1e-4:
         sys.exit("the mirrored net does not match: not written")
-    with open(dst, "wb") as f:
-        f.write(b"RWN1")
-        for t in tensors(m):
-            f.write(np.ascontiguousarray(t, dtype="<f4").tobytes())
+    write_net(dst, b"RWN1", m)
     print("wrote", dst)
 
 

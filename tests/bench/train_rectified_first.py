@@ -20,7 +20,7 @@ import torch
 import torch.nn.functional as F
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from train_rownet import RowNet, label_vp, tensors, RECTIFIED_MAX_T  # noqa: E402
+from train_rownet import RowNet, label_vp, write_net, RECTIFIED_MAX_T  # noqa: E402
 
 BOTTOM = 511.0
 
@@ -84,10 +84,7 @@ def main():
             total += loss.item() * len(idx)
         if ep % 10 == 9:
             print(f"epoch {ep + 1}: loss {total / len(X):.4f} ({time.time() - t0:.0f} s)", flush=True)
-    with open(out, "wb") as f:
-        f.write(b"RWN5")
-        for t in tensors(net):
-            f.write(np.ascontiguousarray(t, dtype="<f4").tobytes())
+    write_net(out, b"RWN5", net)
     print("wrote", out)
 
 

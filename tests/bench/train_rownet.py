@@ -135,6 +135,14 @@ def tensors(net):
         yield layer.bias.detach().numpy()
 
 
+def write_net(path, tag, net):
+    """Writes `net` as a weight file rownet.rs reads: the 4-byte `tag`, then `tensors(net)` as little-endian f32."""
+    with open(path, "wb") as f:
+        f.write(tag)
+        for t in tensors(net):
+            f.write(np.ascontiguousarray(t, dtype="<f4").tobytes())
+
+
 def warp(t, m, **kw):
     """`t` resampled through the affine maps `m` (output to input, normalised coordinates) on its own grid, so
     the images and their targets may differ in size (`--fine`: 256 x 256 against 128 x 128; bilinear)."""
@@ -455,13 +463,10 @@ def main():
             total += loss.item() * len(idx)
         if ep % 10 == 9 or ep == a.epochs - 1:
             print(f"epoch {ep + 1}: loss {total / len(X):.4f} ({time.time() - t0:.0f} s)", flush=True)
-    with open(a.out, "wb") as f:
-        tag = b"RWN2" if a.norm else b"RWN3" if a.coords else b"RWN4" if a.fine else b"RWN1"
-        if a.context:
-            tag = b"RWN5" if a.context_layers == 2 else b"RWN6"
-        f.write(tag)
-        for t in tensors(net):
-            f.write(np.ascontiguousarray(t, dtype="<f4").tobytes())
+    tag = b"RWN2" if a.norm else b"RWN3" if a.coords else b"RWN4" if a.fine else b"RWN1"
+    if a.context:
+        tag = b"RWN5" if a.context_layers == 2 else b"RWN6"
+    write_net(a.out, tag, net)
     print("wrote", a.out)
 
 
