@@ -10,6 +10,9 @@ prints the largest and mean difference of the cell probabilities in levels of 25
     python3 tests/bench/rownet_vs_torch.py [--rownet A.bin,B.bin] IMAGE...
 
 `--rownet` checks other weight files instead (any width rownet.rs reads: 16, 24 or 32 channels; RWN1–RWN5).
+`--rectified VX,VY[,SCALE] [--rectified-net FILE]` checks the rectified pass instead (`RowNet::run_rectified`
+after the plain run, about that V, zoomed out by SCALE about the image centre, with the embedded
+`rownet_rectified.bin` or FILE) against train_rownet.py's `rectify` and the PyTorch net.
 
 Needs numpy, opencv-python-headless and torch.
 """
@@ -20,7 +23,7 @@ import numpy as np
 import torch
 
 sys.path.insert(0, os.path.dirname(__file__))
-from train_rownet import load_net as load  # noqa: E402  (other bench scripts import it from here)
+from train_rownet import load_net as load, rectify  # noqa: E402  (other bench scripts import load from here)
 
 ROOT = os.path.join(os.path.dirname(__file__), "../..")
 
@@ -38,6 +41,23 @@ def main():
         files = args[1].split(",")
         env["ROWNET_FILES"] = ",".join(os.path.abspath(f) for f in files)
         args = args[2:]
+    rect = None
+    if args[:1] == ["--rectified"]:  # --rectified VX,VY[,SCALE] [--rectified-net FILE]
+        try:
+            v = [float(t) for t in args[1].split(",")]
+            assert len(v) in (2, 3)
+        except (IndexError, ValueError, AssertionError):
+            sys.exit("rownet_vs_torch: --rectified needs VX,VY[,SCALE]")
+        env["ROWNET_RECTIFIED"] = args[1]
+        rect_file = os.path.join(ROOT, "crates/rowpilot-vision/src/rownet_rectified.bin")
+        args = args[2:]
+        if args[:1] == ["--rectified-net"]:
+            if len(args) < 2:
+                sys.exit("rownet_vs_torch: --rectified-net needs a weight file")
+            rect_file = os.path.abspath(args[1])
+            env["ROWNET_RECTIFIED_FILE"] = rect_file
+            args = args[2:]
+        rect = (v[:2], v[2] if len(v) == 3 else 1.0, load(rect_file))
     nets = [load(f) for f in files]
     assert len({(n.normalise, n.fine) for n in nets}) == 1, "the members see different inputs"
     net = nets[0]
@@ -68,6 +88,11 @@ def main():
             if net.normalise:  # each colour over its image mean, minus 1 (train_rownet.py --norm)
                 x = (x + 0.5) / (x + 0.5).mean((2, 3), keepdim=True).clamp(min=1e-3) - 1
             with torch.no_grad():
+                if rect is not None:  # the plain run's cells, warped as rownet.rs does, into the rectified net
+                    (vx, vy), scale, rnet = rect
+                    vp = torch.tensor([[vx, vy]], dtype=torch.float64)
+                    x, _ = rectify(x, x[:, :1], vp, float(cell), torch.tensor([scale]), (w - 1) / 2)
+                    nets = [rnet]
                 logits = sum(n(x) for n in nets) / len(nets)
                 p = torch.sigmoid(logits)[0, 0].numpy()
             ref = np.rint(p * 255).astype(np.int32)

@@ -248,16 +248,28 @@ def label_vp(rows):
     return (v[0] / v[2], v[1] / v[2])
 
 
+def bottom_spacing(rows, min_len):
+    """The median gap (px) between the bottom-row (y = 511) crossings of `rows` ([x1, y1, x2, y2] each) at least
+    `min_len` px tall, the upper one of an even count as vp.rs's `median_gap`; 512 / 6 with fewer than two (vp.rs's
+    fallback)."""
+    xs = sorted(x1 + (x2 - x1) * (511.0 - y1) / (y2 - y1) for x1, y1, x2, y2 in rows
+                if abs(y2 - y1) >= max(min_len, 1e-9))
+    return float(np.sort(np.diff(xs))[(len(xs) - 1) // 2]) if len(xs) >= 2 else 512.0 / 6.0
+
+
 RECTIFIED_MAX_T = 8.0  # rownet.rs: rows magnified more than this (near V) are mid-grey
 
 
-def rectify(x, y, vp, cell=4.0):
+def rectify(x, y, vp, cell=4.0, scale=None, centre=None):
     """rownet.rs's `RowNet::run_rectified` on a batch: the cell grids `x` (N, 3, H, W; RGB / 255 - 0.5) and
     targets `y` (N, 1, H, W) warped about the vanishing points `vp` (N, 2; px of the image, whose bottom row is
     H * cell - 1) so that every line through V is vertical. Cell row j keeps its y (centre (j + 0.5) cell - 0.5);
     the cell at x' samples its row at x = Vx + (x' - Vx) / t, t = (bottom - Vy) / (y - Vy), linearly between the
     two nearest cell centres (clamped to the grid within half a cell of it); rows above V or with t >
-    RECTIFIED_MAX_T and samples further outside are 0 (mid-grey; no row)."""
+    RECTIFIED_MAX_T and samples further outside are 0 (mid-grey; no row). With `scale` (N,; rownet.rs's
+    `scale`, `--rectified-scale`), the frame is also zoomed out about `centre` C (px; default the grid's
+    centre, W cell / 2 - 0.5): the cell at x' samples the line through V that crosses the bottom row at
+    C + scale (x' - C)."""
     n, _, h, w = x.shape
     bottom = h * cell - 1.0
     xc = (torch.arange(w, dtype=torch.float64) + 0.5) * cell - 0.5
@@ -266,7 +278,11 @@ def rectify(x, y, vp, cell=4.0):
     den = yc[None, :, None] - vy
     t = (bottom - vy) / den
     row_ok = (den > 0) & (t <= RECTIFIED_MAX_T)
-    u = (vx + (xc[None, None, :] - vx) / torch.where(row_ok, t, torch.ones_like(t)) + 0.5) / cell - 0.5
+    xb = xc[None, None, :]
+    if scale is not None:
+        c = w * cell / 2 - 0.5 if centre is None else centre
+        xb = c + scale.to(torch.float64)[:, None, None] * (xb - c)
+    u = (vx + (xb - vx) / torch.where(row_ok, t, torch.ones_like(t)) + 0.5) / cell - 0.5
     ok = row_ok & (u >= -0.5) & (u <= w - 0.5)
     gx = (2 * u.clamp(0, w - 1) + 1) / w - 1
     gy = ((2 * torch.arange(h, dtype=torch.float64) + 1) / h - 1)[None, :, None].expand_as(gx)
@@ -349,6 +365,11 @@ def main():
                          "rows' (GT_DIR/<i>.json, crdld_eval.py --dump-gt) or, half the time, a detection's "
                          "(DET_DIR/<i>.json of rowpilot detect, its vanishing_point: V as the detector finds it, "
                          "errors included; session 29 used the blocked folds' detections); with --context")
+    ap.add_argument("--rectified-scale", type=float, nargs=2, default=None, metavar=("S", "MAX"),
+                    help="with --rectified: zoom the rectified frame out about the image centre by the row "
+                         "spacing at the bottom row over S px (of a 512 px wide image), clamped to [1, MAX] "
+                         "(rownet.rs `scale`, [vp] rectified_spacing / rectified_max_scale): the labelled rows' "
+                         "median gap, or the detection's with its V; times a factor uniform in [0.9, 1.1]")
     ap.add_argument("--upright-from", default=None, metavar="CSV",
                     help="train only on the upright images (|gt_theta| <= 15 deg, as crdld_halves.py) of this "
                          "crdld_eval.py --per-image table; the rotated crops are left out of training")
@@ -361,6 +382,8 @@ def main():
         ap.error(f"--shear {a.shear[0]} {a.shear[1]}: the share P must lie in [0, 1] and K must not be negative")
     if a.rectified is not None and (not a.context or a.rotate or a.zoom > 1 or a.shear[0] or a.teacher or a.centre_weight):
         ap.error("--rectified: with --context, and without --rotate, --zoom, --shear, --teacher, --centre-weight")
+    if a.rectified_scale is not None and (a.rectified is None or not (a.rectified_scale[0] > 0 and a.rectified_scale[1] >= 1)):
+        ap.error("--rectified-scale S MAX: with --rectified, S > 0 and MAX >= 1")
     if a.coords + a.norm + a.fine + a.context > 1:
         ap.error("--coords, --norm, --fine and --context exclude each other (no weights file format holds two)")
     if a.channels not in (16, 24, 32):
@@ -372,7 +395,7 @@ def main():
     torch.manual_seed(a.seed)
     np.random.seed(a.seed)
     torch.set_num_threads(2)
-    xs, ys, ws, vps = [], [], [], []
+    xs, ys, ws, vps, sps = [], [], [], [], []
     n = len([f for f in os.listdir(os.path.join(a.data, "image")) if f.endswith(".jpg")])
     if a.leave_out_quarter is not None:
         train = [i for i in range(n) if i % 4 != a.leave_out_quarter]
@@ -404,10 +427,18 @@ def main():
             except (OSError, ValueError, KeyError) as e:
                 raise SystemExit(f"--rectified, image {i}: {e}")
             vps.append((vp, det))
+            if a.rectified_scale is not None:
+                try:
+                    lab_rows = json.load(open(os.path.join(a.rectified[0], f"{i}.json")))["rows"]
+                    det_rows = json.load(open(os.path.join(a.rectified[1], f"{i}.json")))["rows"]
+                except (OSError, ValueError, KeyError) as e:
+                    raise SystemExit(f"--rectified-scale, image {i}: {e}")
+                sps.append((bottom_spacing(lab_rows, 40.0), bottom_spacing(det_rows, 0.0)))
     X = torch.tensor(np.stack(xs).astype(np.float32) / 255.0 - 0.5).permute(0, 3, 1, 2).contiguous()
     Y = torch.tensor(np.stack(ys))[:, None]
     WM = torch.tensor(np.stack(ws))[:, None] if ws else None
     VP = torch.tensor(vps, dtype=torch.float64) if vps else None  # (N, 2 [label, detection], 2)
+    SP = torch.tensor(sps, dtype=torch.float64) if sps else None  # (N, 2 [label, detection]) px at the bottom
     if a.teacher:
         if a.norm or a.fine:
             ap.error("--teacher: the student must see the cell colours as its teachers do (not --norm or --fine)")
@@ -437,7 +468,11 @@ def main():
             wm = None if WM is None else WM[idx].clone()
             if VP is not None:  # the labelled rows' V or, half the time, the detector's (before mirroring)
                 use_det = (torch.rand(len(idx)) < 0.5)[:, None]
-                x, y = rectify(x, y, torch.where(use_det, VP[idx, 1], VP[idx, 0]))
+                scale = None
+                if SP is not None:
+                    sp = torch.where(use_det[:, 0], SP[idx, 1], SP[idx, 0]) * (0.9 + 0.2 * torch.rand(len(idx)))
+                    scale = (sp / a.rectified_scale[0]).clamp(1.0, a.rectified_scale[1])
+                x, y = rectify(x, y, torch.where(use_det, VP[idx, 1], VP[idx, 0]), scale=scale)
             flip = (torch.rand(len(idx)) < 0.5) & (not a.no_mirror)  # mirrored fields are fields
             x[flip], y[flip] = x[flip].flip(-1), y[flip].flip(-1)
             if wm is not None:

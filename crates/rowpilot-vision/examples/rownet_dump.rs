@@ -6,8 +6,10 @@
 //! CELL defaults to a 128th of the shorter image side, as the detector's default grid. `ROWNET_FILES=A,B`
 //! runs those weight files (an ensemble) instead of the embedded nets. With `ROWNET_REPS=N`
 //! in the environment it also runs the net N more times and prints the median time per run (ms) to stderr.
-//! `ROWNET_RECTIFIED=VX,VY` writes the rectified pass's evidence instead (`RowNet::run_rectified` about that
-//! vanishing point, px, with the embedded `rownet_rectified.bin`; `ROWNET_REPS` then times that pass).
+//! `ROWNET_RECTIFIED=VX,VY[,SCALE]` writes the rectified pass's evidence instead (`RowNet::run_rectified`
+//! about that vanishing point, px, zoomed out by SCALE about the image centre as `[vp] rectified_spacing`
+//! does, with the embedded `rownet_rectified.bin` or `ROWNET_RECTIFIED_FILE`; `ROWNET_REPS` then times that
+//! pass).
 use rowpilot_vision::RgbView;
 use rowpilot_vision::rownet::{Ensemble, RowNet};
 
@@ -67,17 +69,28 @@ fn run(args: &[String]) -> Result<(), String> {
                     .map_err(|e| format!("ROWNET_RECTIFIED {v:?}: {e}"))
             })
             .collect::<Result<_, _>>()?;
-        let [vx, vy] = vp[..] else {
-            return Err(format!("ROWNET_RECTIFIED {v:?}: expected VX,VY"));
+        let (vx, vy, scale) = match vp[..] {
+            [vx, vy] => (vx, vy, 1.0),
+            [vx, vy, s] => (vx, vy, s),
+            _ => return Err(format!("ROWNET_RECTIFIED {v:?}: expected VX,VY[,SCALE]")),
         };
-        let rect = Ensemble::embedded_rectified()?;
-        let bottom = h as f64 - 1.0;
+        let rect_file;
+        let rect = match std::env::var("ROWNET_RECTIFIED_FILE") {
+            Ok(f) => {
+                let b = std::fs::read(&f).map_err(|e| format!("{f}: {e}"))?;
+                rect_file = Ensemble::from_files(&[(f.as_str(), b.as_slice())])?;
+                &rect_file
+            }
+            Err(_) => Ensemble::embedded_rectified()?,
+        };
+        let frame = rowpilot_vision::rownet::Rectification::new([vx, vy], h as f64 - 1.0)
+            .zoomed((w as f64 - 1.0) / 2.0, scale);
         let mut rout = Vec::new();
-        if !net.run_rectified(rect, [vx, vy], bottom, gw, gh, &mut rout) {
+        if !net.run_rectified(rect, &frame, gw, gh, &mut rout) {
             eprintln!("{input}: the rectified pass did not run: all cells 0");
         }
         if let Some(ms) = median_ms(|| {
-            std::hint::black_box(net.run_rectified(rect, [vx, vy], bottom, gw, gh, &mut rout));
+            std::hint::black_box(net.run_rectified(rect, &frame, gw, gh, &mut rout));
         })? {
             eprintln!("{input}: rectified pass {ms:.3} ms (median)");
         }

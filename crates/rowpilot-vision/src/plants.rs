@@ -103,18 +103,16 @@ impl ExgGrid {
     }
 
     /// The rectified pass of the learned evidence on the cells of the last `Evidence::Learned` run
-    /// ([`crate::rownet::RowNet::run_rectified`]: every line through `vp` made vertical, the bottom image row
-    /// `bottom` kept): the probabilities 0–255 in that frame into `out` (this grid's size). `false` without
-    /// such a run.
+    /// ([`crate::rownet::RowNet::run_rectified`]: every line through V made vertical, in the frame `r`): the
+    /// probabilities 0–255 in that frame into `out` (this grid's size). `false` without such a run.
     pub fn rectified(
         &mut self,
         nets: &crate::rownet::Ensemble,
-        vp: [f64; 2],
-        bottom: f64,
+        r: &crate::rownet::Rectification,
         out: &mut Vec<i32>,
     ) -> bool {
         match &mut self.net {
-            Some(net) => net.run_rectified(nets, vp, bottom, self.width, self.height, out),
+            Some(net) => net.run_rectified(nets, r, self.width, self.height, out),
             None => false,
         }
     }

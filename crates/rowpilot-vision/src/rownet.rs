@@ -372,6 +372,61 @@ pub struct RowNet {
 /// stretched across the whole grid.
 pub const RECTIFIED_MAX_T: f64 = 8.0;
 
+/// The frame of the rectified pass ([`RowNet::run_rectified`]): every line through the vanishing point
+/// `vp` (px) is a column, image rows keep their y, and the column at x′ shows the line that crosses the
+/// bottom image row (`bottom`, px) at `centre + scale (x′ − centre)`. `scale` = 1 keeps the bottom row as
+/// it is (the frame of session 29's net); `scale` > 1 zooms the frame out about `centre`, so that rows far
+/// apart at the bottom (a camera close to big plants) come as close as the net saw them in training
+/// (`train_rownet.py --rectified-scale`).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Rectification {
+    pub vp: [f64; 2],
+    pub bottom: f64,
+    pub centre: f64,
+    pub scale: f64,
+}
+
+impl Rectification {
+    /// The frame about `vp` with the bottom row kept (`scale` 1).
+    pub fn new(vp: [f64; 2], bottom: f64) -> Self {
+        Self {
+            vp,
+            bottom,
+            centre: 0.0,
+            scale: 1.0,
+        }
+    }
+
+    /// The same frame zoomed out by `scale` about the bottom-row x `centre`.
+    pub fn zoomed(self, centre: f64, scale: f64) -> Self {
+        Self {
+            centre,
+            scale,
+            ..self
+        }
+    }
+
+    /// Where the line that column x′ (px) shows crosses the bottom row.
+    pub fn bottom_crossing(&self, x: f64) -> f64 {
+        self.centre + self.scale * (x - self.centre)
+    }
+
+    /// The magnification t = (bottom − V_y)/(y − V_y) of image row y, `None` above V or beyond
+    /// [`RECTIFIED_MAX_T`] (the rows the pass leaves grey).
+    pub fn magnification(&self, y: f64) -> Option<f64> {
+        let den = y - self.vp[1];
+        let t = (self.bottom - self.vp[1]) / den;
+        (den > 0.0 && t <= RECTIFIED_MAX_T).then_some(t)
+    }
+
+    fn is_finite(&self) -> bool {
+        [self.vp[0], self.vp[1], self.bottom, self.centre, self.scale]
+            .iter()
+            .all(|v| v.is_finite())
+            && self.scale > 0.0
+    }
+}
+
 impl RowNet {
     /// Runs the nets on `img` with `cell`-pixel cells: `out` (row-major, `gw × gh` = the image's whole cells)
     /// gets each cell's row probability in 0–255, from the mean of the members' logits. Returns `false`, with
@@ -402,19 +457,19 @@ impl RowNet {
     }
 
     /// Runs the nets of a rectified pass (trained by `train_rownet.py --rectified`) on the last
-    /// [`RowNet::run`]'s cells warped about the vanishing point `vp` (px) so that every line through it is
-    /// vertical: cell row j keeps its image y, and the cell at x′ takes the colours at
-    /// x = V_x + (x′ − V_x) / t, t = (`bottom` − V_y) / (y − V_y), linearly between the two nearest cells of
-    /// that row (the bottom image row stays put; a row of crop through V becomes one column, whose x′ is
-    /// where it crosses the bottom row). Rows above V or with t > [`RECTIFIED_MAX_T`], and samples outside
-    /// the grid, are mid-grey. `out` gets the probabilities 0–255 in the rectified frame (`gw × gh`, as
-    /// `run`). `false` (every cell 0) when the last run saw nothing, had other cells (`RWN2`/`RWN4`), or
-    /// `nets` are not plain-colour nets.
+    /// [`RowNet::run`]'s cells warped into the frame `r` ([`Rectification`]), where every line through V
+    /// is vertical: cell row j keeps its image y, and the cell at x′ takes the colours at
+    /// x = V_x + (x_b − V_x) / t, x_b = `r.bottom_crossing(x′)`, t = (bottom − V_y) / (y − V_y), linearly
+    /// between the two nearest cells of that row (with `scale` 1 the bottom image row stays put; a row of
+    /// crop through V becomes one column, whose x′ is where it crosses the bottom row). Rows above V or
+    /// with t > [`RECTIFIED_MAX_T`], and samples outside the grid, are mid-grey. `out` gets the
+    /// probabilities 0–255 in the rectified frame (`gw × gh`, as `run`). `false` (every cell 0) when the
+    /// last run saw nothing, had other cells (`RWN2`/`RWN4`), `nets` are not plain-colour nets, or `r` is
+    /// not finite with a positive scale.
     pub fn run_rectified(
         &mut self,
         nets: &Ensemble,
-        vp: [f64; 2],
-        bottom: f64,
+        r: &Rectification,
         gw: usize,
         gh: usize,
         out: &mut Vec<i32>,
@@ -432,24 +487,22 @@ impl RowNet {
             || first.normalise
             || first.fine
             || !first.pos.is_empty()
-            || !(vp[0].is_finite() && vp[1].is_finite() && bottom.is_finite())
+            || !r.is_finite()
         {
             return false;
         }
         let (hw, k) = (nw / 2, 12);
         self.x0.resize(hw * (nh / 2) * k, 0.0);
         let cs = cell as f64;
-        let (vx, vy) = (vp[0], vp[1]);
+        let vx = r.vp[0];
         for sy in 0..nh {
-            let y = (sy as f64 + 0.5) * cs - 0.5;
-            let den = y - vy;
-            let t = (bottom - vy) / den;
+            let t = r.magnification((sy as f64 + 0.5) * cs - 0.5);
             let row = &self.cells[sy * nw * 3..][..nw * 3];
             let (yy, i) = (sy / 2, sy % 2);
             for sx in 0..nw {
                 let mut v = [0f32; 3];
-                if den > 0.0 && t <= RECTIFIED_MAX_T {
-                    let x = vx + ((sx as f64 + 0.5) * cs - 0.5 - vx) / t;
+                if let Some(t) = t {
+                    let x = vx + (r.bottom_crossing((sx as f64 + 0.5) * cs - 0.5) - vx) / t;
                     let u = (x + 0.5) / cs - 0.5;
                     if (-0.5..=nw as f64 - 0.5).contains(&u) {
                         let uc = u.clamp(0.0, (nw - 1) as f64);
@@ -1684,7 +1737,8 @@ mod tests {
 
     /// The rectified pass warps the last run's cells as its doc says (a naive per-cell warp of cell means
     /// computed here in f64, then unshuffled) and runs the nets on that (the naive reference's logits), on
-    /// a random 64 × 64 image of 4-px cells, V left of the image and above it, inside it, and far away.
+    /// a random 64 × 64 image of 4-px cells, V left of the image and above it, inside it, and far away, the
+    /// bottom row kept and zoomed out about a centre.
     #[test]
     fn rectified_pass_is_the_documented_warp_then_the_net() {
         let (w, h, cell) = (64usize, 64usize, 4usize);
@@ -1697,7 +1751,8 @@ mod tests {
         let rect = Ensemble::embedded_rectified().unwrap();
         let (mut net, mut out, mut rout) = (RowNet::default(), Vec::new(), Vec::new());
         // Before any run there are no cells to warp.
-        assert!(!net.run_rectified(rect, [10.0, -30.0], 63.0, 16, 16, &mut rout));
+        let frame = |vp: [f64; 2]| Rectification::new(vp, 63.0);
+        assert!(!net.run_rectified(rect, &frame([10.0, -30.0]), 16, 16, &mut rout));
         assert!(rout.iter().all(|&v| v == 0) && rout.len() == 16 * 16);
         assert!(net.run(plain, img, cell, &mut out));
         let (gw, gh) = (w / cell, h / cell);
@@ -1710,12 +1765,15 @@ mod tests {
             }
             s / (cell * cell) as f64 / 255.0 - 0.5
         };
-        for (vp, bottom) in [
-            ([-20.0, -30.0], 63.0),
-            ([40.0, 10.0], 63.0),
-            ([30.0, -1e6], 63.0),
+        for (vp, bottom, centre, scale) in [
+            ([-20.0, -30.0], 63.0, 0.0, 1.0),
+            ([40.0, 10.0], 63.0, 0.0, 1.0),
+            ([30.0, -1e6], 63.0, 0.0, 1.0),
+            ([-20.0, -30.0], 63.0, 31.5, 1.7),
+            ([40.0, 10.0], 63.0, 20.0, 2.5),
         ] {
-            assert!(net.run_rectified(rect, vp, bottom, gw, gh, &mut rout));
+            let r = Rectification::new(vp, bottom).zoomed(centre, scale);
+            assert!(net.run_rectified(rect, &r, gw, gh, &mut rout));
             let mut x0 = vec![0f32; (gw / 2) * (gh / 2) * 12];
             let mut grey_rows = 0;
             for sy in 0..gh {
@@ -1726,7 +1784,8 @@ mod tests {
                     continue;
                 }
                 for sx in 0..gw {
-                    let x = vp[0] + ((sx as f64 + 0.5) * cell as f64 - 0.5 - vp[0]) / t;
+                    let xb = centre + scale * ((sx as f64 + 0.5) * cell as f64 - 0.5 - centre);
+                    let x = vp[0] + (xb - vp[0]) / t;
                     let u = (x + 0.5) / cell as f64 - 0.5;
                     if u < -0.5 || u > gw as f64 - 0.5 {
                         continue;
@@ -1756,12 +1815,19 @@ mod tests {
             assert!(rout.iter().all(|&v| (0..=255).contains(&v)));
         }
         // Without finite numbers, or after a run on other cells (RWN2), nothing runs.
-        assert!(!net.run_rectified(rect, [f64::NAN, 0.0], 63.0, gw, gh, &mut rout));
+        assert!(!net.run_rectified(rect, &frame([f64::NAN, 0.0]), gw, gh, &mut rout));
+        for scale in [0.0, -1.0, f64::NAN, f64::INFINITY] {
+            let r = frame([20.0, -30.0]).zoomed(31.5, scale);
+            assert!(
+                !net.run_rectified(rect, &r, gw, gh, &mut rout),
+                "scale {scale}"
+            );
+        }
         let mut seed = 9u64;
         let norm = Ensemble::from(random_weights(16, b"RWN2", &mut seed));
         assert!(net.run(&norm, img, cell, &mut out));
-        assert!(!net.run_rectified(rect, [20.0, -30.0], 63.0, gw, gh, &mut rout));
-        assert!(!net.run_rectified(&norm, [20.0, -30.0], 63.0, gw, gh, &mut rout));
+        assert!(!net.run_rectified(rect, &frame([20.0, -30.0]), gw, gh, &mut rout));
+        assert!(!net.run_rectified(&norm, &frame([20.0, -30.0]), gw, gh, &mut rout));
     }
 
     /// What the warp is for: a line through V becomes one column. A thin bright line from V to the bottom
@@ -1789,8 +1855,7 @@ mod tests {
         let (gw, gh) = (w / cell, h / cell);
         assert!(net.run_rectified(
             Ensemble::embedded_rectified().unwrap(),
-            vp,
-            bottom,
+            &Rectification::new(vp, bottom),
             gw,
             gh,
             &mut rout

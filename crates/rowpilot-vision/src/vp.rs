@@ -198,6 +198,13 @@ pub struct VpConfig {
     /// net places worse than the plain one (README, session 29: any limit from 10° to 25° gave the same
     /// scores on the blocked folds, 90° lost 2 points overall).
     pub rectified_max_deg: f64,
+    /// `rectified`: zoom the rectified frame out about the image centre by the detected row spacing at the
+    /// bottom row over this fraction of the image width, when that is more than 1, and at most
+    /// `rectified_max_scale` ([`crate::rownet::Rectification`]; the rectified net must be trained so:
+    /// `train_rownet.py --rectified-scale`, S = this × 512). 0: the bottom row as it is (session 29's net).
+    pub rectified_spacing: f64,
+    /// The largest zoom of `rectified_spacing`.
+    pub rectified_max_scale: f64,
 }
 
 /// Least probability (of 255) of a rectified-pass cell that counts in the centre crossing (0.3).
@@ -282,6 +289,8 @@ impl Default for VpConfig {
             exg_center: 0.0,
             rectified: true,
             rectified_max_deg: 20.0,
+            rectified_spacing: 0.0,
+            rectified_max_scale: 2.5,
         }
     }
 }
@@ -1575,7 +1584,15 @@ impl VpDetector {
             Some(n) => &**n,
             None => crate::rownet::Ensemble::embedded_rectified().ok()?,
         };
-        if !self.grid.rectified(nets, vp, fr.bottom, &mut self.rect) {
+        let mut r = crate::rownet::Rectification::new(vp, fr.bottom);
+        if self.config.rectified_spacing > 0.0 {
+            // NaN-safe (no clamp): a NaN scale makes the pass refuse the frame.
+            let s = (spacing / (self.config.rectified_spacing * fr.w))
+                .min(self.config.rectified_max_scale)
+                .max(1.0);
+            r = r.zoomed((fr.w - 1.0) / 2.0, s);
+        }
+        if !self.grid.rectified(nets, &r, &mut self.rect) {
             return None;
         }
         let (gw, gh, cs) = (self.grid.width, self.grid.height, self.grid.cell as f64);
@@ -1597,7 +1614,7 @@ impl VpDetector {
                 if v < RECTIFIED_MIN_LEVEL {
                     continue;
                 }
-                let b = (((gx as f64 + 0.5) * cs - 0.5 - x0) / BIN).floor();
+                let b = ((r.bottom_crossing((gx as f64 + 0.5) * cs - 0.5) - x0) / BIN).floor();
                 if b >= 0.0 && (b as usize) < nb {
                     let w = v as f32 / 255.0 * inv_t * inv_t;
                     self.median_hist[b as usize] += w;
