@@ -397,7 +397,7 @@ pub struct VpDetector {
     extent: Vec<f32>,
     /// Coarse grid scores and the start points of the refinement (score, ψ, ln r).
     grid_scores: Vec<f32>,
-    median_hist: Vec<f32>,
+    crossings: Crossings,
     starts: Vec<(f32, f64, f64)>,
 }
 
@@ -1474,11 +1474,7 @@ impl VpDetector {
         // The three windows lie within 3 reaches of the start (each step moves the centre by at most the
         // window's reach, which never grows): their cells' crossings go into a histogram of half-pixel bins
         // once, and each window's weighted median is read off its cumulative sum (no sorting).
-        const BIN: f64 = 0.5;
-        let x0 = xb0 - 3.0 * reach;
-        let nb = (6.0 * reach / BIN).ceil() as usize + 1;
-        self.median_hist.clear();
-        self.median_hist.resize(nb, 0.0);
+        self.crossings.reset(xb0 - 3.0 * reach, 6.0 * reach);
         let weight = self
             .config
             .median_weight
@@ -1493,18 +1489,18 @@ impl VpDetector {
                 continue;
             }
             let cxb = vx + (c.x as f64 - vx) * span / dy;
-            let b = ((cxb - x0) / BIN).floor();
-            if b >= 0.0 && (b as usize) < nb {
-                self.median_hist[b as usize] += match weight {
+            self.crossings.add(
+                cxb,
+                match weight {
                     MedianWeight::Exg => c.w,
                     MedianWeight::InverseVariance => {
                         let inv_t = (dy / span) as f32;
                         inv_t * inv_t
                     }
-                };
-            }
+                },
+            );
         }
-        windowed_median(&self.median_hist, x0, BIN, xb0, reach, min_reach)
+        self.crossings.median(xb0, reach, min_reach)
     }
 
     /// The centre row's bottom crossing from the ExG plant cells near the learned evidence's crossing `xb`
@@ -1522,7 +1518,6 @@ impl VpDetector {
     ) -> Option<f64> {
         /// Least weight (Σ 1/t², a near cell counting 1) for the ExG crossing to replace the net's.
         const MIN_WEIGHT: f32 = 3.0;
-        const BIN: f64 = 0.5;
         let c = &self.config;
         let t = self.exg.evidence(
             img,
@@ -1540,10 +1535,7 @@ impl VpDetector {
         let (vx, vy) = (vp[0], vp[1]);
         let span = fr.bottom - vy;
         let cs = cell as f64;
-        let x0 = xb - reach;
-        let nb = (2.0 * reach / BIN).ceil() as usize + 1;
-        self.median_hist.clear();
-        self.median_hist.resize(nb, 0.0);
+        self.crossings.reset(xb - reach, 2.0 * reach);
         let mut total = 0.0f32;
         for gy in gy0..gh {
             let dy = (gy as f64 + 0.5) * cs - 0.5 - vy;
@@ -1556,16 +1548,13 @@ impl VpDetector {
                     continue;
                 }
                 let cxb = vx + ((gx as f64 + 0.5) * cs - 0.5 - vx) / a;
-                let b = ((cxb - x0) / BIN).floor();
-                if (cxb - xb).abs() < reach && b >= 0.0 && (b as usize) < nb {
-                    let w = (a * a) as f32;
-                    self.median_hist[b as usize] += w;
+                let w = (a * a) as f32;
+                if (cxb - xb).abs() < reach && self.crossings.add(cxb, w) {
                     total += w;
                 }
             }
         }
-        (total >= MIN_WEIGHT)
-            .then(|| windowed_median(&self.median_hist, x0, BIN, xb, reach, min_reach))
+        (total >= MIN_WEIGHT).then(|| self.crossings.median(xb, reach, min_reach))
     }
 
     /// The centre row's bottom crossing from the rectified pass (`rectified`) near `xb0`: each cell of the
@@ -1579,7 +1568,6 @@ impl VpDetector {
         xb0: f64,
         spacing: f64,
     ) -> Option<f64> {
-        const BIN: f64 = 0.5;
         let nets = match &self.rect_nets {
             Some(n) => &**n,
             None => crate::rownet::Ensemble::embedded_rectified().ok()?,
@@ -1599,10 +1587,7 @@ impl VpDetector {
         let (vy, span) = (vp[1], fr.bottom - vp[1]);
         let min_reach = 20.0 / 512.0 * fr.w;
         let reach = (spacing / 3.0).max(min_reach);
-        let x0 = xb0 - 3.0 * reach;
-        let nb = (6.0 * reach / BIN).ceil() as usize + 1;
-        self.median_hist.clear();
-        self.median_hist.resize(nb, 0.0);
+        self.crossings.reset(xb0 - 3.0 * reach, 6.0 * reach);
         let mut total = 0.0f32;
         for gy in 0..gh {
             let dy = (gy as f64 + 0.5) * cs - 0.5 - vy;
@@ -1614,15 +1599,16 @@ impl VpDetector {
                 if v < RECTIFIED_MIN_LEVEL {
                     continue;
                 }
-                let b = ((r.bottom_crossing((gx as f64 + 0.5) * cs - 0.5) - x0) / BIN).floor();
-                if b >= 0.0 && (b as usize) < nb {
-                    let w = v as f32 / 255.0 * inv_t * inv_t;
-                    self.median_hist[b as usize] += w;
+                let w = v as f32 / 255.0 * inv_t * inv_t;
+                if self
+                    .crossings
+                    .add(r.bottom_crossing((gx as f64 + 0.5) * cs - 0.5), w)
+                {
                     total += w;
                 }
             }
         }
-        (total > 0.0).then(|| windowed_median(&self.median_hist, x0, BIN, xb0, reach, min_reach))
+        (total > 0.0).then(|| self.crossings.median(xb0, reach, min_reach))
     }
 
     /// The centre row refined by a band fit, and the image-y extent [far, near] of the plant cells in the
@@ -1768,6 +1754,41 @@ fn lowest_y(fr: &Frame, vp: [f64; 2], xb: f64) -> f64 {
         return f64::NEG_INFINITY;
     }
     fr.bottom + t * (vp[1] - fr.bottom)
+}
+
+/// Bottom-row crossings binned for [`windowed_median`] (half-pixel bins from `x0`): the centre row's
+/// median (`center_median`, `exg_crossing`, `rectified_crossing`) without sorting.
+#[derive(Clone, Debug, Default)]
+struct Crossings {
+    x0: f64,
+    hist: Vec<f32>,
+}
+
+impl Crossings {
+    const BIN: f64 = 0.5;
+
+    /// Empty bins over [x0, x0 + width] (one more bin than the width holds).
+    fn reset(&mut self, x0: f64, width: f64) {
+        self.x0 = x0;
+        self.hist.clear();
+        self.hist
+            .resize((width / Self::BIN).ceil() as usize + 1, 0.0);
+    }
+
+    /// Adds `w` at the crossing `x`; `false` (nothing added) outside the bins.
+    fn add(&mut self, x: f64, w: f32) -> bool {
+        let b = ((x - self.x0) / Self::BIN).floor();
+        let inside = b >= 0.0 && (b as usize) < self.hist.len();
+        if inside {
+            self.hist[b as usize] += w;
+        }
+        inside
+    }
+
+    /// [`windowed_median`] of the bins.
+    fn median(&self, start: f64, reach: f64, min_reach: f64) -> f64 {
+        windowed_median(&self.hist, self.x0, Self::BIN, start, reach, min_reach)
+    }
 }
 
 /// The weighted median of the crossings binned in `hist` (bins of `bin` px from `x0`) in three windows:
