@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """Diagnostic: how the centre row fails on the upright CRDLD images, and whether the other rows would place it better.
 
-    python3 tests/bench/crdld_center_anatomy.py PER_IMAGE.csv [--pred DIR] [--other OTHER.csv]
+    python3 tests/bench/crdld_center_anatomy.py PER_IMAGE.csv [--pred DIR] [--other OTHER.csv] [--gt GT_DIR]
 
 PER_IMAGE.csv is `crdld_eval.py --per-image` of one detector (or a merged cross-validated table). Prints, for the
 upright images (|gt angle| <= 15 deg), how many are right (5 deg, 20 px) and how the others fail: the angle within
@@ -13,6 +13,8 @@ line from V to the labelled bottom crossing is from the label; then the success 
 row's bottom crossing came from the other rows instead of its own cells (a straight line through the other teeth's
 crossings, the mean of its two neighbours, a projective fit x = (a + b i) / (1 + c i), and 20 % blends of those with
 the detector's own crossing).
+
+--gt GT_DIR (crdld_eval.py --dump-gt): the upright success by the labelled rows' spacing at the bottom row.
 
 --other OTHER.csv (another detector's table of the same images): on the first kind, how often the other detector's
 bottom crossing errs to the same side of the label, and how often it fails too.
@@ -63,6 +65,9 @@ def main():
     ap.add_argument("table")
     ap.add_argument("--pred")
     ap.add_argument("--other")
+    ap.add_argument("--gt", metavar="GT_DIR",
+                    help="crdld_eval.py --dump-gt GT_DIR: the upright success by the labelled rows' spacing at the "
+                         "bottom row (the median gap of their crossings; rows at least 40 px tall)")
     a = ap.parse_args()
     rows = {r["image"]: r for r in csv.DictReader(open(a.table))}
     up = [r for r in rows.values() if upright(r)]
@@ -84,6 +89,26 @@ def main():
     for k, v in kinds.items():
         print(f"  {k:40s} {v}")
     first = [s for s, r in rows.items() if upright(r) and bottom_only(r)]
+
+    if a.gt:
+        bands = {(0, 200): [0, 0], (200, 300): [0, 0], (300, 400): [0, 0], (400, 10000): [0, 0]}
+        for r in up:
+            stem = r["image"].rsplit(".", 1)[0]
+            try:
+                lines = json.load(open(os.path.join(a.gt, f"{stem}.json")))["rows"]
+            except (OSError, ValueError, KeyError) as e:
+                raise SystemExit(f"--gt: image {stem}: {e}")
+            xs = sorted(x_at(l, 511.0) for l in lines if abs(l[3] - l[1]) >= 40)
+            if len(xs) < 2:
+                continue
+            gap = float(np.median(np.diff(xs)))
+            for (lo, hi), v in bands.items():
+                if lo <= gap < hi:
+                    v[0] += right(r)
+                    v[1] += 1
+        for (lo, hi), (ok, n) in bands.items():
+            if n:
+                print(f"  labelled spacing at the bottom {lo}-{hi} px: {n:3d} images, right {100 * ok / n:.1f} %")
 
     if a.other:
         other = {r["image"]: r for r in csv.DictReader(open(a.other))}
