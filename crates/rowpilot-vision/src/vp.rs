@@ -201,7 +201,10 @@ pub struct VpConfig {
     /// `rectified`: zoom the rectified frame out about the image centre by the detected row spacing at the
     /// bottom row over this fraction of the image width, when that is more than 1, and at most
     /// `rectified_max_scale` ([`crate::rownet::Rectification`]; the rectified net must be trained so:
-    /// `train_rownet.py --rectified-scale`, S = this × 512). 0: the bottom row as it is (session 29's net).
+    /// `train_rownet.py --rectified-scale`, S = this × 512). 0 (the default): the bottom row as it is (the
+    /// embedded net's frame). Tried in session 30 with 0.5 and 2.5 (README): on the blocked folds the upright
+    /// images whose rows lie 400 px or more apart at the bottom scored 68.2 % against 71.2 % without the zoom,
+    /// 81.3 % against 81.9 % over all upright images; so off.
     pub rectified_spacing: f64,
     /// The largest zoom of `rectified_spacing`.
     pub rectified_max_scale: f64,
