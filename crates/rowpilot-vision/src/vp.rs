@@ -208,6 +208,12 @@ pub struct VpConfig {
     pub rectified_spacing: f64,
     /// The largest zoom of `rectified_spacing`.
     pub rectified_max_scale: f64,
+    /// `rectified`: the centre row becomes the weighted least-squares line x = a y + b through the image
+    /// positions of the rectified pass's cells near its crossing (within this fraction of the row spacing,
+    /// above `RECTIFIED_MIN_LEVEL`, weighted probability / t) instead of the line from V: the net marks the
+    /// row where it runs, and a V a little off (most of the upright misses with the angle right, README,
+    /// session 30) turns the line from V about V. 0: the line from V.
+    pub rectified_fit: f64,
 }
 
 /// Least probability (of 255) of a rectified-pass cell that counts in the centre crossing (0.3).
@@ -294,6 +300,7 @@ impl Default for VpConfig {
             rectified_max_deg: 20.0,
             rectified_spacing: 0.0,
             rectified_max_scale: 2.5,
+            rectified_fit: 0.25,
         }
     }
 }
@@ -938,25 +945,31 @@ impl VpDetector {
             })
         });
         out.center = center_xb.map(|xb0| {
+            let mut line = None;
             let xb = if self.config.center_median {
                 let mut xb = self.center_median(&fr, vp, xb0, spacing);
                 if evidence == Evidence::Learned
                     && self.config.rectified
                     && (xb - vp[0]).atan2(fr.bottom - vp[1]).to_degrees().abs()
                         <= self.config.rectified_max_deg
-                    && let Some(x) = self.rectified_crossing(&fr, vp, xb, spacing)
+                    && let Some((x, r)) = self.rectified_crossing(&fr, vp, xb, spacing)
                 {
                     xb = x;
+                    if self.config.rectified_fit > 0.0 {
+                        line =
+                            self.rectified_line(&fr, &r, xb, self.config.rectified_fit * spacing);
+                    }
                 }
                 if evidence == Evidence::Learned
                     && self.config.exg_center > 0.0
                     && let Some(x) = self.exg_crossing(img, cell, &fr, vp, xb, spacing)
                 {
                     xb = x;
+                    line = None;
                 }
                 // The row list carries the same centre row.
                 if let Some(k) = self.peaks.iter().position(|p| p.0 == xb0) {
-                    out.rows[k] = row_segment(&fr, vp, xb);
+                    out.rows[k] = line.unwrap_or_else(|| row_segment(&fr, vp, xb));
                 }
                 xb
             } else {
@@ -969,7 +982,7 @@ impl VpDetector {
             {
                 refined
             } else {
-                row_segment(&fr, vp, xb)
+                line.unwrap_or_else(|| row_segment(&fr, vp, xb))
             }
         });
         out.vanishing_point = Some(vp);
@@ -1570,7 +1583,7 @@ impl VpDetector {
         vp: [f64; 2],
         xb0: f64,
         spacing: f64,
-    ) -> Option<f64> {
+    ) -> Option<(f64, crate::rownet::Rectification)> {
         let nets = match &self.rect_nets {
             Some(n) => &**n,
             None => crate::rownet::Ensemble::embedded_rectified().ok()?,
@@ -1611,7 +1624,54 @@ impl VpDetector {
                 }
             }
         }
-        (total > 0.0).then(|| self.crossings.median(xb0, reach, min_reach))
+        (total > 0.0).then(|| (self.crossings.median(xb0, reach, min_reach), r))
+    }
+
+    /// The centre row as the weighted least-squares line x = a y + b (`rectified_fit`) through the image
+    /// positions of the last rectified pass's cells (frame `r`) above [`RECTIFIED_MIN_LEVEL`] whose column
+    /// crosses the bottom row within `reach` of `xb`: the cell at x′ in image row y lies at
+    /// x = V_x + (x_b(x′) − V_x) / t, weighted by its probability / t (the plain median's 1/t² would let the
+    /// near end, where big plants blur the row, decide the angle as well). From the bottom row up to V (or
+    /// the image top), as the line from V. `None` with 10 such cells or fewer, or all in one image row.
+    fn rectified_line(
+        &self,
+        fr: &Frame,
+        r: &crate::rownet::Rectification,
+        xb: f64,
+        reach: f64,
+    ) -> Option<Segment> {
+        const MIN_CELLS: usize = 10;
+        let (gw, gh, cs) = (self.grid.width, self.grid.height, self.grid.cell as f64);
+        let rect = &self.rect;
+        let vx = r.vp[0];
+        let mut n = 0usize;
+        let pts = (0..gh)
+            .filter_map(|gy| {
+                let y = (gy as f64 + 0.5) * cs - 0.5;
+                Some((gy, y, r.magnification(y)?))
+            })
+            .flat_map(|(gy, y, t)| {
+                rect[gy * gw..(gy + 1) * gw]
+                    .iter()
+                    .enumerate()
+                    .filter_map(move |(gx, &v)| {
+                        let xbc = r.bottom_crossing((gx as f64 + 0.5) * cs - 0.5);
+                        (v >= RECTIFIED_MIN_LEVEL && (xbc - xb).abs() < reach)
+                            .then(|| (vx + (xbc - vx) / t, y - fr.bottom, v as f64 / 255.0 / t))
+                    })
+            })
+            .inspect(|_| n += 1);
+        let (a, b) = crate::lines::fit_x_of_y(pts)?;
+        if n <= MIN_CELLS || !(a.is_finite() && b.is_finite()) {
+            return None;
+        }
+        let y_top = r.vp[1].max(0.0);
+        Some(Segment {
+            x1: b,
+            y1: fr.bottom,
+            x2: b + a * (y_top - fr.bottom),
+            y2: y_top,
+        })
     }
 
     /// The centre row refined by a band fit, and the image-y extent [far, near] of the plant cells in the

@@ -236,7 +236,8 @@ fn learned_evidence_takes_the_centre_crossing_from_the_plants() {
 /// sessions 20 and 28) and the pass within 3.5 px, closer; on a straight centre row the pass is off by
 /// about 6.5 px where the plain net is within 1 px: a bias of the rectified net on these fields, asserted
 /// within 7 px so that a change shows (README, session 29). Beyond `rectified_max_deg` (here 1°) the plain
-/// crossing stays exactly.
+/// crossing stays exactly. The crossing itself, the line from V (`rectified_fit = 0`; the fit is
+/// `rectified_fit_on_rendered_rows`).
 #[test]
 fn rectified_pass_on_rendered_rows() {
     let (w, h) = (512, 512);
@@ -247,6 +248,7 @@ fn rectified_pass_on_rendered_rows() {
             evidence: Evidence::Learned,
             rectified,
             rectified_max_deg: max_deg,
+            rectified_fit: 0.0,
             ..VpConfig::default()
         });
         let d = det.detect(RgbView::packed(img, w, h).unwrap());
@@ -275,6 +277,55 @@ fn rectified_pass_on_rendered_rows() {
         (rect - 256.0).abs() < 7.0,
         "straight row, rectified: {rect}"
     );
+}
+
+/// `rectified_fit` (on by default): the centre row is the least-squares line through the rectified pass's
+/// cells, not the line from V. On rendered rows leaning about 6° either way and on a straight one, the
+/// fitted line lies within 0.5° of the rendered centre row and crosses the bottom row within 3 px of it
+/// (measured: 0.7, 2.2 and 0.4 px; the line from V 2.9, 0.8 and 6.4 px: the straight row's bias of the
+/// rectified pass, `rectified_pass_on_rendered_rows`, is gone); it is the row list's centre row too. With
+/// `rectified_fit = 0` the centre row is the line from the detected V.
+#[test]
+fn rectified_fit_on_rendered_rows() {
+    let (w, h) = (512, 512);
+    let bottom = h as f64 - 1.0;
+    assert!(VpConfig::default().rectified_fit > 0.0);
+    let detect = |img: &[u8], fit: f64| {
+        let mut det = VpDetector::new(VpConfig {
+            evidence: Evidence::Learned,
+            rectified_fit: fit,
+            ..VpConfig::default()
+        });
+        det.detect(RgbView::packed(img, w, h).unwrap())
+    };
+    for (vp, xbs, want) in [
+        ([330.0, -150.0], [90.0, 260.0, 430.0], 260.0),
+        ([180.0, -150.0], [100.0, 250.0, 400.0], 250.0),
+        ([256.0, -120.0], [86.0, 256.0, 426.0], 256.0),
+    ] {
+        let img = field(w, h, vp, &xbs, 0, 0, 3);
+        let angle = |x1: f64, y1: f64, x2: f64, y2: f64| (x2 - x1).atan2(y1 - y2).to_degrees();
+        let truth = angle(want, bottom, vp[0], vp[1]);
+        let d = detect(&img, 0.25);
+        let c = d.center.expect("centre row found");
+        let (xb, dir) = (c.x_at(bottom).unwrap(), angle(c.x1, c.y1, c.x2, c.y2));
+        assert!(
+            (xb - want).abs() < 3.0 && (dir - truth).abs() < 0.5,
+            "V {vp:?}: fitted crossing {xb:.2} ({want}), angle {dir:.2}° ({truth:.2}°)"
+        );
+        assert!(
+            d.rows.contains(&c),
+            "V {vp:?}: the row list carries the fitted row"
+        );
+        let d0 = detect(&img, 0.0);
+        let (c0, v) = (d0.center.unwrap(), d0.vanishing_point.unwrap());
+        let through_v = c0.x_at(v[1].max(0.0)).unwrap();
+        let on_v_line = c0.x1 + (v[0] - c0.x1) * (bottom - v[1].max(0.0)) / (bottom - v[1]);
+        assert!(
+            (through_v - on_v_line).abs() < 1e-6,
+            "V {vp:?}: without the fit the centre row is the line from V"
+        );
+    }
 }
 
 #[test]
