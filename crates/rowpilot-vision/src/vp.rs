@@ -49,7 +49,10 @@
 //!    trained on rows that are columns. The plain net, which sees rows at every lean, places a leaning row's
 //!    near end as if it leaned less (README, sessions 20 and 28); in the rectified frame no row leans
 //!    (measured: 2.1 points more upright centre rows on the blocked folds, README, session 29). Only for
-//!    centre rows within `rectified_max_deg` (20°) of the vertical.
+//!    centre rows within `rectified_max_deg` (20°) of the vertical. Since session 30 (`rectified_fit`) the
+//!    centre row is then the weighted least-squares line through that pass's cells near the crossing, mapped
+//!    back into the image, rather than the line from V: a V a little off turns the line from V about V,
+//!    which is most of the upright misses whose angle is right (README, session 30).
 //!    (With a calibrated camera's ground homography, `set_ground`, the row nearest the robot on the ground
 //!    instead.) Optionally (`refine_center`,
 //!    `refine_with_horizon`) it is then refined by a weighted total least squares fit of the plant cells in a
