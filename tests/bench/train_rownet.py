@@ -422,18 +422,14 @@ def main():
             ws.append(centre_weights(float(a.centre_weight[0]), os.path.join(a.centre_weight[1], f"{i}.json")))
         if a.rectified is not None:
             try:
-                vp = label_vp(json.load(open(os.path.join(a.rectified[0], f"{i}.json")))["rows"])
-                det = json.load(open(os.path.join(a.rectified[1], f"{i}.json"))).get("vanishing_point") or vp
+                lab = json.load(open(os.path.join(a.rectified[0], f"{i}.json")))
+                det = json.load(open(os.path.join(a.rectified[1], f"{i}.json")))
+                vp = label_vp(lab["rows"])
+                vps.append((vp, det.get("vanishing_point") or vp))
+                if a.rectified_scale is not None:
+                    sps.append((bottom_spacing(lab["rows"], 40.0), bottom_spacing(det["rows"], 0.0)))
             except (OSError, ValueError, KeyError) as e:
                 raise SystemExit(f"--rectified, image {i}: {e}")
-            vps.append((vp, det))
-            if a.rectified_scale is not None:
-                try:
-                    lab_rows = json.load(open(os.path.join(a.rectified[0], f"{i}.json")))["rows"]
-                    det_rows = json.load(open(os.path.join(a.rectified[1], f"{i}.json")))["rows"]
-                except (OSError, ValueError, KeyError) as e:
-                    raise SystemExit(f"--rectified-scale, image {i}: {e}")
-                sps.append((bottom_spacing(lab_rows, 40.0), bottom_spacing(det_rows, 0.0)))
     X = torch.tensor(np.stack(xs).astype(np.float32) / 255.0 - 0.5).permute(0, 3, 1, 2).contiguous()
     Y = torch.tensor(np.stack(ys))[:, None]
     WM = torch.tensor(np.stack(ws))[:, None] if ws else None
