@@ -495,26 +495,38 @@ impl RowNet {
         self.x0.resize(hw * (nh / 2) * k, 0.0);
         let cs = cell as f64;
         let vx = r.vp[0];
+        let (lo, hi) = (-0.5, nw as f64 - 0.5);
+        let last = (nw - 1) as f64;
         for sy in 0..nh {
-            let t = r.magnification((sy as f64 + 0.5) * cs - 0.5);
-            let row = &self.cells[sy * nw * 3..][..nw * 3];
             let (yy, i) = (sy / 2, sy % 2);
-            for sx in 0..nw {
-                let mut v = [0f32; 3];
-                if let Some(t) = t {
-                    let x = vx + (r.bottom_crossing((sx as f64 + 0.5) * cs - 0.5) - vx) / t;
-                    let u = (x + 0.5) / cs - 0.5;
-                    if (-0.5..=nw as f64 - 0.5).contains(&u) {
-                        let uc = u.clamp(0.0, (nw - 1) as f64);
-                        let i0 = (uc.floor() as usize).min(nw - 2);
-                        let f = (uc - i0 as f64) as f32;
-                        for (ch, vc) in v.iter_mut().enumerate() {
-                            *vc = row[i0 * 3 + ch] * (1.0 - f) + row[(i0 + 1) * 3 + ch] * f;
-                        }
+            let dst_row = &mut self.x0[yy * hw * k..][..hw * k];
+            let Some(t) = r.magnification((sy as f64 + 0.5) * cs - 0.5) else {
+                // Above V or too far: mid-grey (0) across the row.
+                for px in dst_row.chunks_exact_mut(k) {
+                    for ch in 0..3 {
+                        px[ch * 4 + i * 2] = 0.0;
+                        px[ch * 4 + i * 2 + 1] = 0.0;
                     }
                 }
-                let (xx, j) = (sx / 2, sx % 2);
-                let dst = &mut self.x0[(yy * hw + xx) * k..][..k];
+                continue;
+            };
+            let row = &self.cells[sy * nw * 3..][..nw * 3];
+            for sx in 0..nw {
+                let j = sx % 2;
+                let x = vx + (r.bottom_crossing((sx as f64 + 0.5) * cs - 0.5) - vx) / t;
+                let u = (x + 0.5) / cs - 0.5;
+                let mut v = [0f32; 3];
+                if (lo..=hi).contains(&u) {
+                    let uc = u.clamp(0.0, last);
+                    // uc ≥ 0, so truncation is the floor (without SSE4.1 `floor` is a library call).
+                    let i0 = (uc as usize).min(nw - 2);
+                    let f = (uc - i0 as f64) as f32;
+                    let p = &row[i0 * 3..i0 * 3 + 6];
+                    for ch in 0..3 {
+                        v[ch] = p[ch] * (1.0 - f) + p[3 + ch] * f;
+                    }
+                }
+                let dst = &mut dst_row[(sx / 2) * k..][..k];
                 for ch in 0..3 {
                     dst[ch * 4 + i * 2 + j] = v[ch];
                 }
