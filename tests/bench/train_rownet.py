@@ -18,7 +18,7 @@ being scored has not seen (README, "cross-validated"; `crdld_cv.py`):
 
     python3 tests/bench/train_rownet.py ../shared/data/crdld-train [--epochs 150] [--seed 0] [--out PATH]
         [--half all|even|odd | --leave-out-quarter Q | --leave-out-block B] [--rotate P] [--gain LO HI] [--norm]
-        [--zoom Z] [--shear P K] [--color J S] [--teacher FILE [--teacher FILE2] [--teacher-weight A]]
+        [--zoom Z] [--shear P K] [--color J S] [--shadow P] [--teacher FILE [--teacher FILE2] [--teacher-weight A]]
         [--channels C] [--coords | --fine | --context [--context-layers 2|4]] [--upright-from TABLE]
         [--no-mirror] [--centre-weight K GT_DIR]
 
@@ -50,8 +50,9 @@ points worse on its own training images (shipped in session 26, after the interl
 Session 27: `--context` (two more layers at 16 x 16, dilated 4 and 8, RWN5) beat the plain recipe and the
 student on both kinds of folds and ships (README). Session 28, against it on the blocked folds (README):
 `--context-layers 4` (four layers there, dilated 4, 8, 4, 8, RWN6), `--no-mirror` (no left-right mirroring)
-and `--centre-weight` (the scored centre row's cells weigh more) did not gain. The defaults draw the same
-random numbers as before these options existed.
+and `--centre-weight` (the scored centre row's cells weigh more) did not gain. Session 31: `--shadow P` (cast
+shadows on a share P of the crops, `cast_shadow`) did not gain either, not even on the shadowed images. The
+defaults draw the same random numbers as before these options existed.
 
 Needs numpy, opencv-python-headless and torch (CPU). Deterministic for a given torch build, thread count (two)
 and `--seed` (0 by default; another seed shows how far a score moves between trainings of one recipe). The
@@ -59,7 +60,7 @@ architecture must match rownet.rs: a small U-Net-like net at 64 x 64 / 32 x 32 /
 `--channels 24` / `32`, which rownet.rs also runs: tried in session 21, not shipped, README),
 pixel-unshuffled input, pixel-shuffled output.
 """
-import argparse, json, os, time
+import argparse, json, math, os, time
 
 import cv2
 import numpy as np
@@ -303,6 +304,36 @@ def color_jitter(x, j, s):
     return v.clamp(0, 1) - 0.5
 
 
+def cast_shadow(x, share):
+    """Cast shadows on a share of the crops (the robot's, a person's, a hedge's: CRDLD's front and horizontal
+    shadows): the cells on one side of a random straight edge (or inside a band between two parallel edges,
+    half the time) are darkened to a factor uniform in [0.3, 0.7] of their light, the blue a little less (shade
+    is lit by the blue sky: blue's factor times [1, 1.25], at most 1), with an edge 1-4 cells soft. The input
+    stays RGB / 255 - 0.5; the targets do not change (a shadow moves no row)."""
+    n, _, h, w = x.shape
+    pick = torch.rand(n) < share
+    k = int(pick.sum())
+    if k == 0:
+        return x
+    yy, xx = torch.meshgrid(torch.arange(h, dtype=x.dtype), torch.arange(w, dtype=x.dtype), indexing="ij")
+    th = 2 * math.pi * torch.rand(k, 1, 1)
+    # Signed distance (cells) of each cell to an edge through a random point of the crop.
+    px, py = w * torch.rand(k, 1, 1), h * torch.rand(k, 1, 1)
+    d = (xx - px) * torch.cos(th) + (yy - py) * torch.sin(th)
+    soft = 1 + 3 * torch.rand(k, 1, 1)
+    m = torch.sigmoid(d / soft)
+    band = torch.rand(k, 1, 1) < 0.5
+    width = (0.1 + 0.4 * torch.rand(k, 1, 1)) * h
+    m = torch.where(band, m * torch.sigmoid((width - d) / soft), m)
+    f = 0.3 + 0.4 * torch.rand(k, 1, 1, 1)
+    fc = f.repeat(1, 3, 1, 1)
+    fc[:, 2] = (f[:, 0] * (1 + 0.25 * torch.rand(k, 1, 1))).clamp(max=1.0)
+    mult = 1 - m[:, None] * (1 - fc)
+    x = x.clone()
+    x[pick] = (x[pick] + 0.5) * mult - 0.5
+    return x
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("data", help="crdld-train directory (image/, label/)")
@@ -332,6 +363,8 @@ def main():
                     help="colour jitter per crop: each of R, G, B times its own gain in [1 - J, 1 + J], and the "
                          "saturation (the distance of each pixel's colour from its grey) times one in [1 - S, 1 + S]: "
                          "other soils, light and leaf colours (session 25)")
+    ap.add_argument("--shadow", type=float, default=0.0, metavar="P",
+                    help="cast a shadow on this share of the training crops (cast_shadow; session 31); 0: none")
     ap.add_argument("--teacher", action="append", default=[], metavar="FILE",
                     help="distil: the targets become (1 - A) label + A sigmoid(mean logit of these nets) on the "
                          "training images, computed once (repeat for an ensemble; RWN1, RWN3, RWN5 or RWN6 files)")
@@ -390,6 +423,8 @@ def main():
         ap.error(f"--channels {a.channels}: rownet.rs runs 16, 24 or 32")
     if not (0.0 <= a.color[0] < 1.0 and 0.0 <= a.color[1] <= 1.0):
         ap.error(f"--color {a.color[0]} {a.color[1]}: J must lie in [0, 1) and S in [0, 1]")
+    if not 0.0 <= a.shadow <= 1.0:
+        ap.error(f"--shadow {a.shadow}: the share must lie in [0, 1]")
     if not a.zoom >= 1.0:
         ap.error(f"--zoom {a.zoom}: the largest zoom factor must be at least 1 (1: no zoom)")
     torch.manual_seed(a.seed)
@@ -461,6 +496,8 @@ def main():
         for i in range(0, len(perm), batch):
             idx = perm[i : i + batch]
             x, y = X[idx].clone(), Y[idx].clone()
+            if a.shadow > 0:  # in the image, before a rectification
+                x = cast_shadow(x, a.shadow)
             wm = None if WM is None else WM[idx].clone()
             if VP is not None:  # the labelled rows' V or, half the time, the detector's (before mirroring)
                 use_det = (torch.rand(len(idx)) < 0.5)[:, None]
