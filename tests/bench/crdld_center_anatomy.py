@@ -17,7 +17,12 @@ the detector's own crossing).
 --gt GT_DIR (crdld_eval.py --dump-gt): the upright success by the labelled rows' spacing at the bottom row.
 
 --other OTHER.csv (another detector's table of the same images): on the first kind, how often the other detector's
-bottom crossing errs to the same side of the label, and how often it fails too.
+bottom crossing errs to the same side of the label, and how often it fails too; with --pred, per evidence kept
+(the JSON's "evidence"), on how many upright images the other is right where this one is wrong and the reverse.
+
+Always: the share of upright images with the angle within 5 deg and the bottom within 10 / 15 / 20 / 25 / 30 px.
+With --pred also: of the upright misses, on how many the labelled centre row is among the detected rows (then
+the rule that picks the centre row is at fault, not the rows), and the upright success by the evidence kept.
 
 Only numpy is needed. Session 18's numbers (README) came from ExG's table and JSON files (`evidence = "exg"`), the
 default's blocked table (`crdld_select.py ... --out`) and the blocked net's table as --other.
@@ -88,6 +93,10 @@ def main():
     print(f"upright images: {len(up)}")
     for k, v in kinds.items():
         print(f"  {k:40s} {v}")
+    cdf = [100 * np.mean([r["detected"] == "True" and num(r, "d_theta") <= 5 and num(r, "d_bottom") <= t for r in up])
+           for t in (10, 15, 20, 25, 30)]
+    print("  angle within 5 deg and bottom within 10 / 15 / 20 / 25 / 30 px: "
+          + " / ".join(f"{c:.1f}" for c in cdf) + " %")
     first = [s for s, r in rows.items() if upright(r) and bottom_only(r)]
 
     if a.gt:
@@ -110,8 +119,8 @@ def main():
             if n:
                 print(f"  labelled spacing at the bottom {lo}-{hi} px: {n:3d} images, right {100 * ok / n:.1f} %")
 
-    if a.other:
-        other = {r["image"]: r for r in csv.DictReader(open(a.other))}
+    other = {r["image"]: r for r in csv.DictReader(open(a.other))} if a.other else None
+    if other is not None:
         same = fails = 0
         for s in first:
             o = other.get(s)
@@ -130,6 +139,27 @@ def main():
         path = os.path.join(a.pred, f"{s}.json")
         if os.path.exists(path):
             dets[s] = json.load(open(path))
+    # The misses whose labelled centre row is one of the detected rows (within 5 deg and 20 px at the bottom):
+    # there the rule that picks the centre row, not the rows, is at fault.
+    missed = [r for r in up if not right(r)]
+    listed = sum(
+        any(abs(theta(l) - num(r, "gt_theta")) <= 5 and abs(x_at(l, 511) - num(r, "gt_x_bottom")) <= 20
+            for l in dets.get(r["image"], {}).get("rows", []) if abs(l[3] - l[1]) > 1e-9)
+        for r in missed)
+    print(f"of the {len(missed)} upright misses, the labelled centre row is among the detected rows on {listed}")
+    # By the evidence each detection kept (the JSON's "evidence"), and against --other on the same images.
+    by = {}
+    for r in up:
+        e = dets.get(r["image"], {}).get("evidence", "none")
+        v = by.setdefault(e, [0, 0, 0, 0])
+        v[0] += 1
+        v[1] += right(r)
+        if other is not None and r["image"] in other:
+            v[2] += right(other[r["image"]]) and not right(r)
+            v[3] += right(r) and not right(other[r["image"]])
+    for e, (n, ok, gain, loss) in sorted(by.items()):
+        extra = f"; the other table right where this is wrong on {gain}, wrong where this is right on {loss}" if other else ""
+        print(f"  evidence {e}: {n} upright images, right {100 * ok / n:.1f} %{extra}")
     within5 = within2 = near = 0
     for s in first:
         d = dets.get(s)
