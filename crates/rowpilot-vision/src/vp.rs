@@ -396,6 +396,8 @@ pub struct VpDetector {
     fine: CellSet,
     coarse: CellSet,
     hist: Vec<f32>,
+    /// The two interleaved halves of `hist` while it is filled (`fill`).
+    halves: Vec<f32>,
     smooth: Vec<f32>,
     peaks: Vec<(f64, f32)>,
     gaps: Vec<f64>,
@@ -627,36 +629,29 @@ struct Projection {
     top: f32,
 }
 
-/// Adds the cells of `set` below V to the intercept histogram (halves `h0`, `h1`: cell k of an image row
-/// into half k mod 2) and returns the bin range [lo, hi) touched. One dispatch per histogram, not per row.
-fn fill(set: &CellSet, p: &Projection, h0: &mut [f32], h1: &mut [f32]) -> (usize, usize) {
+/// Adds the cells of `set` below V to the intercept histogram `h` and returns the bin range [lo, hi) touched.
+/// `h` holds two interleaved histograms: bin i of half q at `h[2i + q]`, cell k of an image row into half
+/// k mod 2 (neighbouring cells of a row land in neighbouring bins, and one histogram would chain every add on
+/// the previous store; interleaved, the half is an index offset rather than a branch). One dispatch per
+/// histogram, not per row.
+fn fill(set: &CellSet, p: &Projection, h: &mut [f32]) -> (usize, usize) {
     #[cfg(target_arch = "x86_64")]
     {
         #[target_feature(enable = "avx2")]
-        fn with_avx2(
-            set: &CellSet,
-            p: &Projection,
-            h0: &mut [f32],
-            h1: &mut [f32],
-        ) -> (usize, usize) {
-            fill_impl::<true>(set, p, h0, h1)
+        fn with_avx2(set: &CellSet, p: &Projection, h: &mut [f32]) -> (usize, usize) {
+            fill_impl::<true>(set, p, h)
         }
         if crate::simd::has_avx2() {
             // SAFETY: the CPU supports AVX2 (checked just above), the only requirement of `with_avx2`.
-            return unsafe { with_avx2(set, p, h0, h1) };
+            return unsafe { with_avx2(set, p, h) };
         }
     }
-    fill_impl::<false>(set, p, h0, h1)
+    fill_impl::<false>(set, p, h)
 }
 
 /// `AVX`: compute the cells' positions with AVX2 intrinsics; only instantiated inside an AVX2 function.
 #[inline(always)]
-fn fill_impl<const AVX: bool>(
-    set: &CellSet,
-    p: &Projection,
-    h0: &mut [f32],
-    h1: &mut [f32],
-) -> (usize, usize) {
+fn fill_impl<const AVX: bool>(set: &CellSet, p: &Projection, h: &mut [f32]) -> (usize, usize) {
     let span = p.yb - p.vy;
     let eps = 0.02 * span;
     let (mut lo, mut hi) = (usize::MAX, 0usize);
@@ -696,14 +691,14 @@ fn fill_impl<const AVX: bool>(
         }
         lo = lo.min((xs[k0] * a + b0) as usize);
         hi = hi.max((xs[k1 - 1] * a + b0) as usize + 2);
-        splat_impl::<AVX>(&xs[k0..k1], &ws[k0..k1], k0 % 2, a, b0, far, h0, h1);
+        splat_impl::<AVX>(&xs[k0..k1], &ws[k0..k1], k0 % 2, a, b0, far, h);
     }
     (lo, hi)
 }
 
-/// Adds cells to the intercept histogram (`h0` and `h1` taken in turn, starting with `h0` if `parity` is 0):
-/// cell i lands at b = x_i·a + b0 (0 ≤ b < len − 1, which the caller has checked) split linearly between
-/// bins ⌊b⌋ and ⌊b⌋ + 1 with weight w_i·far. With `AVX` the positions and weights are computed eight at a
+/// Adds cells to the interleaved intercept histogram `h` (cell i into half (i + `parity`) mod 2): cell i
+/// lands at b = x_i·a + b0 (0 ≤ b < bins − 1, which the caller has checked) split linearly between bins ⌊b⌋
+/// and ⌊b⌋ + 1 with weight w_i·far. With `AVX` the positions, halves and weights are computed eight at a
 /// time, then added one by one in cell order (the sums are those of the plain loop over cells).
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
@@ -714,17 +709,13 @@ fn splat_impl<const AVX: bool>(
     a: f32,
     b0: f32,
     far: f32,
-    h0: &mut [f32],
-    h1: &mut [f32],
+    h: &mut [f32],
 ) {
-    let mut add = |k: usize, i: usize, lo: f32, up: f32| {
-        let h = if (k + parity).is_multiple_of(2) {
-            &mut *h0
-        } else {
-            &mut *h1
-        };
-        h[i] += lo;
-        h[i + 1] += up;
+    // One bounds check for both bins of a cell: [2i + q, 2i + q + 2].
+    let mut add = |j: usize, lo: f32, up: f32| {
+        let s = &mut h[j..j + 3];
+        s[0] += lo;
+        s[2] += up;
     };
     let n = xs.len().min(ws.len());
     let (xs, ws) = (&xs[..n], &ws[..n]);
@@ -734,11 +725,16 @@ fn splat_impl<const AVX: bool>(
     if AVX {
         use std::arch::x86_64::*;
         let (mut idx, mut lo, mut up) = ([0i32; 8], [0.0f32; 8], [0.0f32; 8]);
+        // Chunks start at multiples of 8, so lane l holds a cell of half (l + parity) mod 2.
+        let q = parity as i32 & 1;
+        let (q0, q1) = (q, 1 - q);
+        // SAFETY: AVX is only true inside an AVX2 function (`fill`); setr only builds a register.
+        let half = unsafe { _mm256_setr_epi32(q0, q1, q0, q1, q0, q1, q0, q1) };
         for (x8, w8) in xs.chunks_exact(8).zip(ws.chunks_exact(8)) {
             // SAFETY: AVX is only true inside an AVX2 function (`fill`), and every load and store is of
             // eight f32 / i32 from or into an array or chunk of eight. The truncating conversion equals
             // `as i32` for 0 <= b < 2^31, which the caller's trimming guarantees (an out-of-range value
-            // would give i32::MIN, a negative index that the checked adds below reject with a panic).
+            // would give i32::MIN: a wrapped index that the checked adds below reject with a panic).
             unsafe {
                 let b = _mm256_add_ps(
                     _mm256_mul_ps(_mm256_loadu_ps(x8.as_ptr()), _mm256_set1_ps(a)),
@@ -747,7 +743,10 @@ fn splat_impl<const AVX: bool>(
                 let i = _mm256_cvttps_epi32(b);
                 let f = _mm256_sub_ps(b, _mm256_cvtepi32_ps(i));
                 let wt = _mm256_mul_ps(_mm256_loadu_ps(w8.as_ptr()), _mm256_set1_ps(far));
-                _mm256_storeu_si256(idx.as_mut_ptr().cast(), i);
+                _mm256_storeu_si256(
+                    idx.as_mut_ptr().cast(),
+                    _mm256_add_epi32(_mm256_slli_epi32(i, 1), half),
+                );
                 _mm256_storeu_ps(
                     lo.as_mut_ptr(),
                     _mm256_mul_ps(wt, _mm256_sub_ps(_mm256_set1_ps(1.0), f)),
@@ -755,7 +754,7 @@ fn splat_impl<const AVX: bool>(
                 _mm256_storeu_ps(up.as_mut_ptr(), _mm256_mul_ps(wt, f));
             }
             for l in 0..8 {
-                add(k + l, idx[l] as usize, lo[l], up[l]);
+                add(idx[l] as u32 as usize, lo[l], up[l]);
             }
             k += 8;
         }
@@ -766,7 +765,8 @@ fn splat_impl<const AVX: bool>(
         let i = b as i32;
         let f = b - i as f32;
         let wt = ws[l] * far;
-        add(l, i as usize, wt * (1.0 - f), wt * f);
+        let j = (i as u32 as usize) * 2 + ((l + parity) & 1);
+        add(j, wt * (1.0 - f), wt * f);
     }
 }
 
@@ -1310,8 +1310,10 @@ impl VpDetector {
         // Two interleaved histograms (cell k into half k mod 2, summed at the end): neighbouring cells of a
         // row land in neighbouring bins, and one histogram would chain every add on the previous store.
         let n = fr.nbins;
+        self.halves.clear();
+        self.halves.resize(2 * n, 0.0);
         self.hist.clear();
-        self.hist.resize(2 * n, 0.0);
+        self.hist.resize(n, 0.0);
         let (vx, vy) = (vp[0] as f32, vp[1] as f32);
         let proj = Projection {
             vx,
@@ -1324,16 +1326,16 @@ impl VpDetector {
             top: (fr.nbins - 1) as f32,
         };
         let set = if coarse { &self.coarse } else { &self.fine };
-        let (h0, h1) = self.hist.split_at_mut(n);
-        let (lo, hi) = fill(set, &proj, h0, h1);
+        let (lo, hi) = fill(set, &proj, &mut self.halves);
         let hi = hi.min(n);
         if lo < hi {
-            let (h0, h1) = self.hist.split_at_mut(n);
-            for (a, b) in h0[lo..hi].iter_mut().zip(&h1[lo..hi]) {
-                *a += b;
+            for (h, q) in self.hist[lo..hi]
+                .iter_mut()
+                .zip(self.halves[2 * lo..2 * hi].chunks_exact(2))
+            {
+                *h = q[0] + q[1];
             }
         }
-        self.hist.truncate(n);
         if lo >= hi || total <= 0.0 {
             return 0.0;
         }
@@ -1962,27 +1964,20 @@ mod tests {
                     let i = b as i32 as usize;
                     let f = b - i as f32;
                     let wt = c.w * far;
-                    let o = if k % 2 == 0 { 0 } else { n };
-                    want[o + i] += wt * (1.0 - f);
-                    want[o + i + 1] += wt * f;
+                    let q = k % 2;
+                    want[2 * i + q] += wt * (1.0 - f);
+                    want[2 * (i + 1) + q] += wt * f;
                 }
             }
             let mut got = vec![0.0f32; 2 * n];
-            let (h0, h1) = got.split_at_mut(n);
-            let (lo, hi) = fill(&set, &p, h0, h1);
+            let (lo, hi) = fill(&set, &p, &mut got);
             let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
             assert_eq!(bits(&got), bits(&want), "round {round}");
             // The portable path too (what a CPU without AVX2 runs).
             let mut portable = vec![0.0f32; 2 * n];
-            let (q0, q1) = portable.split_at_mut(n);
-            assert_eq!(fill_impl::<false>(&set, &p, q0, q1), (lo, hi));
+            assert_eq!(fill_impl::<false>(&set, &p, &mut portable), (lo, hi));
             assert_eq!(bits(&portable), bits(&want), "round {round}, portable");
-            let touched = |v: &[f32]| v.iter().position(|&h| h != 0.0);
-            if let Some(first) = touched(&want[..n])
-                .into_iter()
-                .chain(touched(&want[n..]))
-                .min()
-            {
+            if let Some(first) = want.iter().position(|&h| h != 0.0).map(|j| j / 2) {
                 assert!(
                     lo <= first && hi > first,
                     "range {lo}..{hi} misses bin {first}"
