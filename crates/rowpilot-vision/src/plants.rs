@@ -117,6 +117,21 @@ impl ExgGrid {
         }
     }
 
+    /// The cells of the learned evidence without running its net ([`crate::rownet::RowNet::prepare`]), so
+    /// that [`ExgGrid::rectified`] can read an image whose rows another evidence found. `false` when the net
+    /// would see nothing (one colour, too small) or the embedded weights do not parse.
+    pub fn prepare_rectified(&mut self, img: RgbView<'_>, cell: usize) -> bool {
+        let net = self.net.get_or_insert_with(Default::default);
+        let weights = match &self.nets {
+            Some(nets) => nets,
+            None => match crate::rownet::Ensemble::embedded() {
+                Ok(nets) => nets,
+                Err(_) => return false,
+            },
+        };
+        net.prepare(weights, img, cell)
+    }
+
     /// True when a reference histogram is set.
     pub fn has_histogram(&self) -> bool {
         self.lut.is_some()

@@ -440,19 +440,32 @@ impl RowNet {
         out: &mut Vec<i32>,
     ) -> bool {
         let cell = cell.max(1);
-        let (gw, gh) = (img.width() / cell, img.height() / cell);
+        let gw = img.width() / cell;
         out.clear();
-        out.resize(gw * gh, 0);
-        let (nw, nh) = (gw & !7, gh & !7);
+        out.resize(gw * (img.height() / cell), 0);
+        if !self.prepare(nets, img, cell) {
+            return false;
+        }
+        let (nw, nh, _) = self.cells_grid;
+        self.members_into(nets, gw, nw, nh, out);
+        true
+    }
+
+    /// The cells of [`RowNet::run`] without running the nets: what [`RowNet::run_rectified`] warps, for an
+    /// image whose rows another evidence found (`[vp] rectified_exg`). `false` as `run`.
+    pub fn prepare(&mut self, nets: &Ensemble, img: RgbView<'_>, cell: usize) -> bool {
+        let cell = cell.max(1);
+        let (nw, nh) = ((img.width() / cell) & !7, (img.height() / cell) & !7);
         let [first, ..] = nets.members() else {
             return false;
         };
         self.cells.clear();
         if nw == 0 || nh == 0 || !self.input(img, cell, nw, nh, first.normalise, first.fine) {
+            // No pass on cells that showed nothing.
+            self.cells.clear();
             return false;
         }
         self.cells_grid = (nw, nh, cell);
-        self.members_into(nets, gw, nw, nh, out);
         true
     }
 
@@ -1751,6 +1764,40 @@ mod tests {
     /// computed here in f64, then unshuffled) and runs the nets on that (the naive reference's logits), on
     /// a random 64 × 64 image of 4-px cells, V left of the image and above it, inside it, and far away, the
     /// bottom row kept and zoomed out about a centre.
+    /// `prepare` (the cells only, for `[vp] rectified_exg`) leaves the rectified pass exactly what it is
+    /// after a whole `run` of the plain net, and replaces the cells of an earlier image.
+    #[test]
+    fn prepare_gives_the_rectified_pass_of_a_run() {
+        let (w, h, cell) = (64usize, 48usize, 4usize);
+        let mut seed = 11u64;
+        let mut image = || -> Vec<u8> {
+            (0..w * h * 3)
+                .map(|_| ((lcg(&mut seed) + 0.5) * 255.0) as u8)
+                .collect()
+        };
+        let (a, b) = (image(), image());
+        fn view(px: &[u8], w: usize, h: usize) -> RgbView<'_> {
+            RgbView::new(px, w, h, w * 3).unwrap()
+        }
+        let plain = Ensemble::embedded().unwrap();
+        let rect = Ensemble::embedded_rectified().unwrap();
+        let r = Rectification::new([25.0, -40.0], 47.0);
+        let (gw, gh) = (w / cell, h / cell);
+        let (mut ran, mut prepared) = (RowNet::default(), RowNet::default());
+        let (mut out, mut want, mut got) = (Vec::new(), Vec::new(), Vec::new());
+        assert!(ran.run(plain, view(&b, w, h), cell, &mut out));
+        assert!(ran.run_rectified(rect, &r, gw, gh, &mut want));
+        assert!(prepared.run(plain, view(&a, w, h), cell, &mut out));
+        assert!(prepared.prepare(plain, view(&b, w, h), cell));
+        assert!(prepared.run_rectified(rect, &r, gw, gh, &mut got));
+        assert_eq!(got, want);
+        assert!(want.iter().any(|&v| v > 0));
+        // Nothing to see: no cells, so no pass (not the previous image's).
+        let grey = vec![128u8; w * h * 3];
+        assert!(!prepared.prepare(plain, view(&grey, w, h), cell));
+        assert!(!prepared.run_rectified(rect, &r, gw, gh, &mut got));
+    }
+
     #[test]
     fn rectified_pass_is_the_documented_warp_then_the_net() {
         let (w, h, cell) = (64usize, 64usize, 4usize);

@@ -217,6 +217,15 @@ pub struct VpConfig {
     /// row where it runs, and a V a little off (most of the upright misses with the angle right, README,
     /// session 30) turns the line from V about V. 0: the line from V.
     pub rectified_fit: f64,
+    /// `exg_or_learned`: the rectified pass (and `rectified_fit`) also where ExG's detection is kept, about
+    /// ExG's V and from its centre crossing (the rectified net runs on the image's cells; the plain net does
+    /// not).
+    pub rectified_exg: bool,
+}
+
+/// `exg_or_learned`'s rule: keep the ExG detection whose comb (score S, tooth share T) has a·S + b·T + c > 0.
+fn trusts([a, b, c]: [f64; 3], [s, t]: [f64; 2]) -> bool {
+    a * s + b * t + c > 0.0
 }
 
 /// Least probability (of 255) of a rectified-pass cell that counts in the centre crossing (0.3).
@@ -304,6 +313,7 @@ impl Default for VpConfig {
             rectified_spacing: 0.0,
             rectified_max_scale: 2.5,
             rectified_fit: 0.25,
+            rectified_exg: false,
         }
     }
 }
@@ -854,16 +864,22 @@ impl VpDetector {
     pub fn detect_into(&mut self, img: RgbView<'_>, out: &mut Detection) {
         match self.resolved_evidence() {
             Evidence::ExgOrLearned => {
-                let [a, b, c] = self.config.exg_trust;
+                let trust = self.config.exg_trust;
                 let trusted = self
-                    .detect_with(img, Evidence::Exg, out, self.config.exg_max_cover)
-                    .is_some_and(|[s, t]| a * s + b * t + c > 0.0);
+                    .detect_with(
+                        img,
+                        Evidence::Exg,
+                        out,
+                        self.config.exg_max_cover,
+                        Some(trust),
+                    )
+                    .is_some_and(|comb| trusts(trust, comb));
                 if !trusted {
-                    self.detect_with(img, Evidence::Learned, out, f64::INFINITY);
+                    self.detect_with(img, Evidence::Learned, out, f64::INFINITY, None);
                 }
             }
             e => {
-                self.detect_with(img, e, out, f64::INFINITY);
+                self.detect_with(img, e, out, f64::INFINITY, None);
             }
         }
     }
@@ -878,13 +894,15 @@ impl VpDetector {
     }
 
     /// One detection with `evidence` (not `auto` or `exg_or_learned`); returns `out.comb`. Stops after the
-    /// plant cells (no rows) when they cover at least `max_cover` of the voting cells.
+    /// plant cells (no rows) when they cover at least `max_cover` of the voting cells. `exg_trust`: the rule
+    /// of `exg_or_learned`'s ExG detection, which `rectified_exg` applies to the detections it keeps.
     fn detect_with(
         &mut self,
         img: RgbView<'_>,
         evidence: Evidence,
         out: &mut Detection,
         max_cover: f64,
+        exg_trust: Option<[f64; 3]>,
     ) -> Option<[f64; 2]> {
         out.evidence = Some(evidence);
         out.comb = None;
@@ -951,10 +969,15 @@ impl VpDetector {
             let mut line = None;
             let xb = if self.config.center_median {
                 let mut xb = self.center_median(&fr, vp, xb0, spacing);
-                if evidence == Evidence::Learned
-                    && self.config.rectified
+                if self.config.rectified
                     && (xb - vp[0]).atan2(fr.bottom - vp[1]).to_degrees().abs()
                         <= self.config.rectified_max_deg
+                    && (evidence == Evidence::Learned
+                        || (self.config.rectified_exg
+                            && exg_trust
+                                .zip(tooth)
+                                .is_some_and(|(k, t)| trusts(k, [score as f64, t]))
+                            && self.grid.prepare_rectified(img, cell)))
                     && let Some((x, r)) = self.rectified_crossing(&fr, vp, xb, spacing)
                 {
                     xb = x;
