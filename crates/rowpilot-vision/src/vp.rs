@@ -140,7 +140,9 @@ pub struct VpConfig {
     /// The coarse search tries every n-th row spacing only.
     pub coarse_spacing_stride: usize,
     /// The plane search refines V from this many local maxima of the coarse grid (best first) and keeps the
-    /// best; one start can be caught by a false maximum (weeds, a headland edge).
+    /// best; one start can be caught by a false maximum (weeds, a headland edge). 3 since session 32 (5
+    /// before): on CRDLD's 750 images one detection in 750 differs, the same scores on the four blocked
+    /// folds (73.7 %; 2 starts: 73.5 %), 4 % fewer instructions (README).
     pub starts: usize,
     /// Half-width n of the (2n + 1)² local grids of the refinements on the fine cells (1: 3 × 3; 2 scored
     /// one CRDLD tuning image more and took 1.35× as long).
@@ -298,7 +300,7 @@ impl Default for VpConfig {
             median_weight: None,
             coarse_refinements: 1,
             coarse_spacing_stride: 1,
-            starts: 5,
+            starts: 3,
             fine_reach: 1,
             coarse_block: 3,
             coarse_bin_factor: 2,
