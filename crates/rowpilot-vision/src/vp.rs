@@ -221,7 +221,8 @@ pub struct VpConfig {
     pub rectified_fit: f64,
     /// `exg_or_learned`: the rectified pass (and `rectified_fit`) also where ExG's detection is kept, about
     /// ExG's V and from its centre crossing (the rectified net runs on the image's cells; the plain net does
-    /// not).
+    /// not). Off: on the four blocked CRDLD folds 72.7 % (upright 79.6 %) against 73.7 % (81.3 %) without
+    /// (README, session 32).
     pub rectified_exg: bool,
 }
 
