@@ -79,6 +79,17 @@ pub struct ExgGrid {
     nets: Option<std::sync::Arc<crate::rownet::Ensemble>>,
 }
 
+/// The nets of `Evidence::Learned`: the ones given to [`ExgGrid::set_rownet`], else the embedded ones
+/// (`None` should those not parse; they are tested to).
+fn learned_weights(
+    nets: &Option<std::sync::Arc<crate::rownet::Ensemble>>,
+) -> Option<&crate::rownet::Ensemble> {
+    match nets {
+        Some(nets) => Some(nets),
+        None => crate::rownet::Ensemble::embedded().ok(),
+    }
+}
+
 impl ExgGrid {
     /// Computes the cell means of `img` (the right and bottom remainders are ignored).
     pub fn compute(&mut self, img: RgbView<'_>, cell: usize) {
@@ -122,14 +133,10 @@ impl ExgGrid {
     /// would see nothing (one colour, too small) or the embedded weights do not parse.
     pub fn prepare_rectified(&mut self, img: RgbView<'_>, cell: usize) -> bool {
         let net = self.net.get_or_insert_with(Default::default);
-        let weights = match &self.nets {
-            Some(nets) => nets,
-            None => match crate::rownet::Ensemble::embedded() {
-                Ok(nets) => nets,
-                Err(_) => return false,
-            },
-        };
-        net.prepare(weights, img, cell)
+        match learned_weights(&self.nets) {
+            Some(weights) => net.prepare(weights, img, cell),
+            None => false,
+        }
     }
 
     /// True when a reference histogram is set.
@@ -232,15 +239,9 @@ impl ExgGrid {
                 // net sees nothing (one colour, too small).
                 self.resize(img, cell.max(1));
                 let net = self.net.get_or_insert_with(Default::default);
-                let weights = match &self.nets {
-                    Some(nets) => nets,
-                    None => match crate::rownet::Ensemble::embedded() {
-                        Ok(nets) => nets,
-                        Err(_) => {
-                            self.data.clear();
-                            return None;
-                        }
-                    },
+                let Some(weights) = learned_weights(&self.nets) else {
+                    self.data.clear();
+                    return None;
                 };
                 if !net.run(weights, img, cell, &mut self.data) {
                     return None;
