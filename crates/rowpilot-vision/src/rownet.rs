@@ -1760,10 +1760,6 @@ mod tests {
         assert!(out[32..37].iter().all(|&v| v == 0) && out[32 * 37..].iter().all(|&v| v == 0));
     }
 
-    /// The rectified pass warps the last run's cells as its doc says (a naive per-cell warp of cell means
-    /// computed here in f64, then unshuffled) and runs the nets on that (the naive reference's logits), on
-    /// a random 64 × 64 image of 4-px cells, V left of the image and above it, inside it, and far away, the
-    /// bottom row kept and zoomed out about a centre.
     /// `prepare` (the cells only, for `[vp] rectified_exg`) leaves the rectified pass exactly what it is
     /// after a whole `run` of the plain net, and replaces the cells of an earlier image.
     #[test]
@@ -1798,6 +1794,10 @@ mod tests {
         assert!(!prepared.run_rectified(rect, &r, gw, gh, &mut got));
     }
 
+    /// The rectified pass warps the last run's cells as its doc says (a naive per-cell warp of cell means
+    /// computed here in f64, then unshuffled) and runs the nets on that (the naive reference's logits), on
+    /// a random 64 × 64 image of 4-px cells, V left of the image and above it, inside it, and far away, the
+    /// bottom row kept and zoomed out about a centre.
     #[test]
     fn rectified_pass_is_the_documented_warp_then_the_net() {
         let (w, h, cell) = (64usize, 64usize, 4usize);
