@@ -1,125 +1,21 @@
-//! Reliability tests R2, R5, R8–R14, R17 (short) and R19 (short) of roboteq.md §2.3: the driver
+//! Reliability tests R2, R5, R8–R14 and R17 (short) of roboteq.md §2.3 (R19 is `soak.rs`): the driver
 //! against the emulator over a real pseudo-terminal, in real time. Times are taken on the
 //! emulator's clock (what the controller would see).
 //!
 //! Long variants (documented in the README):
 //! `ROWPILOT_R17_S=3600 cargo test --release -p rowpilot-roboteq --features serial --test pty r17 -- --nocapture`
-//! `ROWPILOT_SOAK_S=86400 cargo test --release -p rowpilot-roboteq --features serial --test pty r19 -- --nocapture`
 
 mod common;
+mod live;
+
+use live::{Live, secs_from_env, thread_cpu_s};
 
 use common::{go_value, is_stop_command};
 use rowpilot_roboteq::serial::{EmulatorHost, Faults, SerialConnector};
 use rowpilot_roboteq::{
-    Driver, DriverConfig, EmulatorConfig, FaultFlags, LinkState, Mdc2230, ResumeAfterTrip, Status,
+    Driver, DriverConfig, EmulatorConfig, FaultFlags, LinkState, Mdc2230, ResumeAfterTrip,
 };
 use std::time::{Duration, Instant};
-
-struct Live {
-    host: EmulatorHost,
-    driver: Option<Driver<SerialConnector>>,
-    t0: Instant,
-    last: Option<Status>,
-    _dir: tempfile::TempDir,
-}
-
-impl Live {
-    fn new(emu: EmulatorConfig) -> Live {
-        let dir = tempfile::tempdir().unwrap();
-        let link = dir.path().join("roboteq");
-        let host = EmulatorHost::start(Mdc2230::new(emu), Some(&link), 7).unwrap();
-        let driver = Driver::new(DriverConfig::default(), SerialConnector::new(&link));
-        Live {
-            host,
-            driver: Some(driver),
-            t0: Instant::now(),
-            last: None,
-            _dir: dir,
-        }
-    }
-    fn now(&self) -> Duration {
-        self.t0.elapsed()
-    }
-    fn d(&mut self) -> &mut Driver<SerialConnector> {
-        self.driver.as_mut().unwrap()
-    }
-    fn spin(&mut self) -> Status {
-        let now = self.now();
-        let d = self.driver.as_mut().unwrap();
-        let s = d.spin(now);
-        let w = d.idle_wait(now);
-        if !w.is_zero() {
-            std::thread::sleep(w);
-        }
-        self.last = Some(s);
-        s
-    }
-    fn run_until(
-        &mut self,
-        max: Duration,
-        mut pred: impl FnMut(&mut Live, &Status) -> bool,
-    ) -> Option<Duration> {
-        let t0 = Instant::now();
-        while t0.elapsed() < max {
-            let s = self.spin();
-            if pred(self, &s) {
-                return Some(t0.elapsed());
-            }
-        }
-        None
-    }
-    fn drive_for(&mut self, dur: Duration, cmd: Option<[f64; 2]>) {
-        let t0 = Instant::now();
-        while t0.elapsed() < dur {
-            if let Some(c) = cmd {
-                let now = self.now();
-                self.d().set_command(c[0], c[1], now);
-            }
-            self.spin();
-        }
-    }
-    fn ready(&mut self) {
-        self.run_until(Duration::from_secs(3), |_, s| s.state == LinkState::Ready)
-            .expect("driver did not reach READY");
-    }
-    fn emu_ms(&self) -> f64 {
-        self.host.with_model(|m| m.now_ms())
-    }
-    fn log_since(&self, t: f64) -> Vec<(f64, String)> {
-        self.host.with_model(|m| {
-            m.log()
-                .filter(|r| r.t_ms >= t)
-                .map(|r| (r.t_ms, r.line.clone()))
-                .collect()
-        })
-    }
-    fn bangs_since(&self, t: f64) -> Vec<(f64, String)> {
-        self.log_since(t)
-            .into_iter()
-            .filter(|(_, l)| l.starts_with('!'))
-            .collect()
-    }
-}
-
-fn thread_cpu_s() -> f64 {
-    let mut ts = libc::timespec {
-        tv_sec: 0,
-        tv_nsec: 0,
-    };
-    // SAFETY: clock_gettime writes into the timespec we own.
-    unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut ts) };
-    ts.tv_sec as f64 + ts.tv_nsec as f64 * 1e-9
-}
-
-fn rss_kb() -> u64 {
-    let s = std::fs::read_to_string("/proc/self/statm").unwrap_or_default();
-    let pages: u64 = s
-        .split_whitespace()
-        .nth(1)
-        .and_then(|p| p.parse().ok())
-        .unwrap_or(0);
-    pages * 4
-}
 
 /// R2 over a real tty (raw on both ends: no CRLF, no local echo): init completes, in order.
 #[test]
@@ -384,15 +280,6 @@ fn r5_garbled_wire() {
     assert_eq!(t.counts[1] - base[1], c1[1].wrapping_sub(c0[1]) as i64);
 }
 
-fn secs_from_env(var: &str, default: f64) -> Duration {
-    Duration::from_secs_f64(
-        std::env::var(var)
-            .ok()
-            .and_then(|v| v.parse().ok())
-            .unwrap_or(default),
-    )
-}
-
 /// R17 (short variant; `ROWPILOT_R17_S` for the full hour): 115200-baud pacing, full telemetry
 /// and 20 Hz commands: the output backlog stays under 1 s of data, command-to-wire p99 < 5 ms,
 /// and nothing is dropped.
@@ -429,127 +316,6 @@ fn r17_throughput() {
     assert!(p99 < 5.0, "{p99}");
     assert_eq!((st.malformed, st.timeouts, st.naks), (0, 0, 0), "{st:?}");
     assert_eq!(live.last.unwrap().state, LinkState::Ready);
-}
-
-/// R19 (short variant; `ROWPILOT_SOAK_S` for 24 h): a fault schedule mixing garbling, NAKs and
-/// lost replies, unplugs and silence. No panic, RSS growth < 10 %, every injected fault
-/// detected, every recovery completed.
-#[test]
-fn r19_soak() {
-    let dur = secs_from_env("ROWPILOT_SOAK_S", 16.0);
-    let mut live = Live::new(EmulatorConfig::default());
-    live.ready();
-    let t0 = Instant::now();
-    let mut rss0 = 0;
-    let (mut unplugs, mut stalls, mut garbles) = (0u64, 0u64, 0u64);
-    let mut stale_seen = 0u64;
-    let mut recoveries = 0u64;
-    let mut k = 0u64;
-    while t0.elapsed() < dur {
-        // One 4 s cycle: 1 s of each fault, each followed by recovery.
-        let phase = k % 4;
-        k += 1;
-        let before = *live.d().stats();
-        match phase {
-            0 => {
-                live.host.set_faults(Faults {
-                    bit_flip: 2e-3,
-                    drop_byte: 1e-3,
-                    insert_byte: 1e-3,
-                    ..Default::default()
-                });
-                garbles += 1;
-            }
-            // 10 % NAKs and 10 % lost replies: in the ~40 wheel-command lines of the phase the chance of
-            // no fault at all is 0.8^40 ≈ 1e-4 (at 5 % each it was 1.5 %, and a loaded machine sends fewer
-            // lines: a CI run once saw none).
-            1 => live.host.with_model(|m| {
-                m.set_nak_rate(0.10);
-                m.set_drop_reply_rate(0.10);
-            }),
-            2 => {
-                live.host.hang_up(Duration::from_millis(500));
-                unplugs += 1;
-            }
-            _ => {
-                live.host.set_faults(Faults {
-                    stall: true,
-                    ..Default::default()
-                });
-                stalls += 1;
-            }
-        }
-        let t_fault = Instant::now();
-        let mut saw_stale = false;
-        // Garbling is random per byte (bit flips, drops, inserts at 4e-3 per byte of the replies), and a hit
-        // on a digit can still parse: on a loaded machine one second once gave no malformed line at all
-        // (CI, session 10). NAKs and lost replies are random per line, and a loaded machine sends fewer
-        // lines: one CI second once gave no retry (session 14). These two phases last until their fault has
-        // been seen, at most 5 s; the others 1 s.
-        let seen = |l: &mut Live| {
-            let s = *l.d().stats();
-            match phase {
-                0 => s.malformed > before.malformed,
-                1 => s.retries > before.retries,
-                _ => true,
-            }
-        };
-        loop {
-            let t = t_fault.elapsed();
-            if t >= Duration::from_millis(1000) && (seen(&mut live) || t >= Duration::from_secs(5))
-            {
-                break;
-            }
-            let now = live.now();
-            live.d().set_command(1.0, 1.0, now);
-            let s = live.spin();
-            saw_stale |= s.state != LinkState::Ready;
-        }
-        live.host.set_faults(Faults::default());
-        live.host.with_model(|m| {
-            m.set_nak_rate(0.0);
-            m.set_drop_reply_rate(0.0);
-        });
-        let after = *live.d().stats();
-        match phase {
-            0 => assert!(after.malformed > before.malformed, "garbling not detected"),
-            1 => assert!(
-                after.retries > before.retries,
-                "NAKs not retried: {} lines, {} NAKs, {} timeouts in {:?}",
-                after.lines - before.lines,
-                after.naks - before.naks,
-                after.timeouts - before.timeouts,
-                t_fault.elapsed()
-            ),
-            2 => assert!(
-                after.disconnects > before.disconnects,
-                "unplug not detected"
-            ),
-            _ => {
-                assert!(saw_stale, "silence not detected");
-                stale_seen += 1;
-            }
-        }
-        live.run_until(Duration::from_secs(5), |l, s| {
-            let now = l.now();
-            l.d().set_command(1.0, 1.0, now);
-            s.state == LinkState::Ready
-        })
-        .expect("no recovery");
-        recoveries += 1;
-        if k == 4 {
-            rss0 = rss_kb();
-        }
-    }
-    let rss1 = rss_kb();
-    println!(
-        "R19: {:.0} s, {garbles} garble, {unplugs} unplug, {stalls} stall phases; {recoveries} recoveries; RSS {rss0} → {rss1} kB",
-        t0.elapsed().as_secs_f64()
-    );
-    assert_eq!(stale_seen, stalls);
-    if rss0 > 0 {
-        assert!((rss1 as f64) < rss0 as f64 * 1.10, "RSS {rss0} → {rss1} kB");
-    }
 }
 
 /// R3 and R6 over the pty: 10 000 requests mixed with 20 Hz motion commands, echo forced back on
