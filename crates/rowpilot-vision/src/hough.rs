@@ -102,7 +102,18 @@ pub struct Hough {
     cos_r: Vec<i64>,
     sin_r: Vec<i64>,
     rho_off: i64,
-    /// The same tables as u32 bit patterns and the cell index of bin 0 of each θ, for [`cells`], when every
+    /// The cell index of bin 0 of each θ: `t · nρ` for the standard transform; for the probabilistic one
+    /// (`packed`) each θ keeps only the ρ-bins a pixel of the image can reach, `w |cos θ| + h sin θ` of
+    /// them instead of 2·diagonal, which halves the accumulator (640 × 480: 577 kB → 260 kB of u16 cells,
+    /// inside a 512 kB L2) where every vote is a random access. Wrapping: bin 0 itself may lie before the
+    /// row's first cell.
+    base: Vec<i64>,
+    /// Cells in the accumulator.
+    ncells: usize,
+    /// The image size the tables were prepared for.
+    w: usize,
+    h: usize,
+    /// The same tables as u32 bit patterns and `base` in wrapping u32, for [`cells`], when every
     /// intermediate fits 32 bits (`cells32`).
     cos32: Vec<u32>,
     sin32: Vec<u32>,
@@ -118,8 +129,9 @@ pub struct Hough {
 }
 
 impl Hough {
-    fn prepare(&mut self, w: usize, h: usize, cfg: &HoughConfig) {
+    fn prepare(&mut self, w: usize, h: usize, cfg: &HoughConfig, packed: bool) {
         let nt = cfg.theta_bins.max(1);
+        (self.w, self.h) = (w, h);
         if self.cos.len() != nt {
             self.cos = (0..nt)
                 .map(|i| (i as f64 * std::f64::consts::PI / nt as f64).cos())
@@ -153,8 +165,28 @@ impl Hough {
         self.sin32.clear();
         self.sin32
             .extend(self.sin_r.iter().map(|&v| v as i32 as u32));
+        self.base.clear();
+        if packed {
+            // ρ is linear in (x, y): its extreme bins over the image are at the corners, computed with the
+            // votes' own arithmetic, so every vote lands inside its θ's row.
+            let (xm, ym) = (w.saturating_sub(1) as i64, h.saturating_sub(1) as i64);
+            let mut start = 0i64;
+            for t in 0..nt {
+                let bin =
+                    |x: i64, y: i64| (x * self.cos_r[t] + y * self.sin_r[t] + self.rho_off) >> 16;
+                let corners = [bin(0, 0), bin(xm, 0), bin(0, ym), bin(xm, ym)];
+                let (lo, hi) = (corners.iter().min().unwrap(), corners.iter().max().unwrap());
+                self.base.push(start - lo);
+                start += hi - lo + 1;
+            }
+            self.ncells = start as usize;
+        } else {
+            self.base.extend((0..nt).map(|t| (t * self.nrho) as i64));
+            self.ncells = nt * self.nrho;
+        }
         self.base32.clear();
-        self.base32.extend((0..nt).map(|t| (t * self.nrho) as u32));
+        self.base32
+            .extend(self.base.iter().map(|&b| b as i32 as u32));
         self.idx.clear();
         self.idx.resize(nt, 0);
     }
@@ -163,8 +195,15 @@ impl Hough {
     /// 65535); returns the θ of the largest cell after the update and its count.
     ///
     /// The cells of all θ are computed first, eight at a time ([`cells`]), then counted in one scalar pass.
+    ///
+    /// Panics if (x, y) lies outside the image of the last [`Hough::prepare`] or `acc` is shorter than its
+    /// cells: checked once per pixel, so that the 180 or so accesses per vote need no check of their own.
     #[inline]
     fn vote_in<C: Cell>(&mut self, acc: &mut [C], x: u32, y: u32, delta: i32) -> (usize, u32) {
+        assert!(
+            (x as usize) < self.w && (y as usize) < self.h && acc.len() >= self.ncells,
+            "Hough vote outside the prepared image"
+        );
         let n = self.cos_r.len();
         if self.cells32 {
             cells(
@@ -178,15 +217,19 @@ impl Hough {
             );
         } else {
             let (xf, yf) = (x as i64, y as i64);
-            let nr = self.nrho;
             for t in 0..n {
-                let r = ((xf * self.cos_r[t] + yf * self.sin_r[t] + self.rho_off) >> 16) as usize;
-                self.idx[t] = (t * nr + r) as u32;
+                let r = (xf * self.cos_r[t] + yf * self.sin_r[t] + self.rho_off) >> 16;
+                self.idx[t] = (self.base[t] + r) as u32;
             }
         }
         let (mut best_t, mut best_v) = (0usize, 0u32);
         for (t, &i) in self.idx[..n].iter().enumerate() {
-            let a = &mut acc[i as usize];
+            debug_assert!((i as usize) < self.ncells);
+            // SAFETY: i < ncells <= acc.len(). For a pixel of the prepared image (asserted above) the
+            // bin r = (x·c + y·s + off) >> 16 of θ t is monotone in x and in y, so it lies between the
+            // bins of the image's corners, [lo, hi]; `prepare` gives θ t the cells base[t] + lo ..=
+            // base[t] + hi, all below ncells (the u32 path equals the i64 one whenever `cells32`).
+            let a = unsafe { acc.get_unchecked_mut(i as usize) };
             *a = a.add(delta);
             let v = a.get();
             if v > best_v {
@@ -201,11 +244,11 @@ impl Hough {
     pub fn standard(&mut self, mask: GrayView<'_>, cfg: &HoughConfig, out: &mut Vec<HoughLine>) {
         out.clear();
         let (w, h) = (mask.width(), mask.height());
-        self.prepare(w, h, cfg);
+        self.prepare(w, h, cfg, false);
         let nt = self.cos.len();
         let mut acc = std::mem::take(&mut self.acc);
         acc.clear();
-        acc.resize(nt * self.nrho, 0);
+        acc.resize(self.ncells, 0);
         for y in 0..h {
             for (x, &v) in mask.row(y).iter().enumerate() {
                 if v != 0 {
@@ -271,8 +314,8 @@ impl Hough {
         self.probabilistic_with(mask, cfg, out, true);
     }
 
-    /// [`Hough::probabilistic`]; `narrow = false` forces the u32 cells and the i64 vote arithmetic (the
-    /// reference the narrow paths are tested against).
+    /// [`Hough::probabilistic`]; `narrow = false` forces the u32 cells, the i64 vote arithmetic and the
+    /// unpacked accumulator of `2·diagonal` bins per θ (the reference the narrow paths are tested against).
     fn probabilistic_with(
         &mut self,
         mask: GrayView<'_>,
@@ -282,7 +325,7 @@ impl Hough {
     ) {
         out.clear();
         let (w, h) = (mask.width(), mask.height());
-        self.prepare(w, h, cfg);
+        self.prepare(w, h, cfg, narrow);
         self.cells32 &= narrow;
         self.mask.clear();
         self.mask.resize(w * h, 0);
@@ -320,13 +363,13 @@ impl Hough {
         if narrow && bound < u16::MAX as f64 {
             let mut acc = std::mem::take(&mut self.acc16);
             acc.clear();
-            acc.resize(self.cos.len() * self.nrho, 0);
+            acc.resize(self.ncells, 0);
             self.segments(&mut acc, w, h, cfg, out);
             self.acc16 = acc;
         } else {
             let mut acc = std::mem::take(&mut self.acc);
             acc.clear();
-            acc.resize(self.cos.len() * self.nrho, 0);
+            acc.resize(self.ncells, 0);
             self.segments(&mut acc, w, h, cfg, out);
             self.acc = acc;
         }
@@ -562,14 +605,19 @@ mod tests {
     }
 
     proptest! {
-        /// The narrow paths (u16 cells, votes in wrapping u32 arithmetic, eight θ at a time) give exactly
-        /// the segments of the wide ones (u32 cells, i64 arithmetic) on random lines with noise.
+        /// The narrow paths (u16 cells, votes in wrapping u32 arithmetic, eight θ at a time, the packed
+        /// accumulator) give exactly the segments of the wide ones (u32 cells, i64 arithmetic, 2·diagonal
+        /// bins per θ) on random lines with noise, in wide, tall and odd-sized images (the packed rows'
+        /// bounds come from the image's corners).
         #[test]
-        fn narrow_vote_paths_equal_the_wide_ones(seed in 0u64..1000, res in 0.5f64..3.0, bins in 30usize..200) {
-            let (w, h) = (160, 120);
+        fn narrow_vote_paths_equal_the_wide_ones(seed in 0u64..1000, res in 0.5f64..3.0, bins in 30usize..200, tall in proptest::bool::ANY) {
+            let (w, h) = if tall { (97, 161) } else { (160, 120) };
             let s = |k: u64| ((seed * 7919 + k * 104_729) % 1000) as f64 / 1000.0;
             let lines: Vec<_> = (0..4)
-                .map(|i| (s(4 * i) * 160.0, s(4 * i + 1) * 120.0, s(4 * i + 2) * 160.0, s(4 * i + 3) * 120.0))
+                .map(|i| {
+                    let (fw, fh) = (w as f64, h as f64);
+                    (s(4 * i) * fw, s(4 * i + 1) * fh, s(4 * i + 2) * fw, s(4 * i + 3) * fh)
+                })
                 .collect();
             let mut m = draw(w, h, &lines);
             for k in 0..300u64 {
