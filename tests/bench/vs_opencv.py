@@ -98,6 +98,10 @@ def main():
         ol = ours["ours_learned_total"]
         print(f"{'ours, learned':<18}{'':>11}{ol:>13.3f}{total_cv / ol:>9.2f}x"
               "  (the net alone; the default on photos runs it where ExG is weak)")
+    if "ours_horizon_total" in ours:
+        oh = ours["ours_horizon_total"]
+        print(f"{'ours, on horizon':<18}{'':>11}{oh:>13.3f}{total_cv / oh:>9.2f}x"
+              "  (the robot's path: V on the camera's horizon; here each frame's row through its V)")
     if "hsv_backproject_lut" in ours:
         lut = ours["hsv_backproject_lut"]
         print(f"{'backproject, LUT':<18}{cvm['hsv_backproject']:>11.3f}{lut:>13.3f}{cvm['hsv_backproject'] / lut:>9.2f}x"

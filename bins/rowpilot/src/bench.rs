@@ -54,6 +54,14 @@ pub fn run(a: &BenchArgs) -> Result<(), Box<dyn std::error::Error>> {
         evidence: rowpilot_vision::plants::Evidence::Exg,
         ..VpConfig::default()
     });
+    // And as the robot's vision node runs it: V searched on the camera's horizon (`set_horizon`). These
+    // frames have no calibration, so each frame's horizon is the image row through the V of the plane
+    // search above (found outside the timing; a frame without one is timed on the plane): the cost of the
+    // robot's path on real frames.
+    let mut on_horizon = VpDetector::new(VpConfig {
+        evidence: rowpilot_vision::plants::Evidence::Exg,
+        ..VpConfig::default()
+    });
     let mut learned = VpDetector::new(VpConfig {
         evidence: rowpilot_vision::plants::Evidence::Learned,
         ..VpConfig::default()
@@ -66,7 +74,7 @@ pub fn run(a: &BenchArgs) -> Result<(), Box<dyn std::error::Error>> {
         max_gap: 10.0,
         seed: 1,
     };
-    let mut times: [Vec<f64>; 8] = Default::default();
+    let mut times: [Vec<f64>; 9] = Default::default();
     for f in &a.frames {
         let img = image::open(f)
             .map_err(|e| format!("{}: {e}", f.display()))?
@@ -88,7 +96,8 @@ pub fn run(a: &BenchArgs) -> Result<(), Box<dyn std::error::Error>> {
         });
         // Its RGB lookup table, built once like the histogram itself.
         let lut = hist.lut();
-        let mut per: [Vec<f64>; 8] = Default::default();
+        on_horizon.set_horizon(vp.detect(view).vanishing_point.map(|v| [0.0, 1.0, -v[1]]));
+        let mut per: [Vec<f64>; 9] = Default::default();
         for k in 0..=runs {
             let t0 = Instant::now();
             rowpilot_vision::warp::warp_rgb(view, &h, 640, 480, &mut warped);
@@ -110,6 +119,8 @@ pub fn run(a: &BenchArgs) -> Result<(), Box<dyn std::error::Error>> {
             let t7 = Instant::now();
             std::hint::black_box(learned.detect(view));
             let t8 = Instant::now();
+            std::hint::black_box(on_horizon.detect(view));
+            let t9 = Instant::now();
             if k > 0 {
                 for (i, (a, b)) in [
                     (t0, t1),
@@ -120,6 +131,7 @@ pub fn run(a: &BenchArgs) -> Result<(), Box<dyn std::error::Error>> {
                     (t5, t6),
                     (t6, t7),
                     (t7, t8),
+                    (t8, t9),
                 ]
                 .iter()
                 .enumerate()
@@ -128,7 +140,7 @@ pub fn run(a: &BenchArgs) -> Result<(), Box<dyn std::error::Error>> {
                 }
             }
         }
-        for i in 0..8 {
+        for i in 0..9 {
             times[i].push(median(&mut per[i]));
         }
     }
@@ -142,6 +154,7 @@ pub fn run(a: &BenchArgs) -> Result<(), Box<dyn std::error::Error>> {
         "ours_total",
         "hsv_backproject_lut",
         "ours_learned_total",
+        "ours_horizon_total",
     ];
     let obj: serde_json::Map<String, serde_json::Value> = names
         .iter()

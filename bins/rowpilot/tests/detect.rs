@@ -363,3 +363,43 @@ fn rownet_flag_loads_weight_files_and_names_bad_ones() {
     assert!(e.contains("--rownet") && e.contains("--method ours"), "{e}");
     assert!(!dir.path().join("bad").join("f.json").exists());
 }
+
+/// `rowpilot bench-vision` (what `tests/bench/vs_opencv.py` reads) times every stage and detector on a frame
+/// and names an unreadable one.
+#[test]
+fn bench_vision_reports_every_stage_and_names_bad_frames() {
+    let dir = tempfile::tempdir().unwrap();
+    let frame = dir.path().join("field.png");
+    write_field(&frame);
+    let r = Command::new(ROWPILOT)
+        .args(["bench-vision", "--runs", "1"])
+        .arg(&frame)
+        .output()
+        .unwrap();
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&r.stdout).unwrap();
+    for k in [
+        "warp",
+        "hsv_backproject",
+        "threshold",
+        "close",
+        "hough_p",
+        "ours_total",
+        "hsv_backproject_lut",
+        "ours_learned_total",
+        "ours_horizon_total",
+    ] {
+        let t = v[k].as_f64().unwrap_or(f64::NAN);
+        assert!(t.is_finite() && t > 0.0, "{k}: {t}");
+    }
+    let bad = dir.path().join("bad.png");
+    std::fs::write(&bad, b"not a png").unwrap();
+    let r = Command::new(ROWPILOT)
+        .args(["bench-vision", "--runs", "1"])
+        .arg(&bad)
+        .output()
+        .unwrap();
+    assert!(!r.status.success());
+    let err = String::from_utf8_lossy(&r.stderr);
+    assert!(err.contains("bad.png"), "{err}");
+}
