@@ -227,8 +227,9 @@ impl Hough {
             debug_assert!((i as usize) < self.ncells);
             // SAFETY: i < ncells <= acc.len(). For a pixel of the prepared image (asserted above) the
             // bin r = (x·c + y·s + off) >> 16 of θ t is monotone in x and in y, so it lies between the
-            // bins of the image's corners, [lo, hi]; `prepare` gives θ t the cells base[t] + lo ..=
-            // base[t] + hi, all below ncells (the u32 path equals the i64 one whenever `cells32`).
+            // bins of the image's corners, [lo, hi]; packed, `prepare` gives θ t the cells base[t] + lo
+            // ..= base[t] + hi, all below ncells; unpacked, |ρ| <= the diagonal puts r in [0, nρ) and
+            // the cell below (t + 1)·nρ <= ncells. The u32 path equals the i64 one whenever `cells32`.
             let a = unsafe { acc.get_unchecked_mut(i as usize) };
             *a = a.add(delta);
             let v = a.get();
