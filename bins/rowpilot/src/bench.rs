@@ -30,6 +30,19 @@ pub struct BenchArgs {
 /// The fixed bird's-eye homography (output → input) used by both sides of the comparison.
 pub const WARP: [f64; 9] = [0.8, -0.35, 190.0, 0.0, 0.55, 215.0, 0.0, -0.0009, 1.0];
 
+/// The JSON keys, in the order the timed intervals follow each other in a run.
+const STAGES: [&str; 9] = [
+    "warp",
+    "hsv_backproject",
+    "threshold",
+    "close",
+    "hough_p",
+    "ours_total",
+    "hsv_backproject_lut",
+    "ours_learned_total",
+    "ours_horizon_total",
+];
+
 fn median(v: &mut [f64]) -> f64 {
     v.sort_by(f64::total_cmp);
     v[v.len() / 2]
@@ -74,7 +87,7 @@ pub fn run(a: &BenchArgs) -> Result<(), Box<dyn std::error::Error>> {
         max_gap: 10.0,
         seed: 1,
     };
-    let mut times: [Vec<f64>; 9] = Default::default();
+    let mut times: [Vec<f64>; STAGES.len()] = Default::default();
     for f in &a.frames {
         let img = image::open(f)
             .map_err(|e| format!("{}: {e}", f.display()))?
@@ -97,7 +110,7 @@ pub fn run(a: &BenchArgs) -> Result<(), Box<dyn std::error::Error>> {
         // Its RGB lookup table, built once like the histogram itself.
         let lut = hist.lut();
         on_horizon.set_horizon(vp.detect(view).vanishing_point.map(|v| [0.0, 1.0, -v[1]]));
-        let mut per: [Vec<f64>; 9] = Default::default();
+        let mut per: [Vec<f64>; STAGES.len()] = Default::default();
         for k in 0..=runs {
             let t0 = Instant::now();
             rowpilot_vision::warp::warp_rgb(view, &h, 640, 480, &mut warped);
@@ -140,23 +153,12 @@ pub fn run(a: &BenchArgs) -> Result<(), Box<dyn std::error::Error>> {
                 }
             }
         }
-        for i in 0..9 {
-            times[i].push(median(&mut per[i]));
+        for (t, p) in times.iter_mut().zip(&mut per) {
+            t.push(median(p));
         }
     }
     let mean = |v: &Vec<f64>| v.iter().sum::<f64>() / v.len() as f64;
-    let names = [
-        "warp",
-        "hsv_backproject",
-        "threshold",
-        "close",
-        "hough_p",
-        "ours_total",
-        "hsv_backproject_lut",
-        "ours_learned_total",
-        "ours_horizon_total",
-    ];
-    let obj: serde_json::Map<String, serde_json::Value> = names
+    let obj: serde_json::Map<String, serde_json::Value> = STAGES
         .iter()
         .zip(times.iter())
         .map(|(n, t)| (n.to_string(), serde_json::json!(mean(t))))

@@ -634,6 +634,20 @@ mod tests {
         }
     }
 
+    /// The packed accumulator of the probabilistic transform is the size its docs claim: at 640 × 480 and
+    /// 1° × 1 px about 260 kB of u16 cells (w |cos θ| + h sin θ bins per θ), against 577 kB unpacked.
+    #[test]
+    fn packed_accumulator_fits_the_image() {
+        let mut hg = Hough::default();
+        let cfg = HoughConfig::default();
+        hg.prepare(640, 480, &cfg, true);
+        let packed = hg.ncells * 2;
+        hg.prepare(640, 480, &cfg, false);
+        let unpacked = hg.ncells * 2;
+        assert!((250_000..270_000).contains(&packed), "{packed} B");
+        assert!((570_000..585_000).contains(&unpacked), "{unpacked} B");
+    }
+
     #[test]
     fn probabilistic_hough_finds_segments_across_gaps() {
         let (w, h) = (300, 200);
