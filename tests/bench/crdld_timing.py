@@ -4,7 +4,7 @@ the configurations alternating, and each image's minimum over the rounds (the JS
 only, decode excluded).
 
     cargo build --release -p rowpilot
-    python3 tests/bench/crdld_timing.py [--rounds 3] [--images DIR] [NAME=[CONFIG.toml][,WEIGHTS...]] ...
+    python3 tests/bench/crdld_timing.py [--rounds 3] [--images DIR] [--exe-for NAME=EXE] [NAME=[CONFIG.toml][,WEIGHTS...]] ...
 
 `NAME=` (nothing after the `=`) runs the built-in defaults; `NAME=FILE` runs `--config FILE`; weight files
 after commas run as `--rownet` (e.g. `single=,crates/rowpilot-vision/src/rownet.bin`: the defaults with one
@@ -12,7 +12,9 @@ net instead of the embedded pair); with no arguments: `default=` and `learned=` 
 "learned"` file). For each configuration it
 prints the mean of each round's mean (what one run reports) and, per image over the rounds, the minimum's
 mean, median and 95th percentile, the share of images over 2 ms, and the mean by the evidence the detection
-used (the JSON's `evidence`: `exg`, `learned`). Standard library only.
+used (the JSON's `evidence`: `exg`, `learned`). `--exe-for NAME=EXE` (repeatable) runs configuration NAME with
+another build of rowpilot (e.g. a copy of the binary before a change: `--exe-for before=/tmp/rowpilot-old
+before= after=` compares two builds in one run). Standard library only.
 """
 import argparse, json, os, statistics, subprocess, sys, tempfile
 
@@ -45,11 +47,20 @@ def main():
     ap.add_argument("--rounds", type=int, default=3)
     ap.add_argument("--images", default=os.path.join(ROOT, "../shared/data/crdld-train/image"))
     ap.add_argument("--exe", default=os.path.join(ROOT, "target/release/rowpilot"))
+    ap.add_argument("--exe-for", action="append", default=[], metavar="NAME=EXE",
+                    help="run configuration NAME with this binary instead of --exe")
     a = ap.parse_args()
     if a.rounds < 1:
         ap.error("--rounds must be at least 1")
-    if not os.access(a.exe, os.X_OK):
-        sys.exit(f"{a.exe}: not built (cargo build --release -p rowpilot)")
+    exes = {}
+    for s in a.exe_for:
+        name, sep, exe = s.partition("=")
+        if not sep or not name or not exe:
+            ap.error(f"--exe-for {s!r}: expected NAME=EXE")
+        exes[name] = os.path.abspath(exe)
+    for exe in {a.exe, *exes.values()}:
+        if not os.access(exe, os.X_OK):
+            sys.exit(f"{exe}: not an executable (cargo build --release -p rowpilot)")
     with tempfile.TemporaryDirectory() as tmp:
         specs = a.configs
         if not specs:
@@ -63,11 +74,14 @@ def main():
                 ap.error(f"{s!r}: expected NAME=[CONFIG.toml][,WEIGHTS...] with a new NAME")
             path, *weights = rest.split(",")
             configs.append((name, os.path.abspath(path) if path else None, [os.path.abspath(w) for w in weights]))
+        unknown = set(exes) - {c[0] for c in configs}
+        if unknown:
+            ap.error(f"--exe-for names no configuration: {', '.join(sorted(unknown))}")
         times = {n: [] for n, _, _ in configs}
         for r in range(a.rounds):
             for name, cfg, weights in configs:
                 out = os.path.join(tmp, f"{name}.{r}")
-                times[name].append(run(a.exe, a.images, cfg, weights, out))
+                times[name].append(run(exes.get(name, a.exe), a.images, cfg, weights, out))
         for name, _, _ in configs:
             rounds = times[name]
             files = sorted(rounds[0])

@@ -356,6 +356,14 @@ pub struct RowNet {
     c: Vec<f32>,
     tc: Vec<f32>,
     o: Vec<f32>,
+    /// One image row of a depthwise layer's output and of the pointwise layer after it, where the two
+    /// (and the output layer) run row by row, so that their intermediate stays in the L1 cache.
+    row: Vec<f32>,
+    row2: Vec<f32>,
+    /// The rectified pass's warp: per column of the grid, `x_b − V_x` (px), and per cell of the row being
+    /// warped, the source column u (cells).
+    warp_dx: Vec<f64>,
+    warp_u: Vec<f64>,
     /// The members' logits summed (ensembles of more than one net).
     sum: Vec<f32>,
     line: Vec<u16>,
@@ -510,6 +518,10 @@ impl RowNet {
         let vx = r.vp[0];
         let (lo, hi) = (-0.5, nw as f64 - 0.5);
         let last = (nw - 1) as f64;
+        self.warp_dx.clear();
+        self.warp_dx
+            .extend((0..nw).map(|sx| r.bottom_crossing((sx as f64 + 0.5) * cs - 0.5) - vx));
+        self.warp_u.resize(nw, 0.0);
         for sy in 0..nh {
             let (yy, i) = (sy / 2, sy % 2);
             let dst_row = &mut self.x0[yy * hw * k..][..hw * k];
@@ -524,10 +536,9 @@ impl RowNet {
                 continue;
             };
             let row = &self.cells[sy * nw * 3..][..nw * 3];
-            for sx in 0..nw {
+            warp_columns(&mut self.warp_u, &self.warp_dx, vx, t, cs);
+            for (sx, &u) in self.warp_u.iter().enumerate() {
                 let j = sx % 2;
-                let x = vx + (r.bottom_crossing((sx as f64 + 0.5) * cs - 0.5) - vx) / t;
-                let u = (x + 0.5) / cs - 0.5;
                 let mut v = [0f32; 3];
                 if (lo..=hi).contains(&u) {
                     let uc = u.clamp(0.0, last);
@@ -688,6 +699,20 @@ impl RowNet {
     }
 }
 
+/// The source columns of one row of the rectified warp ([`RowNet::run_rectified`]): `u[sx]` = (x + ½) / `cs`
+/// − ½ with x = V_x + `dx[sx]` / t, for every column at once so that the two divisions per cell are vector
+/// divisions (an AVX2 copy where the CPU has it; IEEE division rounds the same in every width).
+fn warp_columns(u: &mut [f64], dx: &[f64], vx: f64, t: f64, cs: f64) {
+    crate::simd::dispatch_avx2!(warp_columns_impl, (u: &mut [f64], dx: &[f64], vx: f64, t: f64, cs: f64))
+}
+
+#[inline(always)]
+fn warp_columns_impl(u: &mut [f64], dx: &[f64], vx: f64, t: f64, cs: f64) {
+    for (u, &d) in u.iter_mut().zip(dx) {
+        *u = (vx + d / t + 0.5) / cs - 0.5;
+    }
+}
+
 /// `line[k] += row[k]` (the compiler vectorises it; an AVX2 copy where the CPU has it).
 fn add_row(line: &mut [u16], row: &[u8]) {
     crate::simd::dispatch_avx2!(add_row_impl, (line: &mut [u16], row: &[u8]))
@@ -826,18 +851,22 @@ fn forward_impl<const F: bool, const C: usize, const K: usize>(
         v.resize(w4 * h4 * C, 0.0);
     }
     net.o.resize(n * 4, 0.0);
+    for v in [&mut net.row, &mut net.row2] {
+        v.resize(w * C, 0.0);
+    }
     // Level 1 (W/2).
     if wt.fine {
-        pointwise::<F, 48, C>(&net.x0, &wt.p1, &mut net.t, true);
+        pointwise_rows::<F, 48, C, K>(&net.x0, &wt.p1, &mut net.t, true);
     } else {
-        pointwise::<F, 12, C>(&net.x0, &wt.p1, &mut net.t, wt.pos.is_empty());
+        pointwise_rows::<F, 12, C, K>(&net.x0, &wt.p1, &mut net.t, wt.pos.is_empty());
     }
     if !wt.pos.is_empty() {
         add_positions::<F, C>(&mut net.t, w, h, &wt.pos);
     }
-    depthwise::<F, C>(&net.t, w, h, &wt.c2dw, &mut net.a);
-    pointwise::<F, C, C>(&net.a, &wt.c2pw, &mut net.t, true);
-    std::mem::swap(&mut net.a, &mut net.t);
+    for (y, out) in net.a.chunks_exact_mut(w * C).enumerate().take(h) {
+        depthwise_row::<F, C, K>(&net.t, w, h, &wt.c2dw, y, &mut net.row);
+        pointwise_rows::<F, C, C, K>(&net.row, &wt.c2pw, out, true);
+    }
     // Level 2 (W/4).
     avg_pool::<C>(&net.a, w, h, &mut net.tb);
     conv3::<F, C, K>(&net.tb, w2, h2, 1, &wt.c3, &mut net.b);
@@ -855,9 +884,11 @@ fn forward_impl<const F: bool, const C: usize, const K: usize>(
     upsample_add::<C>(&net.tc, w4, h4, &net.b, &mut net.tb);
     conv3::<F, C, K>(&net.tb, w2, h2, 1, &wt.c7, &mut net.b);
     upsample_add::<C>(&net.b, w2, h2, &net.a, &mut net.t);
-    depthwise::<F, C>(&net.t, w, h, &wt.c8dw, &mut net.a);
-    pointwise::<F, C, C>(&net.a, &wt.c8pw, &mut net.t, true);
-    pointwise::<F, C, 4>(&net.t, &wt.out, &mut net.o, false);
+    for (y, out) in net.o.chunks_exact_mut(w * 4).enumerate().take(h) {
+        depthwise_row::<F, C, K>(&net.t, w, h, &wt.c8dw, y, &mut net.row);
+        pointwise_rows::<F, C, C, K>(&net.row, &wt.c8pw, &mut net.row2, true);
+        pointwise::<F, C, 4>(&net.row2, &wt.out, out, false);
+    }
 }
 
 /// The position channels of an `RWN3` net, then the first layer's ReLU: each output gets `wx·X + wy·Y`, with
@@ -911,42 +942,176 @@ fn pointwise<const F: bool, const CI: usize, const CO: usize>(
     }
 }
 
-/// Depthwise 3 × 3 convolution (zero padding) followed by ReLU; the interior without bounds checks.
+/// [`pointwise`] with `C` = 8·K outputs, four pixels at a time in AVX2 + FMA where `F` (each weight row
+/// loaded once for the four; the same sums in the same order, so the same results).
 #[inline(always)]
-fn depthwise<const F: bool, const C: usize>(
+fn pointwise_rows<const F: bool, const CI: usize, const C: usize, const K: usize>(
+    inp: &[f32],
+    l: &Layer,
+    out: &mut [f32],
+    relu: bool,
+) {
+    let n = out.len() / C;
+    let mut p = 0;
+    #[cfg(target_arch = "x86_64")]
+    if F {
+        while p + 4 <= n {
+            // SAFETY: F is true only inside `forward`'s AVX2 + FMA copy, which runs only on CPUs with
+            // both; the kernel reads and writes only the slices it is given (checked by their slicing).
+            unsafe {
+                pointwise_block4_fma::<CI, C, K>(
+                    &inp[p * CI..][..4 * CI],
+                    l,
+                    &mut out[p * C..][..4 * C],
+                    relu,
+                )
+            };
+            p += 4;
+        }
+    }
+    pointwise::<F, CI, C>(&inp[p * CI..n * CI], l, &mut out[p * C..], relu);
+}
+
+/// Four pixels of [`pointwise_rows`] in AVX2 + FMA: 4 × K accumulators of 8 channels.
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+unsafe fn pointwise_block4_fma<const CI: usize, const C: usize, const K: usize>(
+    px: &[f32],
+    l: &Layer,
+    o: &mut [f32],
+    relu: bool,
+) {
+    use std::arch::x86_64::*;
+    const { assert!(K * 8 == C) };
+    let px = &px[..4 * CI];
+    let o = &mut o[..4 * C];
+    let wt = &l.w[..CI * C];
+    // SAFETY (all intrinsics): the caller guarantees AVX2 and FMA; every load and store below is from or
+    // to a slice checked to hold the 8 floats it touches.
+    unsafe {
+        let mut b = [_mm256_setzero_ps(); K];
+        for (k, bk) in b.iter_mut().enumerate() {
+            *bk = _mm256_loadu_ps(l.b[k * 8..][..8].as_ptr());
+        }
+        let mut acc = [b; 4];
+        for ci in 0..CI {
+            let mut wr = [_mm256_setzero_ps(); K];
+            for (k, wk) in wr.iter_mut().enumerate() {
+                *wk = _mm256_loadu_ps(wt[ci * C + k * 8..][..8].as_ptr());
+            }
+            for (p, ap) in acc.iter_mut().enumerate() {
+                let v = _mm256_set1_ps(px[p * CI + ci]);
+                for k in 0..K {
+                    ap[k] = _mm256_fmadd_ps(v, wr[k], ap[k]);
+                }
+            }
+        }
+        let z = _mm256_setzero_ps();
+        for (p, ap) in acc.iter().enumerate() {
+            for (k, a) in ap.iter().enumerate() {
+                let v = if relu { _mm256_max_ps(*a, z) } else { *a };
+                _mm256_storeu_ps(o[p * C + k * 8..][..8].as_mut_ptr(), v);
+            }
+        }
+    }
+}
+
+/// Row `y` of a depthwise 3 × 3 convolution (zero padding) of `inp` (`w × h × C`) followed by ReLU, into
+/// `out` (`w × C`); the interior without bounds checks, four pixels at a time in AVX2 + FMA where `F`.
+#[inline(always)]
+fn depthwise_row<const F: bool, const C: usize, const K: usize>(
     inp: &[f32],
     w: usize,
     h: usize,
     l: &Layer,
+    y: usize,
     out: &mut [f32],
 ) {
-    for y in 0..h {
-        if y == 0 || y + 1 == h || w < 3 {
-            for x in 0..w {
-                depthwise_edge::<F, C>(inp, w, h, l, x, y, out);
-            }
-            continue;
+    if y == 0 || y + 1 == h || w < 3 {
+        for x in 0..w {
+            depthwise_edge::<F, C>(inp, w, h, l, x, y, out);
         }
-        depthwise_edge::<F, C>(inp, w, h, l, 0, y, out);
-        for x in 1..w - 1 {
-            let mut acc = bias::<C>(l);
-            for ky in 0..3 {
-                let row = &inp[((y + ky - 1) * w + x - 1) * C..][..3 * C];
-                for kx in 0..3 {
-                    depthwise_tap::<F, C>(
-                        &mut acc,
-                        &row[kx * C..][..C],
-                        &l.w[(ky * 3 + kx) * C..][..C],
-                    );
+        return;
+    }
+    depthwise_edge::<F, C>(inp, w, h, l, 0, y, out);
+    let mut x = 1;
+    #[cfg(target_arch = "x86_64")]
+    if F {
+        while x + 4 < w {
+            // SAFETY: as in `pointwise_rows`; the four pixels' windows lie inside `inp` (row y ± 1, columns
+            // x − 1 .. x + 4 < w), checked by the kernel's slicing.
+            unsafe { depthwise_block4_fma::<C, K>(inp, w, l, x, y, out) };
+            x += 4;
+        }
+    }
+    while x + 1 < w {
+        let mut acc = bias::<C>(l);
+        for ky in 0..3 {
+            let row = &inp[((y + ky - 1) * w + x - 1) * C..][..3 * C];
+            for kx in 0..3 {
+                depthwise_tap::<F, C>(
+                    &mut acc,
+                    &row[kx * C..][..C],
+                    &l.w[(ky * 3 + kx) * C..][..C],
+                );
+            }
+        }
+        store_relu(&mut out[x * C..][..C], &acc);
+        x += 1;
+    }
+    depthwise_edge::<F, C>(inp, w, h, l, w - 1, y, out);
+}
+
+/// Four interior pixels (x..x + 4, y) of [`depthwise_row`] in AVX2 + FMA, each tap's weights loaded once
+/// for the four; the same sums in the same order as the scalar interior.
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+unsafe fn depthwise_block4_fma<const C: usize, const K: usize>(
+    inp: &[f32],
+    w: usize,
+    l: &Layer,
+    x: usize,
+    y: usize,
+    out: &mut [f32],
+) {
+    use std::arch::x86_64::*;
+    const { assert!(K * 8 == C) };
+    let o = &mut out[x * C..][..4 * C];
+    // SAFETY (all intrinsics): the caller guarantees AVX2 and FMA; every load and store below is from or
+    // to a slice checked to hold the 8 floats it touches.
+    unsafe {
+        let mut b = [_mm256_setzero_ps(); K];
+        for (k, bk) in b.iter_mut().enumerate() {
+            *bk = _mm256_loadu_ps(l.b[k * 8..][..8].as_ptr());
+        }
+        let mut acc = [b; 4];
+        for ky in 0..3 {
+            let row = &inp[((y + ky - 1) * w + x - 1) * C..][..6 * C];
+            for kx in 0..3 {
+                let wt = &l.w[(ky * 3 + kx) * C..][..C];
+                let mut wr = [_mm256_setzero_ps(); K];
+                for (k, wk) in wr.iter_mut().enumerate() {
+                    *wk = _mm256_loadu_ps(wt[k * 8..][..8].as_ptr());
+                }
+                for (p, ap) in acc.iter_mut().enumerate() {
+                    let px = &row[(p + kx) * C..][..C];
+                    for k in 0..K {
+                        let v = _mm256_loadu_ps(px[k * 8..][..8].as_ptr());
+                        ap[k] = _mm256_fmadd_ps(v, wr[k], ap[k]);
+                    }
                 }
             }
-            store_relu(&mut out[(y * w + x) * C..][..C], &acc);
         }
-        depthwise_edge::<F, C>(inp, w, h, l, w - 1, y, out);
+        let z = _mm256_setzero_ps();
+        for (p, ap) in acc.iter().enumerate() {
+            for (k, a) in ap.iter().enumerate() {
+                _mm256_storeu_ps(o[p * C + k * 8..][..8].as_mut_ptr(), _mm256_max_ps(*a, z));
+            }
+        }
     }
 }
 
-/// One pixel of [`depthwise`] near the border (taps outside are zero). A function, not a closure, so that it
+/// One pixel of [`depthwise_row`] near the border (taps outside are zero), into the row `out`. A function, not a closure, so that it
 /// is compiled inside the AVX2 + FMA copy (a closure would not inherit its target features, and `mul_add`
 /// would become a library call).
 #[inline(always)]
@@ -963,7 +1128,7 @@ fn depthwise_edge<const F: bool, const C: usize>(
     for (t, at) in taps_inside(x, y, w, h, 1) {
         depthwise_tap::<F, C>(&mut acc, &inp[at * C..][..C], &l.w[t * C..][..C]);
     }
-    store_relu(&mut out[(y * w + x) * C..][..C], &acc);
+    store_relu(&mut out[x * C..][..C], &acc);
 }
 
 /// The taps of the 3 × 3 window (dilation `dil`) around (x, y) that lie inside a `w × h` image, as (tap =
