@@ -277,6 +277,26 @@ impl ExgGrid {
     }
 }
 
+/// The mean grey level of `img` (R, G and B averaged, 0–255) from every fourth row (0 for an empty image):
+/// the light the ExG thresholds are scaled by (`VpConfig::exg_reference_grey`).
+pub fn mean_grey(img: RgbView<'_>) -> f64 {
+    crate::simd::dispatch_avx2!(mean_grey_impl, (img: RgbView<'_>) -> f64)
+}
+
+#[inline(always)]
+fn mean_grey_impl(img: RgbView<'_>) -> f64 {
+    let (w, h) = (img.width(), img.height());
+    let mut total = 0u64;
+    let mut rows = 0u64;
+    for y in (0..h).step_by(4) {
+        // A row of 3·w bytes sums to at most 765·w: u32 for rows up to 5.6 million pixels wide.
+        total += img.row(y)[..3 * w].iter().map(|&b| b as u32).sum::<u32>() as u64;
+        rows += 1;
+    }
+    let n = 3 * w as u64 * rows;
+    if n == 0 { 0.0 } else { total as f64 / n as f64 }
+}
+
 /// [`cell_sums`] of ExG, row by row: the ExG values of a cell's rows added per column (a loop the compiler
 /// vectorises), then those column sums per cell. Same numbers as `cell_sums(.., exg)`.
 fn exg_cell_sums(

@@ -64,6 +64,11 @@
 //! sub-cells of each cell, unshuffled by 4 into 48 channels (36·C weights more; 0.96 against 0.67 ms per
 //! 512 × 512 image).
 //!
+//! Speed: the 3 × 3 layers take four pixels at a time (each weight row loaded once for the four), as do the
+//! 1 × 1 and depthwise layers of the finest level, which run image row by row (one row's depthwise output
+//! goes into the 1 × 1 layer after it, and at the end into the output layer, while it is in the L1 cache;
+//! session 34: 0.58 → 0.48 ms per plain run, 0.70 → 0.47–0.58 ms per rectified pass, same outputs).
+//!
 //! Numbers: the hot loops are compiled a second time with AVX2 and FMA and chosen at run time; the fused
 //! multiply-adds round differently from the baseline build's separate multiply and add, so the two builds
 //! agree to about 1e-5 in the logits, not bit for bit (each is deterministic on its own).
@@ -1111,9 +1116,9 @@ unsafe fn depthwise_block4_fma<const C: usize, const K: usize>(
     }
 }
 
-/// One pixel of [`depthwise_row`] near the border (taps outside are zero), into the row `out`. A function, not a closure, so that it
-/// is compiled inside the AVX2 + FMA copy (a closure would not inherit its target features, and `mul_add`
-/// would become a library call).
+/// One pixel of [`depthwise_row`] near the border (taps outside are zero), into the row `out`. A function,
+/// not a closure, so that it is compiled inside the AVX2 + FMA copy (a closure would not inherit its target
+/// features, and `mul_add` would become a library call).
 #[inline(always)]
 fn depthwise_edge<const F: bool, const C: usize>(
     inp: &[f32],

@@ -7,7 +7,9 @@
 //!
 //! 1. **Plants.** The image is reduced to cells of `cell × cell` pixels; a cell's excess green ExG = 2G − R − B
 //!    (colour.rs) is its mean. Cells above the Otsu threshold of the ExG histogram (never below
-//!    `min_exg`) are plant evidence, weighted by how far above. The other evidence is the row probability of
+//!    `min_exg`) are plant evidence, weighted by how far above (capped at `max_weight`); ExG scales with
+//!    the light, so both limits are scaled by the image's mean grey (`exg_reference_grey`), and a darker
+//!    photo of a field gives the same plant cells. The other evidence is the row probability of
 //!    a small learned net (`rownet.rs`, `evidence = "learned"`), thresholded and weighted the same way: it
 //!    marks where the rows' centre lines run rather than where anything is green. On photos of an unknown
 //!    camera the default (`exg_or_learned`) detects with ExG and keeps that detection when its comb is strong
@@ -79,6 +81,12 @@ pub struct VpConfig {
     pub min_exg: i32,
     /// Cap on a cell's weight (ExG above threshold), so big bright leaves do not dominate.
     pub max_weight: f32,
+    /// The mean grey level (0–255, R, G and B averaged) of an image for which `min_exg` and `max_weight`
+    /// hold as they are: ExG = 2G − R − B scales with the light, so with ExG evidence both are scaled by the
+    /// image's mean grey over this (within [¼, 2]), which makes the ExG detection the same on a darker or
+    /// brighter copy of an image (up to rounding). 0 keeps them absolute (as before session 34). The default
+    /// is the mean of the CRDLD photos (113; 5–95 % of them 98–123).
+    pub exg_reference_grey: f64,
     /// Fraction of the image height at the top whose cells do not vote.
     pub top_skip: f64,
     /// Largest angle of V from the vertical through the bottom centre (degrees).
@@ -277,6 +285,7 @@ impl Default for VpConfig {
             min_exg: 10,
             max_cover: 0.8,
             max_weight: 10.0,
+            exg_reference_grey: 113.0,
             top_skip: 0.1,
             psi_max_deg: 60.0,
             vp_max_y: 0.2,
@@ -427,6 +436,9 @@ pub struct VpDetector {
     grid_scores: Vec<f32>,
     crossings: Crossings,
     starts: Vec<(f32, f64, f64)>,
+    /// The cap on a plant cell's weight in this detection: `max_weight`, scaled by the light with ExG
+    /// evidence (`exg_reference_grey`).
+    max_weight: f32,
 }
 
 #[derive(Clone, Debug, Default)]
@@ -1239,12 +1251,22 @@ impl VpDetector {
         self.fine.clear();
         self.coarse.clear();
         let c = &self.config;
+        let gain = match evidence {
+            Evidence::Exg | Evidence::Auto | Evidence::ExgOrLearned
+                if c.exg_reference_grey > 0.0 =>
+            {
+                (crate::plants::mean_grey(img) / c.exg_reference_grey).clamp(0.25, 2.0)
+            }
+            _ => 1.0,
+        };
+        let min_exg = (c.min_exg as f64 * gain).round() as i32;
+        self.max_weight = (c.max_weight as f64 * gain) as f32;
         // No split between plants and soil (a one-coloured image): nothing to detect.
         let Some(t) = self.grid.evidence(
             img,
             cell,
             evidence,
-            c.min_exg,
+            min_exg,
             c.dark_kernel_frac,
             c.dark_offset,
         ) else {
@@ -1272,7 +1294,7 @@ impl VpDetector {
                     self.fine.push(Cell {
                         x: (gx as f32 + 0.5) * c - 0.5,
                         y: (gy as f32 + 0.5) * c - 0.5,
-                        w: ((v - t) as f32).min(self.config.max_weight),
+                        w: ((v - t) as f32).min(self.max_weight),
                     });
                 }
             }
@@ -1300,7 +1322,7 @@ impl VpDetector {
                     for dx in 0..m {
                         let v = self.grid.data[(gy + dy) * gw + gx + dx];
                         if v > t {
-                            let w = ((v - t) as f32).min(self.config.max_weight);
+                            let w = ((v - t) as f32).min(self.max_weight);
                             sw += w;
                             sx += w * ((gx + dx) as f32 + 0.5);
                         }

@@ -571,3 +571,66 @@ fn exg_or_learned_keeps_a_strong_exg_detection_and_otherwise_asks_the_net() {
         }
     }
 }
+
+/// ExG = 2G − R − B scales with the light, so the ExG thresholds `min_exg` and `max_weight` are scaled by the
+/// image's mean grey (`exg_reference_grey`): a field photographed in a third of the light gives the same
+/// plant cells (cover) and the same centre row as in full light, where absolute thresholds lose faint plants
+/// (measured: cover 6.6 % against 6.7 % in full light, the crossing 0.001 px apart; absolute, 5.5 %).
+/// Faint plants: the crop only a little greener than the soil, every channel with its own noise.
+#[test]
+fn exg_thresholds_follow_the_light() {
+    let (w, h) = (512, 512);
+    let mut img = field(w, h, [256.0, -120.0], &[86.0, 256.0, 426.0], 3, 60, 11);
+    let mut s = 99u64;
+    for p in img.chunks_exact_mut(3) {
+        if p == [55, 150, 45] {
+            p.copy_from_slice(&[100, 118, 90]);
+        }
+        for c in p.iter_mut() {
+            s = s
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            *c = (*c as i32 + (s >> 59) as i32 - 16).clamp(0, 255) as u8;
+        }
+    }
+    let dark: Vec<u8> = img
+        .iter()
+        .map(|&v| (v as f64 * 0.35).round() as u8)
+        .collect();
+    let detect = |px: &[u8], reference: f64| {
+        VpDetector::new(VpConfig {
+            evidence: Evidence::Exg,
+            exg_reference_grey: reference,
+            ..VpConfig::default()
+        })
+        .detect(RgbView::packed(px, w, h).unwrap())
+    };
+    let xb = |d: &rowpilot_vision::Detection| {
+        d.center
+            .expect("a centre row")
+            .x_at(h as f64 - 1.0)
+            .unwrap()
+    };
+    let reference = VpConfig::default().exg_reference_grey;
+    let (full, low) = (detect(&img, reference), detect(&dark, reference));
+    assert!(
+        (low.cover / full.cover - 1.0).abs() < 0.05,
+        "cover {} in a third of the light, {} in full light",
+        low.cover,
+        full.cover
+    );
+    assert!(
+        (xb(&low) - xb(&full)).abs() < 0.05,
+        "{} vs {}",
+        xb(&low),
+        xb(&full)
+    );
+    // Absolute thresholds (`exg_reference_grey = 0`): the faint plants fall below `min_exg` in the dark.
+    let (full_abs, low_abs) = (detect(&img, 0.0), detect(&dark, 0.0));
+    assert!(
+        low_abs.cover < 0.9 * full_abs.cover,
+        "absolute thresholds: cover {} against {}",
+        low_abs.cover,
+        full_abs.cover
+    );
+}
