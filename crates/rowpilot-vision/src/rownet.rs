@@ -589,17 +589,7 @@ impl RowNet {
             }
         }
         let levels = self.levels.get_or_insert_with(|| Box::new(Levels::new()));
-        for y in 0..hh {
-            for x in 0..hw {
-                let o = &self.o[(y * hw + x) * 4..][..4];
-                for i in 0..2 {
-                    for j in 0..2 {
-                        let l = o[i * 2 + j];
-                        out[(2 * y + i) * gw + 2 * x + j] = levels.level(l) as i32;
-                    }
-                }
-            }
-        }
+        levels_into(levels, &self.o, hw, hh, gw, out);
     }
 
     /// Cell means of R, G, B (the `nw × nh` top-left cells), scaled to [−0.5, 0.5] (or, `normalise`, each
@@ -771,7 +761,8 @@ fn cell_sums(sums: &mut [u32], line: &[u16], cell: usize) {
 #[derive(Clone, Debug, Default)]
 struct Levels {
     bounds: Vec<f32>,
-    table: Vec<u8>,
+    /// Per bin its level at its lower edge (0–255; i32 for the AVX2 gather).
+    table: Vec<i32>,
 }
 
 const SPAN: f32 = 8.0;
@@ -789,7 +780,7 @@ impl Levels {
         let table = (0..BINS)
             .map(|b| {
                 let lo = -SPAN + b as f32 * (2.0 * SPAN / BINS as f32);
-                (bounds[1..256].partition_point(|&x| x <= lo)) as u8
+                (bounds[1..256].partition_point(|&x| x <= lo)) as i32
             })
             .collect();
         Levels { bounds, table }
@@ -805,6 +796,110 @@ impl Levels {
         let b = (((c + SPAN) * (BINS as f32 / (2.0 * SPAN))) as usize).min(BINS - 1);
         let k = self.table[b] as usize;
         (k + (self.bounds[k + 1] <= c) as usize - (self.bounds[k] > c) as usize) as u8
+    }
+}
+
+/// The levels ([`Levels::level`]) of the logits `o` (`hw × hh` positions of 4, pixel-shuffled by 2: position
+/// (x, y)'s logit 2i + j is cell (2x + j, 2y + i)) into `out`, `gw` cells wide; eight logits at a time with
+/// AVX2 gathers where the CPU has it (the same comparisons, so the same levels).
+fn levels_into(levels: &Levels, o: &[f32], hw: usize, hh: usize, gw: usize, out: &mut [i32]) {
+    let o = &o[..hw * hh * 4];
+    if hh > 0 {
+        // Every cell written below lies in `out` (the last row's last cell is checked once here).
+        let _ = &out[(2 * hh - 1) * gw..][..2 * hw];
+    }
+    #[cfg(target_arch = "x86_64")]
+    if crate::simd::has_avx2() && levels.table.len() == BINS && levels.bounds.len() == 257 {
+        // SAFETY: the CPU supports AVX2 and the tables have the lengths the gathers' indices assume (both
+        // checked just above).
+        unsafe { levels_into_avx2(levels, o, hw, hh, gw, out) };
+        return;
+    }
+    for y in 0..hh {
+        for x in 0..hw {
+            levels_at(levels, o, hw, gw, x, y, out);
+        }
+    }
+}
+
+/// The four cells of position (x, y) of [`levels_into`], one by one.
+#[inline(always)]
+fn levels_at(
+    levels: &Levels,
+    o: &[f32],
+    hw: usize,
+    gw: usize,
+    x: usize,
+    y: usize,
+    out: &mut [i32],
+) {
+    let o = &o[(y * hw + x) * 4..][..4];
+    for i in 0..2 {
+        for j in 0..2 {
+            out[(2 * y + i) * gw + 2 * x + j] = levels.level(o[i * 2 + j]) as i32;
+        }
+    }
+}
+
+/// [`levels_into`] with AVX2: two positions (eight logits) at a time, [`Levels::level`]'s steps on eight
+/// lanes (clamp, bin, gathered level, the two gathered boundaries compared), then the levels of cell rows
+/// 2y and 2y + 1 stored four by four.
+///
+/// # Safety
+/// The CPU must support AVX2; `levels.table` holds [`BINS`] entries and `levels.bounds` 257.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn levels_into_avx2(
+    levels: &Levels,
+    o: &[f32],
+    hw: usize,
+    hh: usize,
+    gw: usize,
+    out: &mut [i32],
+) {
+    use std::arch::x86_64::*;
+    let (lo, hi) = (_mm256_set1_ps(-SPAN), _mm256_set1_ps(SPAN));
+    let scale = _mm256_set1_ps(BINS as f32 / (2.0 * SPAN));
+    let last = _mm256_set1_epi32(BINS as i32 - 1);
+    let one = _mm256_set1_epi32(1);
+    // Lanes 0, 1, 4, 5 (cells 2x..2x + 3 of row 2y) to the low half, 2, 3, 6, 7 (row 2y + 1) to the high.
+    let order = _mm256_setr_epi32(0, 1, 4, 5, 2, 3, 6, 7);
+    for y in 0..hh {
+        let mut x = 0;
+        while x + 2 <= hw {
+            let l8 = &o[(y * hw + x) * 4..][..8];
+            let (top, bottom) = ((2 * y) * gw + 2 * x, (2 * y + 1) * gw + 2 * x);
+            let (t4, rest) = out[top..].split_at_mut(4);
+            let b4 = &mut rest[bottom - top - 4..][..4];
+            // SAFETY: the loads and stores touch the 8 logits and the two runs of 4 cells sliced above; the
+            // gathers' indices are bins in [0, BINS − 1] (clamped) and levels in [0, 255] (the table's
+            // values), and their + 1 at most 256, inside the tables (the caller's guarantee).
+            unsafe {
+                let l = _mm256_loadu_ps(l8.as_ptr());
+                // max(l, −SPAN) takes the second operand for a NaN: −SPAN, as `f32::max` does.
+                let c = _mm256_min_ps(_mm256_max_ps(l, lo), hi);
+                let b = _mm256_min_epi32(
+                    _mm256_cvttps_epi32(_mm256_mul_ps(_mm256_add_ps(c, hi), scale)),
+                    last,
+                );
+                let k = _mm256_i32gather_epi32::<4>(levels.table.as_ptr(), b);
+                let up = _mm256_i32gather_ps::<4>(levels.bounds.as_ptr(), _mm256_add_epi32(k, one));
+                let own = _mm256_i32gather_ps::<4>(levels.bounds.as_ptr(), k);
+                // Masks are −1 where true: k + (up ≤ c) − (own > c).
+                let le = _mm256_castps_si256(_mm256_cmp_ps::<_CMP_LE_OQ>(up, c));
+                let gt = _mm256_castps_si256(_mm256_cmp_ps::<_CMP_GT_OQ>(own, c));
+                let v = _mm256_permutevar8x32_epi32(
+                    _mm256_add_epi32(_mm256_sub_epi32(k, le), gt),
+                    order,
+                );
+                _mm_storeu_si128(t4.as_mut_ptr().cast(), _mm256_castsi256_si128(v));
+                _mm_storeu_si128(b4.as_mut_ptr().cast(), _mm256_extracti128_si256::<1>(v));
+            }
+            x += 2;
+        }
+        if x < hw {
+            levels_at(levels, o, hw, gw, x, y, out);
+        }
     }
 }
 
@@ -892,7 +987,7 @@ fn forward_impl<const F: bool, const C: usize, const K: usize>(
     for (y, out) in net.o.chunks_exact_mut(w * 4).enumerate().take(h) {
         depthwise_row::<F, C, K>(&net.t, w, h, &wt.c8dw, y, &mut net.row);
         pointwise_rows::<F, C, C, K>(&net.row, &wt.c8pw, &mut net.row2, true);
-        pointwise::<F, C, 4>(&net.row2, &wt.out, out, false);
+        pointwise4_rows::<F, C>(&net.row2, &wt.out, out);
     }
 }
 
@@ -1018,6 +1113,54 @@ unsafe fn pointwise_block4_fma<const CI: usize, const C: usize, const K: usize>(
                 _mm256_storeu_ps(o[p * C + k * 8..][..8].as_mut_ptr(), v);
             }
         }
+    }
+}
+
+/// The output layer, `CI` → 4 channels per pixel without ReLU ([`pointwise`]), four pixels at a time in AVX2
+/// + FMA where `F`: two pixels' four outputs share a vector, each weight row loaded once for the four pixels;
+/// the same sums in the same order, so the same results.
+#[inline(always)]
+fn pointwise4_rows<const F: bool, const CI: usize>(inp: &[f32], l: &Layer, out: &mut [f32]) {
+    let n = out.len() / 4;
+    let mut p = 0;
+    #[cfg(target_arch = "x86_64")]
+    if F {
+        while p + 4 <= n {
+            // SAFETY: as in `pointwise_rows`.
+            unsafe {
+                pointwise4_block4_fma::<CI>(&inp[p * CI..][..4 * CI], l, &mut out[p * 4..][..16])
+            };
+            p += 4;
+        }
+    }
+    pointwise::<F, CI, 4>(&inp[p * CI..n * CI], l, &mut out[p * 4..], false);
+}
+
+/// Four pixels of [`pointwise4_rows`]: pixels 0 and 1 in the low and high half of one accumulator, 2 and 3
+/// in another.
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+unsafe fn pointwise4_block4_fma<const CI: usize>(px: &[f32], l: &Layer, o: &mut [f32]) {
+    use std::arch::x86_64::*;
+    let px = &px[..4 * CI];
+    let o = &mut o[..16];
+    let wt = &l.w[..CI * 4];
+    let b = &l.b[..4];
+    // SAFETY (all intrinsics): the caller guarantees AVX2 and FMA; every load and store below is from or
+    // to a slice checked to hold the floats it touches (4 for the 128-bit loads, 8 for the stores).
+    unsafe {
+        let b4 = _mm_loadu_ps(b.as_ptr());
+        let (mut a01, mut a23) = (_mm256_set_m128(b4, b4), _mm256_set_m128(b4, b4));
+        for ci in 0..CI {
+            let w4 = _mm_loadu_ps(wt[ci * 4..][..4].as_ptr());
+            let w = _mm256_set_m128(w4, w4);
+            let v01 = _mm256_set_m128(_mm_set1_ps(px[CI + ci]), _mm_set1_ps(px[ci]));
+            let v23 = _mm256_set_m128(_mm_set1_ps(px[3 * CI + ci]), _mm_set1_ps(px[2 * CI + ci]));
+            a01 = _mm256_fmadd_ps(v01, w, a01);
+            a23 = _mm256_fmadd_ps(v23, w, a23);
+        }
+        _mm256_storeu_ps(o[..8].as_mut_ptr(), a01);
+        _mm256_storeu_ps(o[8..].as_mut_ptr(), a23);
     }
 }
 
@@ -1905,6 +2048,49 @@ mod tests {
             }
         }
         assert_eq!(lv.level(f32::NAN), 0);
+    }
+
+    /// The AVX2 levels (where the CPU has it) equal the scalar ones cell by cell, on logits around every
+    /// boundary, far outside the table, infinite and NaN, with odd and even position counts.
+    #[test]
+    fn dispatched_levels_equal_the_scalar_ones() {
+        let lv = Levels::new();
+        let mut seed = 5u64;
+        let mut logits: Vec<f32> = lv.bounds[1..256]
+            .iter()
+            .flat_map(|&b| [b, b.next_down(), b.next_up()])
+            .collect();
+        logits.extend([
+            f32::NAN,
+            f32::INFINITY,
+            f32::NEG_INFINITY,
+            -1e9,
+            1e9,
+            SPAN,
+            -SPAN,
+        ]);
+        for (hw, hh) in [(5, 3), (8, 8), (1, 2), (37, 11)] {
+            let n = hw * hh * 4;
+            let o: Vec<f32> = (0..n)
+                .map(|i| {
+                    if i % 3 == 0 {
+                        logits[(i / 3) % logits.len()]
+                    } else {
+                        24.0 * lcg(&mut seed)
+                    }
+                })
+                .collect();
+            let gw = 2 * hw + 3;
+            let mut got = vec![-1; gw * 2 * hh];
+            levels_into(&lv, &o, hw, hh, gw, &mut got);
+            let mut want = vec![-1; gw * 2 * hh];
+            for y in 0..hh {
+                for x in 0..hw {
+                    levels_at(&lv, &o, hw, gw, x, y, &mut want);
+                }
+            }
+            assert_eq!(got, want, "{hw} x {hh}");
+        }
     }
 
     #[test]
