@@ -1116,9 +1116,9 @@ unsafe fn pointwise_block4_fma<const CI: usize, const C: usize, const K: usize>(
     }
 }
 
-/// The output layer, `CI` → 4 channels per pixel without ReLU ([`pointwise`]), four pixels at a time in AVX2
-/// + FMA where `F`: two pixels' four outputs share a vector, each weight row loaded once for the four pixels;
-/// the same sums in the same order, so the same results.
+/// The output layer, `CI` → 4 channels per pixel without ReLU ([`pointwise`]), four pixels at a time with
+/// AVX2 and FMA where `F`: two pixels' four outputs share a vector, each weight row loaded once for the four
+/// pixels; the same sums in the same order, so the same results.
 #[inline(always)]
 fn pointwise4_rows<const F: bool, const CI: usize>(inp: &[f32], l: &Layer, out: &mut [f32]) {
     let n = out.len() / 4;
