@@ -1081,23 +1081,58 @@ unsafe fn pointwise_block4_fma<const CI: usize, const C: usize, const K: usize>(
     o: &mut [f32],
     relu: bool,
 ) {
+    // SAFETY: the caller guarantees AVX2 and FMA, the helpers' only requirement.
+    unsafe {
+        let mut acc = bias4_fma::<C, K>(l);
+        fma4::<CI, C, K>(&mut acc, px, &l.w);
+        store4_fma::<C, K>(&acc, o, relu);
+    }
+}
+
+/// Accumulators of four pixels × K vectors of 8 channels, each starting at the layer's biases.
+///
+/// # Safety
+/// The CPU must support AVX2 and FMA.
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+unsafe fn bias4_fma<const C: usize, const K: usize>(
+    l: &Layer,
+) -> [[std::arch::x86_64::__m256; K]; 4] {
     use std::arch::x86_64::*;
     const { assert!(K * 8 == C) };
-    let px = &px[..4 * CI];
-    let o = &mut o[..4 * C];
-    let wt = &l.w[..CI * C];
-    // SAFETY (all intrinsics): the caller guarantees AVX2 and FMA; every load and store below is from or
-    // to a slice checked to hold the 8 floats it touches.
+    let b = &l.b[..C];
+    // SAFETY: AVX2 (the caller); each load reads 8 floats of the C-long slice `b`.
     unsafe {
-        let mut b = [_mm256_setzero_ps(); K];
-        for (k, bk) in b.iter_mut().enumerate() {
-            *bk = _mm256_loadu_ps(l.b[k * 8..][..8].as_ptr());
+        let mut v = [_mm256_setzero_ps(); K];
+        for (k, bk) in v.iter_mut().enumerate() {
+            *bk = _mm256_loadu_ps(b[k * 8..][..8].as_ptr());
         }
-        let mut acc = [b; 4];
+        [v; 4]
+    }
+}
+
+/// `acc[p] += Σ_ci px[p·CI + ci] · wt[ci·C ..][..C]` for four pixels, in ci order with fused multiply-adds
+/// (each weight row loaded once for the four): a 1 × 1 layer, or one tap of a 3 × 3 one (CI = C).
+///
+/// # Safety
+/// The CPU must support AVX2 and FMA.
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+unsafe fn fma4<const CI: usize, const C: usize, const K: usize>(
+    acc: &mut [[std::arch::x86_64::__m256; K]; 4],
+    px: &[f32],
+    wt: &[f32],
+) {
+    use std::arch::x86_64::*;
+    const { assert!(K * 8 == C) };
+    let (px, wt) = (&px[..4 * CI], &wt[..CI * C]);
+    // SAFETY: AVX2 and FMA (the caller); each load reads 8 floats of a row of `wt` sliced to C.
+    unsafe {
         for ci in 0..CI {
+            let row = &wt[ci * C..][..C];
             let mut wr = [_mm256_setzero_ps(); K];
             for (k, wk) in wr.iter_mut().enumerate() {
-                *wk = _mm256_loadu_ps(wt[ci * C + k * 8..][..8].as_ptr());
+                *wk = _mm256_loadu_ps(row[k * 8..][..8].as_ptr());
             }
             for (p, ap) in acc.iter_mut().enumerate() {
                 let v = _mm256_set1_ps(px[p * CI + ci]);
@@ -1106,6 +1141,24 @@ unsafe fn pointwise_block4_fma<const CI: usize, const C: usize, const K: usize>(
                 }
             }
         }
+    }
+}
+
+/// Stores four pixels' accumulators into `o` (4·C floats), through ReLU with `relu`.
+///
+/// # Safety
+/// The CPU must support AVX2.
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+unsafe fn store4_fma<const C: usize, const K: usize>(
+    acc: &[[std::arch::x86_64::__m256; K]; 4],
+    o: &mut [f32],
+    relu: bool,
+) {
+    use std::arch::x86_64::*;
+    let o = &mut o[..4 * C];
+    // SAFETY: AVX2 (the caller); each store writes 8 floats of `o`, sliced to 4·C = 4·8·K.
+    unsafe {
         let z = _mm256_setzero_ps();
         for (p, ap) in acc.iter().enumerate() {
             for (k, a) in ap.iter().enumerate() {
@@ -1224,15 +1277,10 @@ unsafe fn depthwise_block4_fma<const C: usize, const K: usize>(
 ) {
     use std::arch::x86_64::*;
     const { assert!(K * 8 == C) };
-    let o = &mut out[x * C..][..4 * C];
-    // SAFETY (all intrinsics): the caller guarantees AVX2 and FMA; every load and store below is from or
-    // to a slice checked to hold the 8 floats it touches.
+    // SAFETY (all intrinsics): the caller guarantees AVX2 and FMA; every load below is from a slice checked
+    // to hold the 8 floats it touches.
     unsafe {
-        let mut b = [_mm256_setzero_ps(); K];
-        for (k, bk) in b.iter_mut().enumerate() {
-            *bk = _mm256_loadu_ps(l.b[k * 8..][..8].as_ptr());
-        }
-        let mut acc = [b; 4];
+        let mut acc = bias4_fma::<C, K>(l);
         for ky in 0..3 {
             let row = &inp[((y + ky - 1) * w + x - 1) * C..][..6 * C];
             for kx in 0..3 {
@@ -1250,12 +1298,7 @@ unsafe fn depthwise_block4_fma<const C: usize, const K: usize>(
                 }
             }
         }
-        let z = _mm256_setzero_ps();
-        for (p, ap) in acc.iter().enumerate() {
-            for (k, a) in ap.iter().enumerate() {
-                _mm256_storeu_ps(o[p * C + k * 8..][..8].as_mut_ptr(), _mm256_max_ps(*a, z));
-            }
-        }
+        store4_fma::<C, K>(&acc, &mut out[x * C..], true);
     }
 }
 
@@ -1410,43 +1453,20 @@ unsafe fn conv3_block4_fma<const C: usize, const K: usize>(
     y: usize,
     out: &mut [f32],
 ) {
-    use std::arch::x86_64::*;
-    const { assert!(K * 8 == C) };
-    let o = &mut out[(y * w + x) * C..][..4 * C];
-    // SAFETY (all intrinsics): the caller guarantees AVX2 and FMA; every load and store below is from or
-    // to a slice checked to hold the 8 floats it touches.
+    // SAFETY: the caller guarantees AVX2 and FMA, the helpers' only requirement; the slices they get are
+    // cut here (the window's row of four pixels, the tap's weights, the output).
     unsafe {
-        let mut b = [_mm256_setzero_ps(); K];
-        for (k, bk) in b.iter_mut().enumerate() {
-            *bk = _mm256_loadu_ps(l.b[k * 8..][..8].as_ptr());
-        }
-        let mut acc = [b; 4];
+        let mut acc = bias4_fma::<C, K>(l);
         for ky in 0..3 {
             let yy = y + ky * dil - dil;
             for kx in 0..3 {
                 let xx = x + kx * dil - dil;
                 let px = &inp[(yy * w + xx) * C..][..4 * C];
                 let wt = &l.w[(ky * 3 + kx) * C * C..][..C * C];
-                for ci in 0..C {
-                    let mut wr = [_mm256_setzero_ps(); K];
-                    for (k, wk) in wr.iter_mut().enumerate() {
-                        *wk = _mm256_loadu_ps(wt[ci * C + k * 8..][..8].as_ptr());
-                    }
-                    for (p, ap) in acc.iter_mut().enumerate() {
-                        let v = _mm256_set1_ps(px[p * C + ci]);
-                        for k in 0..K {
-                            ap[k] = _mm256_fmadd_ps(v, wr[k], ap[k]);
-                        }
-                    }
-                }
+                fma4::<C, C, K>(&mut acc, px, wt);
             }
         }
-        let z = _mm256_setzero_ps();
-        for (p, ap) in acc.iter().enumerate() {
-            for (k, a) in ap.iter().enumerate() {
-                _mm256_storeu_ps(o[p * C + k * 8..][..8].as_mut_ptr(), _mm256_max_ps(*a, z));
-            }
-        }
+        store4_fma::<C, K>(&acc, &mut out[(y * w + x) * C..], true);
     }
 }
 
