@@ -12,6 +12,8 @@ labels; the others against the original labels, since the evaluator rescales by 
     640x480        stretched to a camera's 4:3 frame (non-square pixels: rows change their angles)
     mirrored       left-right flipped images and labels (a bias to one side would show here)
     darker         pixel values x 0.6 (an overcast day)
+    warm           red x 1.15, blue x 0.85 (another white balance: low sun, a camera's auto white balance)
+    cool           red x 0.85, blue x 1.15
     jpeg q40       re-encoded at JPEG quality 40
 
     python3 tests/bench/crdld_robustness.py [--release-bin target/release/rowpilot]
@@ -40,6 +42,9 @@ def variants():
     yield "640x480", lambda im: cv2.resize(im, (640, 480), interpolation=cv2.INTER_LINEAR), False
     yield "mirrored", lambda im: cv2.flip(im, 1), True
     yield "darker", lambda im: np.clip(im.astype(np.float32) * 0.6, 0, 255).astype(np.uint8), False
+    # OpenCV's images are BGR.
+    yield "warm", lambda im: np.clip(im.astype(np.float32) * [0.85, 1.0, 1.15] + 0.5, 0, 255).astype(np.uint8), False
+    yield "cool", lambda im: np.clip(im.astype(np.float32) * [1.15, 1.0, 0.85] + 0.5, 0, 255).astype(np.uint8), False
     yield "jpeg q40", None, False
 
 

@@ -51,8 +51,12 @@ Session 27: `--context` (two more layers at 16 x 16, dilated 4 and 8, RWN5) beat
 student on both kinds of folds and ships (README). Session 28, against it on the blocked folds (README):
 `--context-layers 4` (four layers there, dilated 4, 8, 4, 8, RWN6), `--no-mirror` (no left-right mirroring)
 and `--centre-weight` (the scored centre row's cells weigh more) did not gain. Session 31: `--shadow P` (cast
-shadows on a share P of the crops, `cast_shadow`) did not gain either, not even on the shadowed images. The
-defaults draw the same random numbers as before these options existed.
+shadows on a share P of the crops, `cast_shadow`) did not gain either, not even on the shadowed images.
+Session 34: `--color 0.1 0.3` (session 25's colour jitter) with `--context`, for both nets, against photos
+in another white balance (red x 1.15 and blue x 0.85, or the reverse): the shipped nets lost 5.9 and 3.9
+points there on the blocked folds, the jittered ones 1.6 and 1.9, and they score as well on the photos as
+they are (README); both embedded nets are trained so since. The defaults draw the same random numbers as
+before these options existed.
 
 Needs numpy, opencv-python-headless and torch (CPU). Deterministic for a given torch build, thread count (two)
 and `--seed` (0 by default; another seed shows how far a score moves between trainings of one recipe). The

@@ -9,7 +9,9 @@
 //! then models the rows as before (all rows through one V, a comb of common spacing; nothing of the geometry is
 //! learned).
 //!
-//! One net is embedded (`rownet_context.bin`, since session 27): the recipe's net with two more layers at its
+//! One net is embedded (`rownet_context.bin`, since session 27; retrained in session 34 with colour jitter,
+//! `--color 0.1 0.3`: each crop's R, G and B times their own gains, so that another white balance does not
+//! move the rows): the recipe's net with two more layers at its
 //! coarsest level, dilated 4 and 8 (`RWN5`, `train_rownet.py --context`, seed 0), so that the coarsest level
 //! sees a row whole: the nets without them place a leaning centre row's near end as if it ran straight down
 //! from V, even on their own training images. It scores above the nets shipped before on images it has not
@@ -26,7 +28,8 @@
 //! magnification t = (bottom − V_y)/(y − V_y), the bottom row unchanged), and that net, trained on cells
 //! warped the same way (about the labelled rows' V, or half the time the V a detector found, errors
 //! included: `train_rownet.py --context --rectified GT_DIR DET_DIR`), marks the rows there, where each is a
-//! column whatever its lean and its column is where it crosses the bottom row.
+//! column whatever its lean and its column is where it crosses the bottom row. (Since session 34 with
+//! `--color 0.1 0.3` too, as the plain net.)
 //!
 //! Each net (12 740 weights at the shipped width, 17 380 with the two context layers) works on the grid of
 //! cell means, RGB / 255 − 0.5 (weights file `RWN1`, or `RWN5` with the context layers; a `RWN2` file's net

@@ -231,13 +231,14 @@ fn learned_evidence_takes_the_centre_crossing_from_the_plants() {
 }
 
 /// The rectified pass (`rectified`, on by default) on rendered rows (green discs on brown soil, which the
-/// nets have never been trained on), with the learned evidence. Where the centre row leans by about 6°
-/// either way, the plain net puts its crossing 6–7 px toward less lean (as on the real images, README
-/// sessions 20 and 28) and the pass within 3.5 px, closer; on a straight centre row the pass is off by
-/// about 6.5 px where the plain net is within 1 px: a bias of the rectified net on these fields, asserted
-/// within 7 px so that a change shows (README, session 29). Beyond `rectified_max_deg` (here 1°) the plain
-/// crossing stays exactly. The crossing itself, the line from V (`rectified_fit = 0`; the fit is
-/// `rectified_fit_on_rendered_rows`).
+/// nets have never been trained on), with the learned evidence. Beyond `rectified_max_deg` (here 1°) the
+/// plain crossing stays exactly. How far the crossings are off on these drawings is the embedded nets'
+/// luck out of their domain, pinned here so that a change shows (README, sessions 29 and 34): with session
+/// 34's nets (trained with colour jitter, better on real photos) the centre row leaning by −6° is 5.0 px off
+/// with the plain net and 0.5 px with the pass (asserted: within 3.5 px and closer), the one leaning by +6°
+/// 9.3 and 9.7 px (asserted within 11), the straight one 1.7 and 9.5 px (asserted within 2 and 11; session
+/// 29's nets: 6–7 px and within 3.5 for both leaning rows, 1 and 6.5 px for the straight one). The crossing
+/// itself, the line from V (`rectified_fit = 0`; the fit is `rectified_fit_on_rendered_rows`).
 #[test]
 fn rectified_pass_on_rendered_rows() {
     let (w, h) = (512, 512);
@@ -254,37 +255,59 @@ fn rectified_pass_on_rendered_rows() {
         let d = det.detect(RgbView::packed(img, w, h).unwrap());
         d.center.expect("centre row found").x_at(bottom).unwrap()
     };
-    for (vp, xbs, want) in [
-        ([330.0, -150.0], [90.0, 260.0, 430.0], 260.0),
-        ([180.0, -150.0], [100.0, 250.0, 400.0], 250.0),
+    // (V, bottom crossings, centre crossing, largest plain and pass errors, whether the pass must be closer)
+    for (vp, xbs, want, max_plain, max_rect, closer) in [
+        (
+            [330.0, -150.0],
+            [90.0, 260.0, 430.0],
+            260.0,
+            11.0,
+            11.0,
+            false,
+        ),
+        (
+            [180.0, -150.0],
+            [100.0, 250.0, 400.0],
+            250.0,
+            7.0,
+            3.5,
+            true,
+        ),
+        (
+            [256.0, -120.0],
+            [86.0, 256.0, 426.0],
+            256.0,
+            2.0,
+            11.0,
+            false,
+        ),
     ] {
         let img = field(w, h, vp, &xbs, 0, 0, 3);
         let (plain, rect) = (crossing(&img, false, 20.0), crossing(&img, true, 20.0));
         assert!(
-            (rect - want).abs() < 3.5 && (rect - want).abs() < (plain - want).abs(),
+            (plain - want).abs() < max_plain && (rect - want).abs() < max_rect,
             "V {vp:?}: rectified {rect}, plain {plain}, rendered {want}"
         );
-        assert_eq!(
-            crossing(&img, true, 1.0),
-            plain,
-            "V {vp:?}: beyond the limit"
+        assert!(
+            !closer || (rect - want).abs() < (plain - want).abs(),
+            "V {vp:?}: the pass {rect} no closer than the plain net {plain} to {want}"
         );
+        if vp[0] != 256.0 {
+            assert_eq!(
+                crossing(&img, true, 1.0),
+                plain,
+                "V {vp:?}: beyond the limit"
+            );
+        }
     }
-    let img = field(w, h, [256.0, -120.0], &[86.0, 256.0, 426.0], 0, 0, 3);
-    let (plain, rect) = (crossing(&img, false, 20.0), crossing(&img, true, 20.0));
-    assert!((plain - 256.0).abs() < 1.5, "straight row, plain: {plain}");
-    assert!(
-        (rect - 256.0).abs() < 7.0,
-        "straight row, rectified: {rect}"
-    );
 }
 
 /// `rectified_fit` (on by default): the centre row is the least-squares line through the rectified pass's
-/// cells, not the line from V. On rendered rows leaning about 6° either way and on a straight one, the
-/// fitted line lies within 0.5° of the rendered centre row and crosses the bottom row within 3 px of it
-/// (measured: 0.7, 2.2 and 0.4 px; the line from V 2.9, 0.8 and 6.4 px: the straight row's bias of the
-/// rectified pass, `rectified_pass_on_rendered_rows`, is gone); it is the row list's centre row too. With
-/// `rectified_fit = 0` the centre row is the line from the detected V.
+/// cells, not the line from V; it is the row list's centre row too. With `rectified_fit = 0` the centre row
+/// is the line from the detected V. On rendered rows leaning about 6° either way and on a straight one the
+/// fitted line's crossing and angle are the embedded nets' luck on drawings (see
+/// `rectified_pass_on_rendered_rows`): with session 34's nets 11.7, 4.3 and 7.6 px and 1.3°, 0.7° and
+/// 0.7° off (asserted within 13 px and 1.5°; session 30's nets: 0.7, 2.2 and 0.4 px, within 0.5°).
 #[test]
 fn rectified_fit_on_rendered_rows() {
     let (w, h) = (512, 512);
@@ -310,7 +333,7 @@ fn rectified_fit_on_rendered_rows() {
         let c = d.center.expect("centre row found");
         let (xb, dir) = (c.x_at(bottom).unwrap(), angle(c.x1, c.y1, c.x2, c.y2));
         assert!(
-            (xb - want).abs() < 3.0 && (dir - truth).abs() < 0.5,
+            (xb - want).abs() < 13.0 && (dir - truth).abs() < 1.5,
             "V {vp:?}: fitted crossing {xb:.2} ({want}), angle {dir:.2}° ({truth:.2}°)"
         );
         assert!(
