@@ -436,9 +436,6 @@ pub struct VpDetector {
     grid_scores: Vec<f32>,
     crossings: Crossings,
     starts: Vec<(f32, f64, f64)>,
-    /// The cap on a plant cell's weight in this detection: `max_weight`, scaled by the light with ExG
-    /// evidence (`exg_reference_grey`).
-    max_weight: f32,
 }
 
 #[derive(Clone, Debug, Default)]
@@ -1260,7 +1257,8 @@ impl VpDetector {
             _ => 1.0,
         };
         let min_exg = (c.min_exg as f64 * gain).round() as i32;
-        self.max_weight = (c.max_weight as f64 * gain) as f32;
+        // The cap on a plant cell's weight in this detection, scaled by the light as `min_exg`.
+        let max_weight = (c.max_weight as f64 * gain) as f32;
         // No split between plants and soil (a one-coloured image): nothing to detect.
         let Some(t) = self.grid.evidence(
             img,
@@ -1294,18 +1292,19 @@ impl VpDetector {
                     self.fine.push(Cell {
                         x: (gx as f32 + 0.5) * c - 0.5,
                         y: (gy as f32 + 0.5) * c - 0.5,
-                        w: ((v - t) as f32).min(self.max_weight),
+                        w: ((v - t) as f32).min(max_weight),
                     });
                 }
             }
         }
-        self.group_cells(t, gy0, c);
+        self.group_cells(t, gy0, c, max_weight);
         cover
     }
 
     /// Fills the coarse set: m × m blocks of the plant cells (m = `coarse_block`; weights summed, x weighted,
-    /// y at the block centre) for the coarse grid, which needs 1/m² of the work for the same picture.
-    fn group_cells(&mut self, t: i32, gy0: usize, c: f32) {
+    /// y at the block centre) for the coarse grid, which needs 1/m² of the work for the same picture. Cell
+    /// weights are capped at `max_weight`, as the fine cells' are.
+    fn group_cells(&mut self, t: i32, gy0: usize, c: f32, max_weight: f32) {
         self.coarse.clear();
         if self.fine.cells.is_empty() {
             return;
@@ -1322,7 +1321,7 @@ impl VpDetector {
                     for dx in 0..m {
                         let v = self.grid.data[(gy + dy) * gw + gx + dx];
                         if v > t {
-                            let w = ((v - t) as f32).min(self.max_weight);
+                            let w = ((v - t) as f32).min(max_weight);
                             sw += w;
                             sx += w * ((gx + dx) as f32 + 0.5);
                         }
