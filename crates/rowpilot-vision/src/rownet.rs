@@ -70,11 +70,18 @@
 //! Speed: the 3 × 3 layers take four pixels at a time (each weight row loaded once for the four), as do the
 //! 1 × 1 and depthwise layers of the finest level, which run image row by row (one row's depthwise output
 //! goes into the 1 × 1 layer after it, and at the end into the output layer, while it is in the L1 cache;
-//! session 34: 0.58 → 0.48 ms per plain run, 0.70 → 0.47–0.58 ms per rectified pass, same outputs).
+//! session 34: 0.58 → 0.48 ms per plain run, 0.70 → 0.47–0.58 ms per rectified pass, same outputs). The
+//! 3 × 3 layers run on a zero-padded copy of their input, so that the border pixels (most of the coarsest
+//! level) go through the same blocks as the interior, and on CPUs with AVX-512F the 3 × 3 and finest-level
+//! layers take 16 channels per vector (session 35: 0.44 → 0.29–0.31 ms per plain run and per rectified
+//! pass, `ROWNET_REPS=1000 target/release/examples/rownet_dump IMAGE OUT.pgm`; AVX2 alone 0.37–0.43 ms;
+//! same outputs).
 //!
-//! Numbers: the hot loops are compiled a second time with AVX2 and FMA and chosen at run time; the fused
-//! multiply-adds round differently from the baseline build's separate multiply and add, so the two builds
-//! agree to about 1e-5 in the logits, not bit for bit (each is deterministic on its own).
+//! Numbers: the hot loops are compiled a second time with AVX2 and FMA (and a third with AVX-512F as well)
+//! and chosen at run time; the fused multiply-adds round differently from the baseline build's separate
+//! multiply and add, so the builds agree to about 1e-5 in the logits, not bit for bit (each is
+//! deterministic on its own). The AVX-512 copy forms every sum with the same fused multiply-adds in the same
+//! order as the AVX2 one, so those two give the same logits (tested).
 
 use crate::image::RgbView;
 use std::sync::OnceLock;
@@ -368,6 +375,8 @@ pub struct RowNet {
     /// (and the output layer) run row by row, so that their intermediate stays in the L1 cache.
     row: Vec<f32>,
     row2: Vec<f32>,
+    /// A 3 × 3 layer's input with its zero padding (the vector kernels' `conv3`).
+    pad: Vec<f32>,
     /// The rectified pass's warp: per column of the grid, `x_b − V_x` (px), and per cell of the row being
     /// warped, the source column u (cells).
     warp_dx: Vec<f64>,
@@ -906,36 +915,91 @@ unsafe fn levels_into_avx2(
     }
 }
 
+/// The instruction sets `forward` can run on (the fastest the CPU has is chosen at run time).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Isa {
+    /// The target's baseline: separate multiplies and adds.
+    Baseline,
+    /// AVX2 and FMA: eight channels per vector.
+    Fma,
+    /// AVX-512F as well: sixteen channels per vector in the 3 × 3 and finest-level layers of a net whose
+    /// width is a multiple of 16 (the others as with `Fma`). The same fused multiply-adds in the same order
+    /// as `Fma`, so the same logits bit for bit.
+    Avx512,
+}
+
+impl Isa {
+    /// The fastest the CPU supports.
+    fn best() -> Isa {
+        #[cfg(target_arch = "x86_64")]
+        {
+            use std::arch::is_x86_feature_detected as has;
+            if has!("avx2") && has!("fma") {
+                return if has!("avx512f") {
+                    Isa::Avx512
+                } else {
+                    Isa::Fma
+                };
+            }
+        }
+        Isa::Baseline
+    }
+}
+
 /// The layers (see the module doc) on the unshuffled input `x0` of `w × h`; the logits end in `net.o`.
 fn forward(net: &mut RowNet, wt: &Weights, w: usize, h: usize) {
+    forward_on(Isa::best(), net, wt, w, h)
+}
+
+/// [`forward`] with the instruction set `isa`, which the CPU must support (falls back to the baseline
+/// otherwise).
+fn forward_on(isa: Isa, net: &mut RowNet, wt: &Weights, w: usize, h: usize) {
     #[cfg(target_arch = "x86_64")]
     {
         #[target_feature(enable = "avx2,fma")]
         fn with_fma(net: &mut RowNet, wt: &Weights, w: usize, h: usize) {
-            forward_width::<true>(net, wt, w, h)
+            forward_width::<true, false>(net, wt, w, h)
         }
-        if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
-        {
+        #[target_feature(enable = "avx512f,avx2,fma")]
+        fn with_avx512(net: &mut RowNet, wt: &Weights, w: usize, h: usize) {
+            forward_width::<true, true>(net, wt, w, h)
+        }
+        use std::arch::is_x86_feature_detected as has;
+        if isa != Isa::Baseline && has!("avx2") && has!("fma") {
+            if isa == Isa::Avx512 && has!("avx512f") {
+                // SAFETY: the CPU supports AVX-512F, AVX2 and FMA (checked just above), the only
+                // requirement of `with_avx512`'s target features.
+                return unsafe { with_avx512(net, wt, w, h) };
+            }
             // SAFETY: the CPU supports AVX2 and FMA (checked just above), the only requirement of
             // `with_fma`'s target features.
             return unsafe { with_fma(net, wt, w, h) };
         }
     }
-    forward_width::<false>(net, wt, w, h)
+    forward_width::<false, false>(net, wt, w, h)
 }
 
-/// [`forward_impl`] compiled for the net's width (`Weights::from_bytes` admits only [`CHANNELS`]).
+/// [`forward_impl`] compiled for the net's width (`Weights::from_bytes` admits only [`CHANNELS`]). `W`: the
+/// AVX-512 kernels where the width allows (`K2` vectors of 16 channels, `NP` pixels per block: eight
+/// independent sums in flight either way, as the AVX2 kernels' four pixels × two vectors at 16 channels).
 #[inline(always)]
-fn forward_width<const F: bool>(net: &mut RowNet, wt: &Weights, w: usize, h: usize) {
+fn forward_width<const F: bool, const W: bool>(net: &mut RowNet, wt: &Weights, w: usize, h: usize) {
     match wt.channels {
-        24 => forward_impl::<F, 24, 3>(net, wt, w, h),
-        32 => forward_impl::<F, 32, 4>(net, wt, w, h),
-        _ => forward_impl::<F, C16, 2>(net, wt, w, h),
+        24 => forward_impl::<F, false, 24, 3, 0, 0>(net, wt, w, h),
+        32 => forward_impl::<F, W, 32, 4, 2, 4>(net, wt, w, h),
+        _ => forward_impl::<F, W, C16, 2, 1, 8>(net, wt, w, h),
     }
 }
 
 #[inline(always)]
-fn forward_impl<const F: bool, const C: usize, const K: usize>(
+fn forward_impl<
+    const F: bool,
+    const W: bool,
+    const C: usize,
+    const K: usize,
+    const K2: usize,
+    const NP: usize,
+>(
     net: &mut RowNet,
     wt: &Weights,
     w: usize,
@@ -959,37 +1023,37 @@ fn forward_impl<const F: bool, const C: usize, const K: usize>(
     }
     // Level 1 (W/2).
     if wt.fine {
-        pointwise_rows::<F, 48, C, K>(&net.x0, &wt.p1, &mut net.t, true);
+        pointwise_rows::<F, W, 48, C, K, K2, NP>(&net.x0, &wt.p1, &mut net.t, true);
     } else {
-        pointwise_rows::<F, 12, C, K>(&net.x0, &wt.p1, &mut net.t, wt.pos.is_empty());
+        pointwise_rows::<F, W, 12, C, K, K2, NP>(&net.x0, &wt.p1, &mut net.t, wt.pos.is_empty());
     }
     if !wt.pos.is_empty() {
         add_positions::<F, C>(&mut net.t, w, h, &wt.pos);
     }
     for (y, out) in net.a.chunks_exact_mut(w * C).enumerate().take(h) {
-        depthwise_row::<F, C, K>(&net.t, w, h, &wt.c2dw, y, &mut net.row);
-        pointwise_rows::<F, C, C, K>(&net.row, &wt.c2pw, out, true);
+        depthwise_row::<F, W, C, K, K2, NP>(&net.t, w, h, &wt.c2dw, y, &mut net.row);
+        pointwise_rows::<F, W, C, C, K, K2, NP>(&net.row, &wt.c2pw, out, true);
     }
     // Level 2 (W/4).
     avg_pool::<C>(&net.a, w, h, &mut net.tb);
-    conv3::<F, C, K>(&net.tb, w2, h2, 1, &wt.c3, &mut net.b);
-    conv3::<F, C, K>(&net.b, w2, h2, 2, &wt.c4, &mut net.tb);
+    conv3::<F, W, C, K, K2, NP>(&net.tb, w2, h2, 1, &wt.c3, &mut net.b, &mut net.pad);
+    conv3::<F, W, C, K, K2, NP>(&net.b, w2, h2, 2, &wt.c4, &mut net.tb, &mut net.pad);
     std::mem::swap(&mut net.b, &mut net.tb);
     // Level 3 (W/8).
     avg_pool::<C>(&net.b, w2, h2, &mut net.tc);
-    conv3::<F, C, K>(&net.tc, w4, h4, 1, &wt.c5, &mut net.c);
-    conv3::<F, C, K>(&net.c, w4, h4, 2, &wt.c6, &mut net.tc);
+    conv3::<F, W, C, K, K2, NP>(&net.tc, w4, h4, 1, &wt.c5, &mut net.c, &mut net.pad);
+    conv3::<F, W, C, K, K2, NP>(&net.c, w4, h4, 2, &wt.c6, &mut net.tc, &mut net.pad);
     for (l, &dil) in wt.context.iter().zip(&CONTEXT_DILATIONS) {
-        conv3::<F, C, K>(&net.tc, w4, h4, dil, l, &mut net.c);
+        conv3::<F, W, C, K, K2, NP>(&net.tc, w4, h4, dil, l, &mut net.c, &mut net.pad);
         std::mem::swap(&mut net.c, &mut net.tc);
     }
     // Up to level 2, then 1.
     upsample_add::<C>(&net.tc, w4, h4, &net.b, &mut net.tb);
-    conv3::<F, C, K>(&net.tb, w2, h2, 1, &wt.c7, &mut net.b);
+    conv3::<F, W, C, K, K2, NP>(&net.tb, w2, h2, 1, &wt.c7, &mut net.b, &mut net.pad);
     upsample_add::<C>(&net.b, w2, h2, &net.a, &mut net.t);
     for (y, out) in net.o.chunks_exact_mut(w * 4).enumerate().take(h) {
-        depthwise_row::<F, C, K>(&net.t, w, h, &wt.c8dw, y, &mut net.row);
-        pointwise_rows::<F, C, C, K>(&net.row, &wt.c8pw, &mut net.row2, true);
+        depthwise_row::<F, W, C, K, K2, NP>(&net.t, w, h, &wt.c8dw, y, &mut net.row);
+        pointwise_rows::<F, W, C, C, K, K2, NP>(&net.row, &wt.c8pw, &mut net.row2, true);
         pointwise4_rows::<F, C>(&net.row2, &wt.out, out);
     }
 }
@@ -1046,9 +1110,19 @@ fn pointwise<const F: bool, const CI: usize, const CO: usize>(
 }
 
 /// [`pointwise`] with `C` = 8·K outputs, four pixels at a time in AVX2 + FMA where `F` (each weight row
-/// loaded once for the four; the same sums in the same order, so the same results).
+/// loaded once for the four; the same sums in the same order, so the same results), `NP` pixels at a time
+/// with `K2` vectors of 16 channels in AVX-512 where `W` and `K2 > 0`.
 #[inline(always)]
-fn pointwise_rows<const F: bool, const CI: usize, const C: usize, const K: usize>(
+#[allow(clippy::too_many_arguments)]
+fn pointwise_rows<
+    const F: bool,
+    const W: bool,
+    const CI: usize,
+    const C: usize,
+    const K: usize,
+    const K2: usize,
+    const NP: usize,
+>(
     inp: &[f32],
     l: &Layer,
     out: &mut [f32],
@@ -1056,6 +1130,19 @@ fn pointwise_rows<const F: bool, const CI: usize, const C: usize, const K: usize
 ) {
     let n = out.len() / C;
     let mut p = 0;
+    #[cfg(target_arch = "x86_64")]
+    if W && K2 > 0 {
+        while p + NP <= n {
+            // SAFETY: W is true only inside `forward`'s AVX-512 copy, which runs only on CPUs with
+            // AVX-512F; the kernel reads and writes only the slices it is given (checked by their slicing).
+            unsafe {
+                let mut acc = bias_512::<C, K2, NP>(l);
+                fma_512::<CI, C, K2, NP>(&mut acc, &inp[p * CI..][..NP * CI], &l.w);
+                store_512::<C, K2, NP>(&acc, &mut out[p * C..][..NP * C], relu);
+            }
+            p += NP;
+        }
+    }
     #[cfg(target_arch = "x86_64")]
     if F {
         while p + 4 <= n {
@@ -1223,7 +1310,14 @@ unsafe fn pointwise4_block4_fma<const CI: usize>(px: &[f32], l: &Layer, o: &mut 
 /// Row `y` of a depthwise 3 × 3 convolution (zero padding) of `inp` (`w × h × C`) followed by ReLU, into
 /// `out` (`w × C`); the interior without bounds checks, four pixels at a time in AVX2 + FMA where `F`.
 #[inline(always)]
-fn depthwise_row<const F: bool, const C: usize, const K: usize>(
+fn depthwise_row<
+    const F: bool,
+    const W: bool,
+    const C: usize,
+    const K: usize,
+    const K2: usize,
+    const NP: usize,
+>(
     inp: &[f32],
     w: usize,
     h: usize,
@@ -1239,6 +1333,15 @@ fn depthwise_row<const F: bool, const C: usize, const K: usize>(
     }
     depthwise_edge::<F, C>(inp, w, h, l, 0, y, out);
     let mut x = 1;
+    #[cfg(target_arch = "x86_64")]
+    if W && K2 > 0 {
+        while x + NP < w {
+            // SAFETY: as in `pointwise_rows`; the pixels' windows lie inside `inp` (row y ± 1, columns
+            // x − 1 .. x + NP < w), checked by the kernel's slicing.
+            unsafe { depthwise_block_512::<C, K2, NP>(inp, w, l, x, y, out) };
+            x += NP;
+        }
+    }
     #[cfg(target_arch = "x86_64")]
     if F {
         while x + 4 < w {
@@ -1366,63 +1469,111 @@ fn store_relu<const C: usize>(o: &mut [f32], acc: &[f32; C]) {
     }
 }
 
-/// Full 3 × 3 convolution, `C` → `C` channels, dilation `dil` (zero padding), followed by ReLU. Four pixels at
-/// a time where all four have their whole window inside, so that each weight row loaded serves four.
+/// Full 3 × 3 convolution, `C` → `C` channels, dilation `dil` (zero padding), followed by ReLU.
+///
+/// With the vector kernels (`F`) the input is first copied into `pad`, `dil` zeros on every side, so that
+/// every pixel's window lies inside and the whole image runs in blocks (`NP` pixels in AVX-512 where `W`,
+/// four in AVX2, the rest one by one): at the coarsest level the border is most of the image (16 × 16 cells
+/// with dilation 8 have no interior at all), and a window's taps in the padding add products of zero,
+/// which leave every sum as the taps skipped would (session 35: the scalar border pixels were a third of
+/// the net's time). Without them, the border pixels skip the taps outside.
 #[inline(always)]
-fn conv3<const F: bool, const C: usize, const K: usize>(
+#[allow(clippy::too_many_arguments)]
+fn conv3<
+    const F: bool,
+    const W: bool,
+    const C: usize,
+    const K: usize,
+    const K2: usize,
+    const NP: usize,
+>(
     inp: &[f32],
     w: usize,
     h: usize,
     dil: usize,
     l: &Layer,
     out: &mut [f32],
+    pad: &mut Vec<f32>,
 ) {
-    for y in 0..h {
+    #[cfg(target_arch = "x86_64")]
+    if F {
+        let pw = w + 2 * dil;
+        pad.clear();
+        pad.resize(pw * (h + 2 * dil) * C, 0.0);
+        for (y, row) in inp.chunks_exact(w * C).take(h).enumerate() {
+            pad[((y + dil) * pw + dil) * C..][..w * C].copy_from_slice(row);
+        }
+        for (y, orow) in out.chunks_exact_mut(w * C).take(h).enumerate() {
+            let mut x = 0;
+            if W && K2 > 0 {
+                while x + NP <= w {
+                    // SAFETY: W is true only inside `forward`'s AVX-512 copy, which runs only on CPUs with
+                    // AVX-512F; the block's window lies inside `pad` and its output inside `orow` (checked
+                    // by the slicing in `conv3_block_512`).
+                    unsafe {
+                        conv3_block_512::<C, K2, NP>(pad, pw, dil, l, x, y, &mut orow[x * C..])
+                    };
+                    x += NP;
+                }
+            }
+            while x + 4 <= w {
+                // SAFETY: F is true only inside `forward`'s AVX2 + FMA copy (or the AVX-512 one), which run
+                // only on CPUs with both; the slicing in `conv3_block4_fma` checks its window and output.
+                unsafe { conv3_block4_fma::<C, K>(pad, pw, dil, l, x, y, &mut orow[x * C..]) };
+                x += 4;
+            }
+            while x < w {
+                conv3_block::<F, C, 1>(pad, pw, dil, l, x, y, &mut orow[x * C..]);
+                x += 1;
+            }
+        }
+        return;
+    }
+    let _ = pad;
+    for (y, orow) in out.chunks_exact_mut(w * C).take(h).enumerate() {
         let inner_y = y >= dil && y + dil < h;
         let mut x = 0;
         while x < w {
-            if F && inner_y && x >= dil && x + 3 + dil < w {
-                #[cfg(target_arch = "x86_64")]
-                {
-                    // SAFETY: F is true only inside `forward`'s AVX2 + FMA copy, which runs only on CPUs
-                    // with both; the block's window lies inside `inp` and its output inside `out`
-                    // (checked by the slicing in `conv3_block4_fma`).
-                    unsafe { conv3_block4_fma::<C, K>(inp, w, dil, l, x, y, out) };
-                    x += 4;
-                    continue;
-                }
-            }
             if inner_y && x >= dil && x + 1 + dil < w {
-                conv3_block::<F, C, 2>(inp, w, dil, l, x, y, out);
+                conv3_block::<F, C, 2>(inp, w, dil, l, x - dil, y - dil, &mut orow[x * C..]);
                 x += 2;
             } else {
-                conv3_edge::<F, C>(inp, w, h, dil, l, x, y, out);
+                conv3_edge::<F, C>(inp, w, h, dil, l, x, y, out_px(orow, x, C));
                 x += 1;
             }
         }
     }
 }
 
-/// `NP` neighbouring pixels (x..x + NP, y) of [`conv3`] whose windows lie inside the image.
+/// The `C` outputs of pixel `x` of an output row.
 #[inline(always)]
+fn out_px(orow: &mut [f32], x: usize, c: usize) -> &mut [f32] {
+    &mut orow[x * c..][..c]
+}
+
+/// `NP` neighbouring pixels of [`conv3`] whose windows lie inside `inp` (`iw` pixels wide): the block's
+/// windows start at (x, y) of `inp` (the output pixel's position minus `dil`, or the position itself in a
+/// padded input), its outputs go to `o`.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
 fn conv3_block<const F: bool, const C: usize, const NP: usize>(
     inp: &[f32],
-    w: usize,
+    iw: usize,
     dil: usize,
     l: &Layer,
     x: usize,
     y: usize,
-    out: &mut [f32],
+    o: &mut [f32],
 ) {
     let mut acc = [[0.0f32; C]; NP];
     for a in acc.iter_mut() {
         a.copy_from_slice(&l.b[..C]);
     }
     for ky in 0..3 {
-        let yy = y + ky * dil - dil;
+        let yy = y + ky * dil;
         for kx in 0..3 {
-            let xx = x + kx * dil - dil;
-            let px = &inp[(yy * w + xx) * C..][..NP * C];
+            let xx = x + kx * dil;
+            let px = &inp[(yy * iw + xx) * C..][..NP * C];
             let wt = &l.w[(ky * 3 + kx) * C * C..][..C * C];
             for ci in 0..C {
                 let wr = &wt[ci * C..][..C];
@@ -1435,7 +1586,7 @@ fn conv3_block<const F: bool, const C: usize, const NP: usize>(
             }
         }
     }
-    let o = &mut out[(y * w + x) * C..][..NP * C];
+    let o = &mut o[..NP * C];
     for p in 0..NP {
         for co in 0..C {
             o[p * C + co] = acc[p][co].max(0.0);
@@ -1444,36 +1595,192 @@ fn conv3_block<const F: bool, const C: usize, const NP: usize>(
 }
 
 /// Four pixels of [`conv3`] in AVX2 + FMA: 4 × K accumulators of 8 channels (K = C / 8), each weight row loaded
-/// once for the four; the same sums in the same order as [`conv3_block`] with fused multiply-adds.
+/// once for the four; the same sums in the same order as [`conv3_block`] with fused multiply-adds. The
+/// windows start at (x, y) of the padded input `inp` (`iw` pixels wide); the outputs go to `o`.
 #[cfg(target_arch = "x86_64")]
 #[inline(always)]
+#[allow(clippy::too_many_arguments)]
 unsafe fn conv3_block4_fma<const C: usize, const K: usize>(
     inp: &[f32],
-    w: usize,
+    iw: usize,
     dil: usize,
     l: &Layer,
     x: usize,
     y: usize,
-    out: &mut [f32],
+    o: &mut [f32],
 ) {
     // SAFETY: the caller guarantees AVX2 and FMA, the helpers' only requirement; the slices they get are
     // cut here (the window's row of four pixels, the tap's weights, the output).
     unsafe {
         let mut acc = bias4_fma::<C, K>(l);
         for ky in 0..3 {
-            let yy = y + ky * dil - dil;
+            let yy = y + ky * dil;
             for kx in 0..3 {
-                let xx = x + kx * dil - dil;
-                let px = &inp[(yy * w + xx) * C..][..4 * C];
+                let xx = x + kx * dil;
+                let px = &inp[(yy * iw + xx) * C..][..4 * C];
                 let wt = &l.w[(ky * 3 + kx) * C * C..][..C * C];
                 fma4::<C, C, K>(&mut acc, px, wt);
             }
         }
-        store4_fma::<C, K>(&acc, &mut out[(y * w + x) * C..], true);
+        store4_fma::<C, K>(&acc, o, true);
     }
 }
 
-/// One pixel of [`conv3`] near the border (taps outside are zero).
+/// Accumulators of `NP` pixels × `K2` vectors of 16 channels (AVX-512), each starting at the layer's biases.
+///
+/// # Safety
+/// The CPU must support AVX-512F.
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+unsafe fn bias_512<const C: usize, const K2: usize, const NP: usize>(
+    l: &Layer,
+) -> [[std::arch::x86_64::__m512; K2]; NP] {
+    use std::arch::x86_64::*;
+    let b = &l.b[..C];
+    // SAFETY: AVX-512F (the caller); each load reads 16 floats of the C-long slice `b` (K2·16 <= C: the
+    // kernels are compiled with K2 = C / 16).
+    unsafe {
+        let mut v = [_mm512_setzero_ps(); K2];
+        for (k, bk) in v.iter_mut().enumerate() {
+            *bk = _mm512_loadu_ps(b[k * 16..][..16].as_ptr());
+        }
+        [v; NP]
+    }
+}
+
+/// `acc[p] += Σ_ci px[p·CI + ci] · wt[ci·C ..][..C]` for `NP` pixels in ci order with fused multiply-adds,
+/// as [`fma4`] with 16 channels per vector: each lane's sum is the AVX2 kernel's, bit for bit.
+///
+/// # Safety
+/// The CPU must support AVX-512F.
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+unsafe fn fma_512<const CI: usize, const C: usize, const K2: usize, const NP: usize>(
+    acc: &mut [[std::arch::x86_64::__m512; K2]; NP],
+    px: &[f32],
+    wt: &[f32],
+) {
+    use std::arch::x86_64::*;
+    let (px, wt) = (&px[..NP * CI], &wt[..CI * C]);
+    // SAFETY: AVX-512F (the caller); each load reads 16 floats of a row of `wt` sliced to C.
+    unsafe {
+        for ci in 0..CI {
+            let row = &wt[ci * C..][..C];
+            let mut wr = [_mm512_setzero_ps(); K2];
+            for (k, wk) in wr.iter_mut().enumerate() {
+                *wk = _mm512_loadu_ps(row[k * 16..][..16].as_ptr());
+            }
+            for (p, ap) in acc.iter_mut().enumerate() {
+                let v = _mm512_set1_ps(px[p * CI + ci]);
+                for k in 0..K2 {
+                    ap[k] = _mm512_fmadd_ps(v, wr[k], ap[k]);
+                }
+            }
+        }
+    }
+}
+
+/// Stores `NP` pixels' accumulators into `o` (NP·C floats), through ReLU with `relu`.
+///
+/// # Safety
+/// The CPU must support AVX-512F.
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+unsafe fn store_512<const C: usize, const K2: usize, const NP: usize>(
+    acc: &[[std::arch::x86_64::__m512; K2]; NP],
+    o: &mut [f32],
+    relu: bool,
+) {
+    use std::arch::x86_64::*;
+    let o = &mut o[..NP * C];
+    // SAFETY: AVX-512F (the caller); each store writes 16 floats of `o`, sliced to NP·C.
+    unsafe {
+        let z = _mm512_setzero_ps();
+        for (p, ap) in acc.iter().enumerate() {
+            for (k, a) in ap.iter().enumerate() {
+                let v = if relu { _mm512_max_ps(*a, z) } else { *a };
+                _mm512_storeu_ps(o[p * C + k * 16..][..16].as_mut_ptr(), v);
+            }
+        }
+    }
+}
+
+/// `NP` pixels of [`conv3`] in AVX-512 ([`conv3_block4_fma`] with 16 channels per vector; the same sums),
+/// windows from (x, y) of the padded input `inp` (`iw` pixels wide), outputs to `o`.
+///
+/// # Safety
+/// The CPU must support AVX-512F.
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+unsafe fn conv3_block_512<const C: usize, const K2: usize, const NP: usize>(
+    inp: &[f32],
+    iw: usize,
+    dil: usize,
+    l: &Layer,
+    x: usize,
+    y: usize,
+    o: &mut [f32],
+) {
+    // SAFETY: the caller guarantees AVX-512F, the helpers' only requirement; the slices they get are cut
+    // here (the window's row of NP pixels, the tap's weights, the output).
+    unsafe {
+        let mut acc = bias_512::<C, K2, NP>(l);
+        for ky in 0..3 {
+            let yy = y + ky * dil;
+            for kx in 0..3 {
+                let xx = x + kx * dil;
+                let px = &inp[(yy * iw + xx) * C..][..NP * C];
+                let wt = &l.w[(ky * 3 + kx) * C * C..][..C * C];
+                fma_512::<C, C, K2, NP>(&mut acc, px, wt);
+            }
+        }
+        store_512::<C, K2, NP>(&acc, o, true);
+    }
+}
+
+/// `NP` interior pixels (x..x + NP, y) of [`depthwise_row`] in AVX-512 ([`depthwise_block4_fma`] with 16
+/// channels per vector; the same sums).
+///
+/// # Safety
+/// The CPU must support AVX-512F.
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+unsafe fn depthwise_block_512<const C: usize, const K2: usize, const NP: usize>(
+    inp: &[f32],
+    w: usize,
+    l: &Layer,
+    x: usize,
+    y: usize,
+    out: &mut [f32],
+) {
+    use std::arch::x86_64::*;
+    // SAFETY (all intrinsics): the caller guarantees AVX-512F; every load below is from a slice checked to
+    // hold the 16 floats it touches.
+    unsafe {
+        let mut acc = bias_512::<C, K2, NP>(l);
+        for ky in 0..3 {
+            let row = &inp[((y + ky - 1) * w + x - 1) * C..][..(NP + 2) * C];
+            for kx in 0..3 {
+                let wt = &l.w[(ky * 3 + kx) * C..][..C];
+                let mut wr = [_mm512_setzero_ps(); K2];
+                for (k, wk) in wr.iter_mut().enumerate() {
+                    *wk = _mm512_loadu_ps(wt[k * 16..][..16].as_ptr());
+                }
+                for (p, ap) in acc.iter_mut().enumerate() {
+                    let px = &row[(p + kx) * C..][..C];
+                    for k in 0..K2 {
+                        let v = _mm512_loadu_ps(px[k * 16..][..16].as_ptr());
+                        ap[k] = _mm512_fmadd_ps(v, wr[k], ap[k]);
+                    }
+                }
+            }
+        }
+        store_512::<C, K2, NP>(&acc, &mut out[x * C..], true);
+    }
+}
+
+/// One pixel of [`conv3`] near the border (taps outside are zero), into `o` (its `C` outputs).
 #[inline(always)]
 #[allow(clippy::too_many_arguments)] // a kernel: the image, the layer and the pixel, all needed
 fn conv3_edge<const F: bool, const C: usize>(
@@ -1484,7 +1791,7 @@ fn conv3_edge<const F: bool, const C: usize>(
     l: &Layer,
     x: usize,
     y: usize,
-    out: &mut [f32],
+    o: &mut [f32],
 ) {
     let mut acc = bias::<C>(l);
     for (t, at) in taps_inside(x, y, w, h, dil) {
@@ -1498,7 +1805,7 @@ fn conv3_edge<const F: bool, const C: usize>(
             }
         }
     }
-    store_relu(&mut out[(y * w + x) * C..][..C], &acc);
+    store_relu(&mut o[..C], &acc);
 }
 
 /// 2 × 2 average pooling (`w`, `h` even).
@@ -1837,6 +2144,7 @@ mod tests {
         nets.extend(context.iter().cloned());
         same_as_reference(&nets, 12, 20, &mut seed);
         same_as_reference(&context, 88, 72, &mut seed);
+        same_as_reference(&nets[..3], 36, 20, &mut seed);
     }
 
     /// [`optimised_layers_equal_the_naive_reference`] for `nets` on a random input of `w × h` cells.
@@ -1889,9 +2197,21 @@ mod tests {
                     wt.channels
                 );
             }
+            // AVX-512 and AVX2 + FMA: the same fused multiply-adds in the same order, so the same logits
+            // (where the CPU has no AVX-512, `forward_on` runs AVX2 twice).
+            forward_on(Isa::Fma, &mut net, wt, w, h);
+            let fma = net.o.clone();
+            forward_on(Isa::Avx512, &mut net, wt, w, h);
+            assert!(
+                fma.iter().zip(&net.o).all(|(a, b)| a == b) && fma.len() == net.o.len(),
+                "{} channels, context layers {}, {w} x {h}: AVX-512 and AVX2 logits differ by up to {}",
+                wt.channels,
+                wt.context.len(),
+                max_abs_diff(&fma, &net.o)
+            );
             forward(&mut net, wt, w, h);
             let fast = net.o.clone();
-            forward_width::<false>(&mut net, wt, w, h);
+            forward_width::<false, false>(&mut net, wt, w, h);
             for (got, name) in [(&fast, "dispatched"), (&net.o, "baseline")] {
                 let worst = max_abs_diff(got, &want);
                 assert!(
