@@ -668,16 +668,23 @@ impl RowNet {
             let f = *first.get_or_insert([self.sums[0], self.sums[1], self.sums[2]]);
             varied |= self.sums.chunks_exact(3).any(|s| s != f);
             if !normalise && !fine {
-                self.cells
-                    .extend(self.sums[..3 * sw].iter().map(|&v| v as f32 * scale - 0.5));
+                let at = self.cells.len();
+                self.cells.resize(at + 3 * sw, 0.0);
+                for (c, &v) in self.cells[at..].iter_mut().zip(&self.sums[..3 * sw]) {
+                    *c = to_f32(v) * scale - 0.5;
+                }
             }
+            // Unshuffled: the u × u (sub-)cells of an x0 pixel are its channels `ch·u² + i·u + j`.
             let (y, i) = (sy / u, sy % u);
-            for sx in 0..sw {
-                let (x, j) = (sx / u, sx % u);
-                let dst = &mut self.x0[(y * hw + x) * k..][..k];
-                let src = &self.sums[sx * 3..][..3];
-                for ch in 0..3 {
-                    dst[ch * u * u + i * u + j] = src[ch] as f32 * scale - base;
+            let x0_row = &mut self.x0[y * hw * k..][..hw * k];
+            for (dst, src) in x0_row
+                .chunks_exact_mut(k)
+                .zip(self.sums.chunks_exact(3 * u))
+            {
+                for j in 0..u {
+                    for ch in 0..3 {
+                        dst[ch * u * u + i * u + j] = to_f32(src[3 * j + ch]) * scale - base;
+                    }
                 }
             }
         }
@@ -721,6 +728,14 @@ fn warp_columns_impl(u: &mut [f64], dx: &[f64], vx: f64, t: f64, cs: f64) {
 }
 
 /// `line[k] += row[k]` (the compiler vectorises it; an AVX2 copy where the CPU has it).
+/// A cell's colour sum as f32 through i32 (the sums stay far below 2³¹): the same value as `v as f32`, but
+/// one vector instruction per lanes where u32 has none before AVX-512.
+#[inline(always)]
+fn to_f32(v: u32) -> f32 {
+    debug_assert!(v <= i32::MAX as u32);
+    v as i32 as f32
+}
+
 fn add_row(line: &mut [u16], row: &[u8]) {
     crate::simd::dispatch_avx2!(add_row_impl, (line: &mut [u16], row: &[u8]))
 }
@@ -1498,11 +1513,24 @@ fn conv3<
     #[cfg(target_arch = "x86_64")]
     if F {
         let pw = w + 2 * dil;
-        pad.clear();
-        pad.resize(pw * (h + 2 * dil) * C, 0.0);
-        for (y, row) in inp.chunks_exact(w * C).take(h).enumerate() {
-            pad[((y + dil) * pw + dil) * C..][..w * C].copy_from_slice(row);
+        let n = pw * (h + 2 * dil) * C;
+        if pad.len() < n {
+            pad.resize(n, 0.0);
         }
+        let pad = &mut pad[..n];
+        // The buffer holds the last layer's padding: only the border is cleared, the rest copied over.
+        let (top, rest) = pad.split_at_mut(dil * pw * C);
+        top.fill(0.0);
+        let (mid, bottom) = rest.split_at_mut(h * pw * C);
+        bottom.fill(0.0);
+        for (prow, row) in mid.chunks_exact_mut(pw * C).zip(inp.chunks_exact(w * C)) {
+            let (left, r) = prow.split_at_mut(dil * C);
+            let (inner, right) = r.split_at_mut(w * C);
+            left.fill(0.0);
+            inner.copy_from_slice(row);
+            right.fill(0.0);
+        }
+        let pad: &[f32] = pad;
         for (y, orow) in out.chunks_exact_mut(w * C).take(h).enumerate() {
             let mut x = 0;
             if W && K2 > 0 {
