@@ -1,6 +1,7 @@
 #!/usr/bin/env python3
 """Writes the mirror image of a rownet weight file: the net that sees the image flipped left to right and flips
-its answer back, net_m(x) = flip(net(flip(x))), as weights of the same architecture (session 20).
+its answer back, net_m(x) = flip(net(flip(x))), as weights of the same architecture (session 20; context
+nets, RWN5 and RWN6, since session 35).
 
     python3 tests/bench/rownet_mirror.py IN.bin OUT.bin
 
@@ -31,6 +32,8 @@ def mirror(net):
         for a, b in [(m.c2.dw, net.c2.dw), (m.c3, net.c3), (m.c4, net.c4), (m.c5, net.c5), (m.c6, net.c6),
                      (m.c7, net.c7), (m.c8.dw, net.c8.dw)]:
             a.weight[:] = b.weight.flip(-1)
+        for a, b in zip(m.ctx, net.ctx):
+            a.weight[:] = b.weight.flip(-1)
         m.out.weight[:] = net.out.weight[p_out]
         m.out.bias[:] = net.out.bias[p_out]
     return m
@@ -42,8 +45,8 @@ def main():
     src, dst = sys.argv[1], sys.argv[2]
     net = load(src)
     if net.normalise or net.coords or net.fine:
-        sys.exit(f"{src}: an RWN2, RWN3 or RWN4 net; only RWN1 nets are mirrored (their input is the cell colours "
-                 "alone, in 4 px cells)")
+        sys.exit(f"{src}: an RWN2, RWN3 or RWN4 net; only RWN1, RWN5 and RWN6 nets are mirrored (their input is "
+                 "the cell colours alone, in 4 px cells)")
     m = mirror(net)
     torch.manual_seed(0)
     x = torch.rand(1, 3, 128, 128) - 0.5
@@ -52,7 +55,7 @@ def main():
     print(f"max |net_m(x) - flip(net(flip(x)))| = {d:.2e} (logits)")
     if d > 1e-4:
         sys.exit("the mirrored net does not match: not written")
-    write_net(dst, b"RWN1", m)
+    write_net(dst, {0: b"RWN1", 2: b"RWN5", 4: b"RWN6"}[net.context], m)
     print("wrote", dst)
 
 
