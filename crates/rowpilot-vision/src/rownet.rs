@@ -1323,7 +1323,8 @@ unsafe fn pointwise4_block4_fma<const CI: usize>(px: &[f32], l: &Layer, o: &mut 
 }
 
 /// Row `y` of a depthwise 3 × 3 convolution (zero padding) of `inp` (`w × h × C`) followed by ReLU, into
-/// `out` (`w × C`); the interior without bounds checks, four pixels at a time in AVX2 + FMA where `F`.
+/// `out` (`w × C`); the interior without bounds checks, four pixels at a time in AVX2 + FMA where `F`, `NP`
+/// at a time with `K2` vectors of 16 channels in AVX-512 where `W` and `K2 > 0`.
 #[inline(always)]
 fn depthwise_row<
     const F: bool,
