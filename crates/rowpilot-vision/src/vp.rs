@@ -227,6 +227,20 @@ pub struct VpConfig {
     /// row where it runs, and a V a little off (most of the upright misses with the angle right, README,
     /// session 30) turns the line from V about V. 0: the line from V.
     pub rectified_fit: f64,
+    /// `rectified`: the centre row becomes this × the line from V through the median crossing (the row as
+    /// the plain pass sees it) + (1 − this) × the rectified pass's line (x at the bottom and at the top of
+    /// both, mixed), when their bottom crossings lie within `rectified_blend_gate` of the row spacing of each
+    /// other: two readings of one row whose errors are partly independent. 0 (the default): the rectified
+    /// line alone. Measured in session 35 (README) and left off: on the blocked CRDLD folds 0.5 gives 75.2 %
+    /// / 83.6 % upright against 74.4 / 82.4 % with the rectified line alone (a second seed's nets 73.5 / 80.3
+    /// against 72.8 / 79.2 %), but on the same images darkened (× 0.6) 71.7 / 79.0 against 73.1 / 81.1 %,
+    /// and under a warm cast 72.4 against 72.8 %: the plain pass's crossing is the one that suffers from
+    /// another light, and the mix brings that back.
+    pub rectified_blend: f64,
+    /// `rectified_blend`: the largest distance between the two bottom crossings, as a fraction of the row
+    /// spacing, at which they are mixed; farther apart they are readings of different rows, and the
+    /// rectified one stays.
+    pub rectified_blend_gate: f64,
     /// `exg_or_learned`: the rectified pass (and `rectified_fit`) also where ExG's detection is kept, about
     /// ExG's V and from its centre crossing (the rectified net runs on the image's cells; the plain net does
     /// not). Off: on the four blocked CRDLD folds 72.7 % (upright 79.6 %) against 73.7 % (81.3 %) without
@@ -325,6 +339,8 @@ impl Default for VpConfig {
             rectified_spacing: 0.0,
             rectified_max_scale: 2.5,
             rectified_fit: 0.25,
+            rectified_blend: 0.0,
+            rectified_blend_gate: 0.2,
             rectified_exg: false,
         }
     }
@@ -981,6 +997,7 @@ impl VpDetector {
             let mut line = None;
             let xb = if self.config.center_median {
                 let mut xb = self.center_median(&fr, vp, xb0, spacing);
+                let plain = xb;
                 if self.config.rectified
                     && (xb - vp[0]).atan2(fr.bottom - vp[1]).to_degrees().abs()
                         <= self.config.rectified_max_deg
@@ -996,6 +1013,15 @@ impl VpDetector {
                     if self.config.rectified_fit > 0.0 {
                         line =
                             self.rectified_line(&fr, &r, xb, self.config.rectified_fit * spacing);
+                    }
+                    let k = self.config.rectified_blend;
+                    let rect = line.unwrap_or_else(|| row_segment(&fr, vp, xb));
+                    if k > 0.0
+                        && (rect.x1 - plain).abs() <= self.config.rectified_blend_gate * spacing
+                    {
+                        let blend = mix_segments(&row_segment(&fr, vp, plain), &rect, k);
+                        xb = blend.x1;
+                        line = Some(blend);
                     }
                 }
                 if evidence == Evidence::Learned
@@ -1842,6 +1868,22 @@ fn vp_of(fr: &Frame, psi: f64, r: f64) -> [f64; 2] {
 }
 
 /// The row line from V through (xb, bottom) as a segment from the bottom row to the top of its visible part.
+/// `k` × `a` + (1 − `k`) × `b`, two segments of one row: their x at `a`'s two ends mixed (`b` extended
+/// as a line to `a`'s y; `a` as `b` where `b` is horizontal).
+fn mix_segments(a: &Segment, b: &Segment, k: f64) -> Segment {
+    let dy = b.y2 - b.y1;
+    if dy.abs() < 1e-9 {
+        return *a;
+    }
+    let bx = |y: f64| b.x1 + (b.x2 - b.x1) * (y - b.y1) / dy;
+    Segment {
+        x1: k * a.x1 + (1.0 - k) * bx(a.y1),
+        y1: a.y1,
+        x2: k * a.x2 + (1.0 - k) * bx(a.y2),
+        y2: a.y2,
+    }
+}
+
 fn row_segment(fr: &Frame, vp: [f64; 2], xb: f64) -> Segment {
     let y_top = vp[1].max(0.0);
     let t = (y_top - fr.bottom) / (vp[1] - fr.bottom);
@@ -1947,6 +1989,39 @@ fn median_gap(peaks: &[(f64, f32)], gaps: &mut Vec<f64>) -> Option<f64> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn mixed_segments_are_the_weighted_mean_at_the_first_ones_ends() {
+        let a = Segment {
+            x1: 100.0,
+            y1: 500.0,
+            x2: 200.0,
+            y2: 0.0,
+        };
+        // b: x = 300 − 0.2 (500 − y), given by other ends (so it is extended to a's y).
+        let b = Segment {
+            x1: 280.0,
+            y1: 400.0,
+            x2: 220.0,
+            y2: 100.0,
+        };
+        assert_eq!(mix_segments(&a, &b, 1.0), a);
+        let m = mix_segments(&a, &b, 0.25);
+        let want = [0.25 * 100.0 + 0.75 * 300.0, 0.25 * 200.0 + 0.75 * 200.0];
+        assert!(
+            (m.x1 - want[0]).abs() < 1e-9 && (m.x2 - want[1]).abs() < 1e-9,
+            "{m:?}"
+        );
+        assert_eq!((m.y1, m.y2), (a.y1, a.y2));
+        // A horizontal b has no x at a's ends: a stays.
+        let flat = Segment {
+            x1: 0.0,
+            y1: 10.0,
+            x2: 50.0,
+            y2: 10.0,
+        };
+        assert_eq!(mix_segments(&a, &flat, 0.5), a);
+    }
 
     /// The histograms of `fill` (eight cells' positions at a time, in AVX2 on such a CPU, trimmed runs) and
     /// of its portable path have the same bits as the plain loop over cells with a range test per cell, for

@@ -351,6 +351,61 @@ fn rectified_fit_on_rendered_rows() {
     }
 }
 
+/// `rectified_blend` (off by default): the centre row mixes the line from V through the plain pass's median
+/// crossing with the rectified pass's line. Mixed all the way to the plain line (1, any distance) it is the
+/// centre row without the pass; at ½ its bottom crossing lies halfway between the two, and a gate of zero
+/// leaves the rectified line (the two never coincide to the last bit on these drawings).
+#[test]
+fn rectified_blend_mixes_the_two_readings() {
+    let (w, h) = (512, 512);
+    let bottom = h as f64 - 1.0;
+    assert_eq!(VpConfig::default().rectified_blend, 0.0);
+    let detect = |img: &[u8], rectified: bool, blend: f64, gate: f64| {
+        let mut det = VpDetector::new(VpConfig {
+            evidence: Evidence::Learned,
+            rectified,
+            rectified_blend: blend,
+            rectified_blend_gate: gate,
+            ..VpConfig::default()
+        });
+        let d = det.detect(RgbView::packed(img, w, h).unwrap());
+        let c = d.center.expect("centre row found");
+        assert!(d.rows.contains(&c), "the row list carries the centre row");
+        c
+    };
+    for (vp, xbs) in [
+        ([330.0, -150.0], [90.0, 260.0, 430.0]),
+        ([256.0, -120.0], [86.0, 256.0, 426.0]),
+    ] {
+        let img = field(w, h, vp, &xbs, 0, 0, 3);
+        let plain = detect(&img, false, 0.0, 0.0);
+        let rect = detect(&img, true, 0.0, 0.0);
+        let xb = |c: rowpilot_vision::Segment| c.x_at(bottom).unwrap();
+        assert!(
+            (xb(plain) - xb(rect)).abs() > 1e-6,
+            "V {vp:?}: the two readings differ"
+        );
+        let all_plain = detect(&img, true, 1.0, 1e9);
+        assert!(
+            (xb(all_plain) - xb(plain)).abs() < 1e-9
+                && (all_plain.x_at(100.0).unwrap() - plain.x_at(100.0).unwrap()).abs() < 1e-9,
+            "V {vp:?}: mixed all the way, the plain pass's row ({all_plain:?} against {plain:?})"
+        );
+        let half = detect(&img, true, 0.5, 1e9);
+        let want = 0.5 * (xb(plain) + xb(rect));
+        assert!(
+            (xb(half) - want).abs() < 1e-9,
+            "V {vp:?}: at ½ the crossing {} lies halfway ({want})",
+            xb(half)
+        );
+        assert_eq!(
+            detect(&img, true, 0.5, 0.0),
+            rect,
+            "V {vp:?}: a zero gate keeps the rectified line"
+        );
+    }
+}
+
 #[test]
 fn degenerate_images_give_no_rows_and_never_panic() {
     let mut det = VpDetector::new(VpConfig::default());
