@@ -1151,10 +1151,13 @@ fn pointwise_rows<
             // SAFETY: W is true only inside `forward`'s AVX-512 copy, which runs only on CPUs with
             // AVX-512F; the kernel reads and writes only the slices it is given (checked by their slicing).
             unsafe {
-                let mut acc = bias_512::<C, K2, NP>(l);
-                fma_512::<CI, C, K2, NP>(&mut acc, &inp[p * CI..][..NP * CI], &l.w);
-                store_512::<C, K2, NP>(&acc, &mut out[p * C..][..NP * C], relu);
-            }
+                pointwise_block_v::<std::arch::x86_64::__m512, CI, C, K2, NP>(
+                    &inp[p * CI..][..NP * CI],
+                    l,
+                    &mut out[p * C..][..NP * C],
+                    relu,
+                )
+            };
             p += NP;
         }
     }
@@ -1164,7 +1167,7 @@ fn pointwise_rows<
             // SAFETY: F is true only inside `forward`'s AVX2 + FMA copy, which runs only on CPUs with
             // both; the kernel reads and writes only the slices it is given (checked by their slicing).
             unsafe {
-                pointwise_block4_fma::<CI, C, K>(
+                pointwise_block_v::<std::arch::x86_64::__m256, CI, C, K, 4>(
                     &inp[p * CI..][..4 * CI],
                     l,
                     &mut out[p * C..][..4 * C],
@@ -1175,103 +1178,6 @@ fn pointwise_rows<
         }
     }
     pointwise::<F, CI, C>(&inp[p * CI..n * CI], l, &mut out[p * C..], relu);
-}
-
-/// Four pixels of [`pointwise_rows`] in AVX2 + FMA: 4 × K accumulators of 8 channels.
-#[cfg(target_arch = "x86_64")]
-#[inline(always)]
-unsafe fn pointwise_block4_fma<const CI: usize, const C: usize, const K: usize>(
-    px: &[f32],
-    l: &Layer,
-    o: &mut [f32],
-    relu: bool,
-) {
-    // SAFETY: the caller guarantees AVX2 and FMA, the helpers' only requirement.
-    unsafe {
-        let mut acc = bias4_fma::<C, K>(l);
-        fma4::<CI, C, K>(&mut acc, px, &l.w);
-        store4_fma::<C, K>(&acc, o, relu);
-    }
-}
-
-/// Accumulators of four pixels × K vectors of 8 channels, each starting at the layer's biases.
-///
-/// # Safety
-/// The CPU must support AVX2 and FMA.
-#[cfg(target_arch = "x86_64")]
-#[inline(always)]
-unsafe fn bias4_fma<const C: usize, const K: usize>(
-    l: &Layer,
-) -> [[std::arch::x86_64::__m256; K]; 4] {
-    use std::arch::x86_64::*;
-    const { assert!(K * 8 == C) };
-    let b = &l.b[..C];
-    // SAFETY: AVX2 (the caller); each load reads 8 floats of the C-long slice `b`.
-    unsafe {
-        let mut v = [_mm256_setzero_ps(); K];
-        for (k, bk) in v.iter_mut().enumerate() {
-            *bk = _mm256_loadu_ps(b[k * 8..][..8].as_ptr());
-        }
-        [v; 4]
-    }
-}
-
-/// `acc[p] += Σ_ci px[p·CI + ci] · wt[ci·C ..][..C]` for four pixels, in ci order with fused multiply-adds
-/// (each weight row loaded once for the four): a 1 × 1 layer, or one tap of a 3 × 3 one (CI = C).
-///
-/// # Safety
-/// The CPU must support AVX2 and FMA.
-#[cfg(target_arch = "x86_64")]
-#[inline(always)]
-unsafe fn fma4<const CI: usize, const C: usize, const K: usize>(
-    acc: &mut [[std::arch::x86_64::__m256; K]; 4],
-    px: &[f32],
-    wt: &[f32],
-) {
-    use std::arch::x86_64::*;
-    const { assert!(K * 8 == C) };
-    let (px, wt) = (&px[..4 * CI], &wt[..CI * C]);
-    // SAFETY: AVX2 and FMA (the caller); each load reads 8 floats of a row of `wt` sliced to C.
-    unsafe {
-        for ci in 0..CI {
-            let row = &wt[ci * C..][..C];
-            let mut wr = [_mm256_setzero_ps(); K];
-            for (k, wk) in wr.iter_mut().enumerate() {
-                *wk = _mm256_loadu_ps(row[k * 8..][..8].as_ptr());
-            }
-            for (p, ap) in acc.iter_mut().enumerate() {
-                let v = _mm256_set1_ps(px[p * CI + ci]);
-                for k in 0..K {
-                    ap[k] = _mm256_fmadd_ps(v, wr[k], ap[k]);
-                }
-            }
-        }
-    }
-}
-
-/// Stores four pixels' accumulators into `o` (4·C floats), through ReLU with `relu`.
-///
-/// # Safety
-/// The CPU must support AVX2.
-#[cfg(target_arch = "x86_64")]
-#[inline(always)]
-unsafe fn store4_fma<const C: usize, const K: usize>(
-    acc: &[[std::arch::x86_64::__m256; K]; 4],
-    o: &mut [f32],
-    relu: bool,
-) {
-    use std::arch::x86_64::*;
-    let o = &mut o[..4 * C];
-    // SAFETY: AVX2 (the caller); each store writes 8 floats of `o`, sliced to 4·C = 4·8·K.
-    unsafe {
-        let z = _mm256_setzero_ps();
-        for (p, ap) in acc.iter().enumerate() {
-            for (k, a) in ap.iter().enumerate() {
-                let v = if relu { _mm256_max_ps(*a, z) } else { *a };
-                _mm256_storeu_ps(o[p * C + k * 8..][..8].as_mut_ptr(), v);
-            }
-        }
-    }
 }
 
 /// The output layer, `CI` → 4 channels per pixel without ReLU ([`pointwise`]), four pixels at a time with
@@ -1354,7 +1260,9 @@ fn depthwise_row<
         while x + NP < w {
             // SAFETY: as in `pointwise_rows`; the pixels' windows lie inside `inp` (row y ± 1, columns
             // x − 1 .. x + NP < w), checked by the kernel's slicing.
-            unsafe { depthwise_block_512::<C, K2, NP>(inp, w, l, x, y, out) };
+            unsafe {
+                depthwise_block_v::<std::arch::x86_64::__m512, C, K2, NP>(inp, w, l, x, y, out)
+            };
             x += NP;
         }
     }
@@ -1363,7 +1271,9 @@ fn depthwise_row<
         while x + 4 < w {
             // SAFETY: as in `pointwise_rows`; the four pixels' windows lie inside `inp` (row y ± 1, columns
             // x − 1 .. x + 4 < w), checked by the kernel's slicing.
-            unsafe { depthwise_block4_fma::<C, K>(inp, w, l, x, y, out) };
+            unsafe {
+                depthwise_block_v::<std::arch::x86_64::__m256, C, K, 4>(inp, w, l, x, y, out)
+            };
             x += 4;
         }
     }
@@ -1383,45 +1293,6 @@ fn depthwise_row<
         x += 1;
     }
     depthwise_edge::<F, C>(inp, w, h, l, w - 1, y, out);
-}
-
-/// Four interior pixels (x..x + 4, y) of [`depthwise_row`] in AVX2 + FMA, each tap's weights loaded once
-/// for the four; the same sums in the same order as the scalar interior.
-#[cfg(target_arch = "x86_64")]
-#[inline(always)]
-unsafe fn depthwise_block4_fma<const C: usize, const K: usize>(
-    inp: &[f32],
-    w: usize,
-    l: &Layer,
-    x: usize,
-    y: usize,
-    out: &mut [f32],
-) {
-    use std::arch::x86_64::*;
-    const { assert!(K * 8 == C) };
-    // SAFETY (all intrinsics): the caller guarantees AVX2 and FMA; every load below is from a slice checked
-    // to hold the 8 floats it touches.
-    unsafe {
-        let mut acc = bias4_fma::<C, K>(l);
-        for ky in 0..3 {
-            let row = &inp[((y + ky - 1) * w + x - 1) * C..][..6 * C];
-            for kx in 0..3 {
-                let wt = &l.w[(ky * 3 + kx) * C..][..C];
-                let mut wr = [_mm256_setzero_ps(); K];
-                for (k, wk) in wr.iter_mut().enumerate() {
-                    *wk = _mm256_loadu_ps(wt[k * 8..][..8].as_ptr());
-                }
-                for (p, ap) in acc.iter_mut().enumerate() {
-                    let px = &row[(p + kx) * C..][..C];
-                    for k in 0..K {
-                        let v = _mm256_loadu_ps(px[k * 8..][..8].as_ptr());
-                        ap[k] = _mm256_fmadd_ps(v, wr[k], ap[k]);
-                    }
-                }
-            }
-        }
-        store4_fma::<C, K>(&acc, &mut out[x * C..], true);
-    }
 }
 
 /// One pixel of [`depthwise_row`] near the border (taps outside are zero), into the row `out`. A function,
@@ -1538,17 +1409,35 @@ fn conv3<
                 while x + NP <= w {
                     // SAFETY: W is true only inside `forward`'s AVX-512 copy, which runs only on CPUs with
                     // AVX-512F; the block's window lies inside `pad` and its output inside `orow` (checked
-                    // by the slicing in `conv3_block_512`).
+                    // by the slicing in `conv3_block_v`).
                     unsafe {
-                        conv3_block_512::<C, K2, NP>(pad, pw, dil, l, x, y, &mut orow[x * C..])
+                        conv3_block_v::<std::arch::x86_64::__m512, C, K2, NP>(
+                            pad,
+                            pw,
+                            dil,
+                            l,
+                            x,
+                            y,
+                            &mut orow[x * C..],
+                        )
                     };
                     x += NP;
                 }
             }
             while x + 4 <= w {
                 // SAFETY: F is true only inside `forward`'s AVX2 + FMA copy (or the AVX-512 one), which run
-                // only on CPUs with both; the slicing in `conv3_block4_fma` checks its window and output.
-                unsafe { conv3_block4_fma::<C, K>(pad, pw, dil, l, x, y, &mut orow[x * C..]) };
+                // only on CPUs with both; the slicing in `conv3_block_v` checks its window and output.
+                unsafe {
+                    conv3_block_v::<std::arch::x86_64::__m256, C, K, 4>(
+                        pad,
+                        pw,
+                        dil,
+                        l,
+                        x,
+                        y,
+                        &mut orow[x * C..],
+                    )
+                };
                 x += 4;
             }
             while x < w {
@@ -1623,86 +1512,146 @@ fn conv3_block<const F: bool, const C: usize, const NP: usize>(
     }
 }
 
-/// Four pixels of [`conv3`] in AVX2 + FMA: 4 × K accumulators of 8 channels (K = C / 8), each weight row loaded
-/// once for the four; the same sums in the same order as [`conv3_block`] with fused multiply-adds. The
-/// windows start at (x, y) of the padded input `inp` (`iw` pixels wide); the outputs go to `o`.
+/// A vector of f32 lanes for the net's kernels: AVX2 + FMA (`__m256`, 8 lanes) or AVX-512F (`__m512`, 16).
+/// The kernels below are written once over it; with either type each lane's sum is formed by the same
+/// fused multiply-adds in the same order, so the two give the same logits.
+///
+/// # Safety
+/// Every method needs the CPU to support the type's instruction set: the kernels run only inside
+/// `forward`'s copies compiled for it.
 #[cfg(target_arch = "x86_64")]
-#[inline(always)]
-#[allow(clippy::too_many_arguments)]
-unsafe fn conv3_block4_fma<const C: usize, const K: usize>(
-    inp: &[f32],
-    iw: usize,
-    dil: usize,
-    l: &Layer,
-    x: usize,
-    y: usize,
-    o: &mut [f32],
-) {
-    // SAFETY: the caller guarantees AVX2 and FMA, the helpers' only requirement; the slices they get are
-    // cut here (the window's row of four pixels, the tap's weights, the output).
-    unsafe {
-        let mut acc = bias4_fma::<C, K>(l);
-        for ky in 0..3 {
-            let yy = y + ky * dil;
-            for kx in 0..3 {
-                let xx = x + kx * dil;
-                let px = &inp[(yy * iw + xx) * C..][..4 * C];
-                let wt = &l.w[(ky * 3 + kx) * C * C..][..C * C];
-                fma4::<C, C, K>(&mut acc, px, wt);
+trait Lanes: Copy {
+    /// f32 per vector.
+    const N: usize;
+    unsafe fn zero() -> Self;
+    /// `s[..N]` (panics if shorter).
+    unsafe fn load(s: &[f32]) -> Self;
+    unsafe fn splat(v: f32) -> Self;
+    /// `a · b + c`, rounded once.
+    unsafe fn fmadd(a: Self, b: Self, c: Self) -> Self;
+    /// Into `o[..N]` (panics if shorter), through ReLU with `relu`.
+    unsafe fn store(self, o: &mut [f32], relu: bool);
+}
+
+/// [`Lanes`] for one vector type from its intrinsics.
+#[cfg(target_arch = "x86_64")]
+macro_rules! impl_lanes {
+    ($t:ident, $n:literal, $zero:ident, $load:ident, $splat:ident, $fmadd:ident, $max:ident, $store:ident) => {
+        impl Lanes for std::arch::x86_64::$t {
+            const N: usize = $n;
+            #[inline(always)]
+            unsafe fn zero() -> Self {
+                // SAFETY: the instruction set (the caller).
+                unsafe { std::arch::x86_64::$zero() }
+            }
+            #[inline(always)]
+            unsafe fn load(s: &[f32]) -> Self {
+                // SAFETY: the instruction set (the caller); the slice holds the floats read.
+                unsafe { std::arch::x86_64::$load(s[..$n].as_ptr()) }
+            }
+            #[inline(always)]
+            unsafe fn splat(v: f32) -> Self {
+                // SAFETY: the instruction set (the caller).
+                unsafe { std::arch::x86_64::$splat(v) }
+            }
+            #[inline(always)]
+            unsafe fn fmadd(a: Self, b: Self, c: Self) -> Self {
+                // SAFETY: the instruction set (the caller).
+                unsafe { std::arch::x86_64::$fmadd(a, b, c) }
+            }
+            #[inline(always)]
+            unsafe fn store(self, o: &mut [f32], relu: bool) {
+                // SAFETY: the instruction set (the caller); the slice holds the floats written.
+                unsafe {
+                    let v = if relu {
+                        std::arch::x86_64::$max(self, std::arch::x86_64::$zero())
+                    } else {
+                        self
+                    };
+                    std::arch::x86_64::$store(o[..$n].as_mut_ptr(), v)
+                }
             }
         }
-        store4_fma::<C, K>(&acc, o, true);
-    }
+    };
 }
 
-/// Accumulators of `NP` pixels × `K2` vectors of 16 channels (AVX-512), each starting at the layer's biases.
+// AVX2 + FMA: 8 lanes.
+#[cfg(target_arch = "x86_64")]
+impl_lanes!(
+    __m256,
+    8,
+    _mm256_setzero_ps,
+    _mm256_loadu_ps,
+    _mm256_set1_ps,
+    _mm256_fmadd_ps,
+    _mm256_max_ps,
+    _mm256_storeu_ps
+);
+// AVX-512F: 16 lanes.
+#[cfg(target_arch = "x86_64")]
+impl_lanes!(
+    __m512,
+    16,
+    _mm512_setzero_ps,
+    _mm512_loadu_ps,
+    _mm512_set1_ps,
+    _mm512_fmadd_ps,
+    _mm512_max_ps,
+    _mm512_storeu_ps
+);
+
+/// One row of `C` = KV·N weights (or biases) as KV vectors.
 ///
 /// # Safety
-/// The CPU must support AVX-512F.
+/// As [`Lanes`].
 #[cfg(target_arch = "x86_64")]
 #[inline(always)]
-unsafe fn bias_512<const C: usize, const K2: usize, const NP: usize>(
-    l: &Layer,
-) -> [[std::arch::x86_64::__m512; K2]; NP] {
-    use std::arch::x86_64::*;
-    let b = &l.b[..C];
-    // SAFETY: AVX-512F (the caller); each load reads 16 floats of the C-long slice `b` (K2·16 <= C: the
-    // kernels are compiled with K2 = C / 16).
+unsafe fn load_row<V: Lanes, const C: usize, const KV: usize>(row: &[f32]) -> [V; KV] {
+    let row = &row[..C];
+    // SAFETY: as the caller's; each load reads N floats of the C-long row (KV·N = C, see `forward_width`).
     unsafe {
-        let mut v = [_mm512_setzero_ps(); K2];
-        for (k, bk) in v.iter_mut().enumerate() {
-            *bk = _mm512_loadu_ps(b[k * 16..][..16].as_ptr());
+        let mut v = [V::zero(); KV];
+        for (k, vk) in v.iter_mut().enumerate() {
+            *vk = V::load(&row[k * V::N..]);
         }
-        [v; NP]
+        v
     }
 }
 
-/// `acc[p] += Σ_ci px[p·CI + ci] · wt[ci·C ..][..C]` for `NP` pixels in ci order with fused multiply-adds,
-/// as [`fma4`] with 16 channels per vector: each lane's sum is the AVX2 kernel's, bit for bit.
+/// Accumulators of `NP` pixels × KV vectors of channels, each starting at the layer's biases.
 ///
 /// # Safety
-/// The CPU must support AVX-512F.
+/// As [`Lanes`].
 #[cfg(target_arch = "x86_64")]
 #[inline(always)]
-unsafe fn fma_512<const CI: usize, const C: usize, const K2: usize, const NP: usize>(
-    acc: &mut [[std::arch::x86_64::__m512; K2]; NP],
+unsafe fn bias_v<V: Lanes, const C: usize, const KV: usize, const NP: usize>(
+    l: &Layer,
+) -> [[V; KV]; NP] {
+    // SAFETY: as the caller's.
+    [unsafe { load_row::<V, C, KV>(&l.b) }; NP]
+}
+
+/// `acc[p] += Σ_ci px[p·CI + ci] · wt[ci·C ..][..C]` for `NP` pixels, in ci order with fused multiply-adds
+/// (each weight row loaded once for the pixels): a 1 × 1 layer, or one tap of a 3 × 3 one (CI = C).
+///
+/// # Safety
+/// As [`Lanes`].
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+unsafe fn fma_v<V: Lanes, const CI: usize, const C: usize, const KV: usize, const NP: usize>(
+    acc: &mut [[V; KV]; NP],
     px: &[f32],
     wt: &[f32],
 ) {
-    use std::arch::x86_64::*;
     let (px, wt) = (&px[..NP * CI], &wt[..CI * C]);
-    // SAFETY: AVX-512F (the caller); each load reads 16 floats of a row of `wt` sliced to C.
+    // SAFETY: as the caller's.
     unsafe {
         for ci in 0..CI {
-            let row = &wt[ci * C..][..C];
-            let mut wr = [_mm512_setzero_ps(); K2];
-            for (k, wk) in wr.iter_mut().enumerate() {
-                *wk = _mm512_loadu_ps(row[k * 16..][..16].as_ptr());
-            }
+            let wr = load_row::<V, C, KV>(&wt[ci * C..]);
             for (p, ap) in acc.iter_mut().enumerate() {
-                let v = _mm512_set1_ps(px[p * CI + ci]);
-                for k in 0..K2 {
-                    ap[k] = _mm512_fmadd_ps(v, wr[k], ap[k]);
+                let v = V::splat(px[p * CI + ci]);
+                for k in 0..KV {
+                    ap[k] = V::fmadd(v, wr[k], ap[k]);
                 }
             }
         }
@@ -1712,37 +1661,96 @@ unsafe fn fma_512<const CI: usize, const C: usize, const K2: usize, const NP: us
 /// Stores `NP` pixels' accumulators into `o` (NP·C floats), through ReLU with `relu`.
 ///
 /// # Safety
-/// The CPU must support AVX-512F.
+/// As [`Lanes`].
 #[cfg(target_arch = "x86_64")]
 #[inline(always)]
-unsafe fn store_512<const C: usize, const K2: usize, const NP: usize>(
-    acc: &[[std::arch::x86_64::__m512; K2]; NP],
+unsafe fn store_v<V: Lanes, const C: usize, const KV: usize, const NP: usize>(
+    acc: &[[V; KV]; NP],
     o: &mut [f32],
     relu: bool,
 ) {
-    use std::arch::x86_64::*;
     let o = &mut o[..NP * C];
-    // SAFETY: AVX-512F (the caller); each store writes 16 floats of `o`, sliced to NP·C.
+    // SAFETY: as the caller's; each store writes N floats of `o`.
     unsafe {
-        let z = _mm512_setzero_ps();
         for (p, ap) in acc.iter().enumerate() {
             for (k, a) in ap.iter().enumerate() {
-                let v = if relu { _mm512_max_ps(*a, z) } else { *a };
-                _mm512_storeu_ps(o[p * C + k * 16..][..16].as_mut_ptr(), v);
+                a.store(&mut o[p * C + k * V::N..], relu);
             }
         }
     }
 }
 
-/// `NP` pixels of [`conv3`] in AVX-512 ([`conv3_block4_fma`] with 16 channels per vector; the same sums),
-/// windows from (x, y) of the padded input `inp` (`iw` pixels wide), outputs to `o`.
+/// `NP` pixels of [`pointwise_rows`]: the same sums in the same order as [`pointwise`] with fused
+/// multiply-adds.
 ///
 /// # Safety
-/// The CPU must support AVX-512F.
+/// As [`Lanes`].
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+unsafe fn pointwise_block_v<
+    V: Lanes,
+    const CI: usize,
+    const C: usize,
+    const KV: usize,
+    const NP: usize,
+>(
+    px: &[f32],
+    l: &Layer,
+    o: &mut [f32],
+    relu: bool,
+) {
+    // SAFETY: as the caller's.
+    unsafe {
+        let mut acc = bias_v::<V, C, KV, NP>(l);
+        fma_v::<V, CI, C, KV, NP>(&mut acc, px, &l.w);
+        store_v::<V, C, KV, NP>(&acc, o, relu);
+    }
+}
+
+/// `NP` interior pixels (x..x + NP, y) of [`depthwise_row`], each tap's weights loaded once for the pixels;
+/// the same sums in the same order as the scalar interior.
+///
+/// # Safety
+/// As [`Lanes`].
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+unsafe fn depthwise_block_v<V: Lanes, const C: usize, const KV: usize, const NP: usize>(
+    inp: &[f32],
+    w: usize,
+    l: &Layer,
+    x: usize,
+    y: usize,
+    out: &mut [f32],
+) {
+    // SAFETY: as the caller's; every slice below is cut to the floats it holds.
+    unsafe {
+        let mut acc = bias_v::<V, C, KV, NP>(l);
+        for ky in 0..3 {
+            let row = &inp[((y + ky - 1) * w + x - 1) * C..][..(NP + 2) * C];
+            for kx in 0..3 {
+                let wr = load_row::<V, C, KV>(&l.w[(ky * 3 + kx) * C..]);
+                for (p, ap) in acc.iter_mut().enumerate() {
+                    let px = &row[(p + kx) * C..][..C];
+                    for k in 0..KV {
+                        ap[k] = V::fmadd(V::load(&px[k * V::N..]), wr[k], ap[k]);
+                    }
+                }
+            }
+        }
+        store_v::<V, C, KV, NP>(&acc, &mut out[x * C..], true);
+    }
+}
+
+/// `NP` pixels of [`conv3`], each weight row loaded once for the pixels; the same sums in the same order as
+/// [`conv3_block`] with fused multiply-adds. The windows start at (x, y) of the padded input `inp` (`iw`
+/// pixels wide); the outputs go to `o`.
+///
+/// # Safety
+/// As [`Lanes`].
 #[cfg(target_arch = "x86_64")]
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-unsafe fn conv3_block_512<const C: usize, const K2: usize, const NP: usize>(
+unsafe fn conv3_block_v<V: Lanes, const C: usize, const KV: usize, const NP: usize>(
     inp: &[f32],
     iw: usize,
     dil: usize,
@@ -1751,61 +1759,20 @@ unsafe fn conv3_block_512<const C: usize, const K2: usize, const NP: usize>(
     y: usize,
     o: &mut [f32],
 ) {
-    // SAFETY: the caller guarantees AVX-512F, the helpers' only requirement; the slices they get are cut
-    // here (the window's row of NP pixels, the tap's weights, the output).
+    // SAFETY: as the caller's; the slices the helpers get are cut here (the window's row of NP pixels, the
+    // tap's weights, the output).
     unsafe {
-        let mut acc = bias_512::<C, K2, NP>(l);
+        let mut acc = bias_v::<V, C, KV, NP>(l);
         for ky in 0..3 {
             let yy = y + ky * dil;
             for kx in 0..3 {
                 let xx = x + kx * dil;
                 let px = &inp[(yy * iw + xx) * C..][..NP * C];
                 let wt = &l.w[(ky * 3 + kx) * C * C..][..C * C];
-                fma_512::<C, C, K2, NP>(&mut acc, px, wt);
+                fma_v::<V, C, C, KV, NP>(&mut acc, px, wt);
             }
         }
-        store_512::<C, K2, NP>(&acc, o, true);
-    }
-}
-
-/// `NP` interior pixels (x..x + NP, y) of [`depthwise_row`] in AVX-512 ([`depthwise_block4_fma`] with 16
-/// channels per vector; the same sums).
-///
-/// # Safety
-/// The CPU must support AVX-512F.
-#[cfg(target_arch = "x86_64")]
-#[inline(always)]
-unsafe fn depthwise_block_512<const C: usize, const K2: usize, const NP: usize>(
-    inp: &[f32],
-    w: usize,
-    l: &Layer,
-    x: usize,
-    y: usize,
-    out: &mut [f32],
-) {
-    use std::arch::x86_64::*;
-    // SAFETY (all intrinsics): the caller guarantees AVX-512F; every load below is from a slice checked to
-    // hold the 16 floats it touches.
-    unsafe {
-        let mut acc = bias_512::<C, K2, NP>(l);
-        for ky in 0..3 {
-            let row = &inp[((y + ky - 1) * w + x - 1) * C..][..(NP + 2) * C];
-            for kx in 0..3 {
-                let wt = &l.w[(ky * 3 + kx) * C..][..C];
-                let mut wr = [_mm512_setzero_ps(); K2];
-                for (k, wk) in wr.iter_mut().enumerate() {
-                    *wk = _mm512_loadu_ps(wt[k * 16..][..16].as_ptr());
-                }
-                for (p, ap) in acc.iter_mut().enumerate() {
-                    let px = &row[(p + kx) * C..][..C];
-                    for k in 0..K2 {
-                        let v = _mm512_loadu_ps(px[k * 16..][..16].as_ptr());
-                        ap[k] = _mm512_fmadd_ps(v, wr[k], ap[k]);
-                    }
-                }
-            }
-        }
-        store_512::<C, K2, NP>(&acc, &mut out[x * C..], true);
+        store_v::<V, C, KV, NP>(&acc, o, true);
     }
 }
 
