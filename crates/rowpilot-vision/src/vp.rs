@@ -1867,23 +1867,21 @@ fn vp_of(fr: &Frame, psi: f64, r: f64) -> [f64; 2] {
     ]
 }
 
-/// The row line from V through (xb, bottom) as a segment from the bottom row to the top of its visible part.
 /// `k` × `a` + (1 − `k`) × `b`, two segments of one row: their x at `a`'s two ends mixed (`b` extended
-/// as a line to `a`'s y; `a` as `b` where `b` is horizontal).
+/// as a line to `a`'s y; `a` where `b` is horizontal).
 fn mix_segments(a: &Segment, b: &Segment, k: f64) -> Segment {
-    let dy = b.y2 - b.y1;
-    if dy.abs() < 1e-9 {
+    let (Some(b1), Some(b2)) = (b.x_at(a.y1), b.x_at(a.y2)) else {
         return *a;
-    }
-    let bx = |y: f64| b.x1 + (b.x2 - b.x1) * (y - b.y1) / dy;
+    };
     Segment {
-        x1: k * a.x1 + (1.0 - k) * bx(a.y1),
+        x1: k * a.x1 + (1.0 - k) * b1,
         y1: a.y1,
-        x2: k * a.x2 + (1.0 - k) * bx(a.y2),
+        x2: k * a.x2 + (1.0 - k) * b2,
         y2: a.y2,
     }
 }
 
+/// The row line from V through (xb, bottom) as a segment from the bottom row to the top of its visible part.
 fn row_segment(fr: &Frame, vp: [f64; 2], xb: f64) -> Segment {
     let y_top = vp[1].max(0.0);
     let t = (y_top - fr.bottom) / (vp[1] - fr.bottom);
