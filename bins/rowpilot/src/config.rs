@@ -395,4 +395,42 @@ mod tests {
         let e = SystemConfig::load(Some(&cfg)).unwrap_err();
         assert_eq!(e.key(), Some("vision.row_spacing_m"), "{e}");
     }
+
+    #[test]
+    fn regions_of_interest_are_read_and_bad_ones_name_their_key() {
+        let c = rowpilot_config::from_str_validated::<SystemConfig>(
+            "[vision]\nroi_widened = { x = [0.0, 1.0], y = [0.2, 1.0] }\n\
+             [vision.vp]\nroi = { x = [0.3, 0.7], y = [0.4, 1.0] }\n",
+            "x.toml",
+        )
+        .unwrap();
+        let v = c.vision.unwrap();
+        assert_eq!(
+            v.vp.roi,
+            rowpilot_vision::Roi::rect([0.3, 0.7], [0.4, 1.0]).unwrap()
+        );
+        assert_eq!(
+            v.roi_widened,
+            rowpilot_vision::Roi::rect([0.0, 1.0], [0.2, 1.0]).unwrap()
+        );
+        for (text, key) in [
+            (
+                "[vision.vp]\nroi = { x = [0.7, 0.3], y = [0.0, 1.0] }\n",
+                "vision.vp.roi",
+            ),
+            (
+                "[vision.thesis]\nroi = { x = [0.0, 1.2], y = [0.0, 1.0] }\n",
+                "vision.thesis.roi",
+            ),
+            (
+                "[vision]\nroi_widened = { x = [0.0, 1.0] }\n",
+                "vision.roi_widened",
+            ),
+        ] {
+            let e =
+                rowpilot_config::from_str_validated::<SystemConfig>(text, "x.toml").unwrap_err();
+            assert!(e.to_string().starts_with("x.toml:"), "{e}");
+            assert_eq!(e.key(), Some(key), "{e}");
+        }
+    }
 }

@@ -291,7 +291,7 @@ wire_struct! {
 
 wire_struct! {
     /// The navigation state machine (thesis Fig. 5.17) and why it is where it is.
-    NavState = "rowpilot.msgs.NavState.v2", size 64, {
+    NavState = "rowpilot.msgs.NavState.v3", size 64, {
         /// Time (ns).
         stamp_ns: u64,
         /// Distance driven in the current state (m).
@@ -306,8 +306,9 @@ wire_struct! {
         turn_direction: u32,
         /// 1 while the row to enter next is known (from the end of a row until it is followed), 0 otherwise.
         expected_row_valid: u32,
-        /// Reserved, zero.
-        reserved: u32,
+        /// 1 while state 1 has widened the field of view (thesis 5.7: no rows within the first seconds), 0
+        /// otherwise; the vision node then searches its widened region of interest (v3; v2 had zero here).
+        fov_widened: u32,
         /// x of a point on the row to enter next (m, odom): the row just followed, moved over by the turn.
         expected_row_x_m: f64,
         /// y of that point (m, odom).

@@ -8,7 +8,8 @@
 //! inputs every few milliseconds.
 //!
 //! The filter node resets its row whenever the controller's state enters 3 (turn) or 4 (detect new row),
-//! and takes the expected row from it (`FilterNode::on_nav_state`, the same call as in the in-process run).
+//! and takes the expected row from it (`FilterNode::on_nav_state`, the same call as in the in-process run);
+//! the vision node reads the same state for its request to widen the field of view (`VisionNode::on_nav_state`).
 
 use crate::nodes::{ControllerNode, FilterNode, OdometryNode, VisionNode};
 use crate::run::{Report, RunConfig, RunError, Sample, Setup, TransitionRecord};
@@ -125,8 +126,11 @@ pub fn run_node(
         NodeKind::Vision => {
             let images = b.image_subscriber(&CAMERA_IMAGE).map_err(e)?;
             let rows = b.publisher::<RowPose>(&ROW_POSE).map_err(e)?;
+            // The state machine's state, for its request to widen the field of view (thesis 5.7).
+            let nav = b.subscriber::<NavState>(&NAV_STATE).map_err(e)?;
             let mut node = VisionNode::new(setup.vision.clone(), setup.camera);
             Box::new(move |_now| {
+                drain(|| nav.take(), |s| node.on_nav_state(&s))?;
                 while let Some(img) = images.take()? {
                     let rp = node.process(img.header(), img.pixels());
                     rows.send(&rp)?;

@@ -88,6 +88,11 @@ pub struct VisionConfig {
     /// The loaded histogram (not a key: filled from `histogram`, or by [`VisionConfig::for_field`]).
     #[serde(skip)]
     pub histogram_data: Option<rowpilot_vision::histogram::HsHistogram>,
+    /// The region of interest once state 1 has widened the field of view (thesis 5.7: no rows within
+    /// `nav.widen_fov_after_s`; [`NavState::fov_widened`]), in image fractions like the detector's own
+    /// `roi` (`[vision.vp] roi` or `[vision.thesis] roi`, the normal view), which it replaces until the
+    /// rows are found. The whole image by default.
+    pub roi_widened: rowpilot_vision::Roi,
 }
 
 impl Default for VisionConfig {
@@ -108,6 +113,7 @@ impl Default for VisionConfig {
             center_on_ground: false,
             histogram: None,
             histogram_data: None,
+            roi_widened: rowpilot_vision::Roi::FULL,
         }
     }
 }
@@ -154,6 +160,9 @@ pub struct VisionNode {
     detection: Detection,
     /// Frame size the spacing window was last converted for.
     spacing_for: (usize, usize),
+    /// The field of view is widened (`roi_widened` in use), and the state machine asks for that.
+    widened: bool,
+    requested: bool,
 }
 
 impl VisionNode {
@@ -189,6 +198,79 @@ impl VisionNode {
             config,
             detection: Detection::default(),
             spacing_for: (0, 0),
+            widened: false,
+            requested: false,
+        }
+    }
+
+    /// The state machine asks for the widened field of view (`true`: the detector searches `roi_widened`
+    /// from the next frame on) or no longer asks for it. The wider view is kept after the request ends until
+    /// a detection in it has its centre row inside the normal region (the row's points at a quarter and at
+    /// three quarters of the image rows where it has plant evidence): state 1 asks for it only until the rows
+    /// are found, and the robot may still be off its row then, with the row outside the normal view.
+    pub fn request_widened(&mut self, on: bool) {
+        self.requested = on;
+        if on {
+            self.use_widened(true);
+        }
+    }
+
+    /// Whether the field of view is widened now.
+    pub fn widened(&self) -> bool {
+        self.widened
+    }
+
+    /// The state machine's state: its request for the widened field of view (`fov_widened`).
+    pub fn on_nav_state(&mut self, s: &NavState) {
+        self.request_widened(s.fov_widened != 0);
+    }
+
+    /// The normal region of interest: the detector's configured `roi`.
+    fn normal_roi(&self) -> rowpilot_vision::Roi {
+        match self.config.method {
+            VisionMethod::Ours => self.config.vp.roi,
+            VisionMethod::Method1 | VisionMethod::Method2 => self.config.thesis.roi,
+        }
+    }
+
+    fn use_widened(&mut self, widened: bool) {
+        if widened == self.widened {
+            return;
+        }
+        self.widened = widened;
+        let roi = if widened {
+            self.config.roi_widened
+        } else {
+            self.normal_roi()
+        };
+        match &mut self.detector {
+            Detector::Ours(d) => d.config.roi = roi,
+            Detector::Thesis(d) => d.config.roi = roi,
+        }
+    }
+
+    /// After a detection in the widened view with no request for it: back to the normal view once the
+    /// centre row lies inside it.
+    fn maybe_narrow(&mut self, w: usize, h: usize) {
+        if !self.widened || self.requested {
+            return;
+        }
+        let Some(c) = self.detection.center else {
+            return;
+        };
+        // Where the centre row has plant evidence (our detector), or its segment (Methods 1 and 2).
+        let [far, near] = self
+            .detection
+            .center_extent
+            .unwrap_or([c.y1.min(c.y2), c.y1.max(c.y2)]);
+        let roi = self.normal_roi();
+        let inside = [0.25, 0.75].iter().all(|k| {
+            let y = far + k * (near - far);
+            c.x_at(y)
+                .is_some_and(|x| roi.contains(x / w as f64, y / h as f64))
+        });
+        if inside {
+            self.use_widened(false);
         }
     }
 
@@ -255,6 +337,7 @@ impl VisionNode {
             Detector::Ours(d) => d.detect_into(view, &mut self.detection),
             Detector::Thesis(d) => d.detect_into(view, &mut self.detection),
         }
+        self.maybe_narrow(view.width(), view.height());
         out.rows_seen = self.detection.rows.len() as u32;
         out.quality = self.detection.quality;
         let Some(center) = self.detection.center else {
@@ -664,7 +747,7 @@ impl ControllerNode {
                     }
                 },
                 expected_row_valid: nav.expected_row.is_some() as u32,
-                reserved: 0,
+                fov_widened: nav.widen_fov as u32,
                 expected_row_x_m: nav.expected_row.map_or(0.0, |l| l.point.x),
                 expected_row_y_m: nav.expected_row.map_or(0.0, |l| l.point.y),
                 expected_row_yaw_rad: nav.expected_row.map_or(0.0, |l| l.yaw),

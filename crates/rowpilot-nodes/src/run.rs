@@ -407,6 +407,7 @@ pub fn run(
         }
         let out = controller.step(&odom, false);
         filter.on_nav_state(&out.state);
+        vision.on_nav_state(&out.state);
         cmd = WheelCommand {
             left_rad_s: out.wheels.left_radps,
             right_rad_s: out.wheels.right_radps,

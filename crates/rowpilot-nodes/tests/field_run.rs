@@ -134,3 +134,50 @@ fn an_interrupted_run_reports_and_leaves_a_complete_recording() {
             .is_none()
     );
 }
+
+/// Thesis 5.7, state 1: "If no rows are detected within the first few seconds, the field of view of the
+/// camera is expanded to search a bigger area. If there are still no detected rows, the system terminates."
+/// With a normal view that shows no row (the top strip of the frame) the robot widens its view after
+/// `widen_fov_after_s`, finds the row and follows it to its end; with a "widened" view that is the same strip
+/// it terminates from state 1. (State 4 searches with the normal view, as in the thesis: with this blind one
+/// it drives the new row's whole length unseen, so the field is one row long here.)
+#[test]
+fn state_1_widens_the_field_of_view_and_finds_the_rows() {
+    let strip = rowpilot_vision::Roi::rect([0.0, 1.0], [0.0, 0.06]).unwrap();
+    let mut c = config("dogmatix", 1);
+    c.vision.vp.roi = strip;
+    let r = run(&c, &mut |_, _| {}, &|| false).unwrap();
+    assert!(
+        r.success,
+        "run failed: {} {:?}",
+        r.end_reason, r.transitions
+    );
+    assert_eq!(r.rows_completed, 1);
+    let steps: Vec<(&str, &str)> = r
+        .transitions
+        .iter()
+        .map(|t| (t.to.as_str(), t.reason.as_str()))
+        .collect();
+    assert_eq!(
+        steps,
+        [
+            ("start", "fov_expanded"),
+            ("follow_row", "rows_found"),
+            ("done", "field_complete")
+        ]
+    );
+    let widen_after = rowpilot_control::NavConfig::default().widen_fov_after_s;
+    assert!(
+        (r.transitions[0].t_s - widen_after).abs() < 0.1,
+        "{:?}",
+        r.transitions
+    );
+    assert!(r.lateral_rms_m < 0.02, "lateral RMS {}", r.lateral_rms_m);
+    c.vision.roi_widened = strip;
+    let r = run(&c, &mut |_, _| {}, &|| false).unwrap();
+    assert!(!r.success);
+    assert_eq!(
+        (r.rows_completed, r.end_reason.as_str()),
+        (0, "search_timeout")
+    );
+}

@@ -168,3 +168,89 @@ fn a_heading_error_does_not_swap_the_row_for_its_neighbour() {
         }
     }
 }
+
+/// Thesis 5.7, state 1: when no rows are found in the first seconds, the field of view is widened. Here the
+/// normal region of interest is a strip of the image that holds no row (the top of the frame, where no cell
+/// votes): no row update; once the state machine asks for the wider view (`NavState::fov_widened`), the
+/// node searches `roi_widened` (the whole frame) and reports the row as without a region. When the request
+/// ends it keeps the wider view while the centre row lies outside the normal region, and narrows as soon as
+/// a detection has it inside.
+#[test]
+fn the_widened_field_of_view_finds_the_row_the_normal_one_misses() {
+    let spec = FieldSpec::preset("carrot").unwrap();
+    let mut vision = VisionConfig::for_field(&spec);
+    let strip = rowpilot_vision::Roi::rect([0.0, 1.0], [0.0, 0.06]).unwrap();
+    vision.vp.roi = strip;
+    let b = Bench::new("dogmatix", "carrot", Some(vision));
+    let mut sim = Sim::with_options(
+        b.setup.model.clone(),
+        &b.config.field,
+        b.config.seed,
+        b.config.sim.clone(),
+        Some(Pose2::new(4.0, 0.02, 0.03)),
+    )
+    .unwrap();
+    let mut img = sim.image_buffer();
+    sim.render(&mut img);
+    let (w, h) = sim.image_size();
+    let header = rgb_frame_header(1, 0, w as u32, h as u32);
+    let with_roi = |roi| {
+        VisionNode::new(
+            VisionConfig {
+                vp: rowpilot_vision::VpConfig {
+                    roi,
+                    ..b.setup.vision.vp.clone()
+                },
+                ..b.setup.vision.clone()
+            },
+            b.setup.camera,
+        )
+    };
+    let wide = with_roi(rowpilot_vision::Roi::FULL).process(&header, &img);
+    assert_eq!(wide.valid, 1, "the whole frame shows the row");
+    let mut node = with_roi(strip);
+    assert_eq!(
+        node.process(&header, &img).valid,
+        0,
+        "the strip holds no row"
+    );
+    let mut state = rowpilot_msgs::NavState {
+        fov_widened: 1,
+        ..Default::default()
+    };
+    node.on_nav_state(&state);
+    assert!(node.widened());
+    let rp = node.process(&header, &img);
+    assert_eq!(rp.valid, 1, "widened");
+    assert_eq!(
+        (rp.x_m, rp.y_m, rp.yaw_rad, rp.rows_seen),
+        (wide.x_m, wide.y_m, wide.yaw_rad, wide.rows_seen)
+    );
+    state.fov_widened = 0;
+    node.on_nav_state(&state);
+    assert_eq!(node.process(&header, &img).valid, 1);
+    assert!(
+        node.widened(),
+        "the row is not inside the strip: still widened"
+    );
+    // A normal region around the row ahead: the first detection after the request narrows the view.
+    let ahead = rowpilot_vision::Roi::rect([0.3, 0.7], [0.3, 1.0]).unwrap();
+    let mut node = with_roi(ahead);
+    assert_eq!(
+        node.process(&header, &img).valid,
+        1,
+        "the row is in the region"
+    );
+    node.on_nav_state(&rowpilot_msgs::NavState {
+        fov_widened: 1,
+        ..Default::default()
+    });
+    assert_eq!(node.process(&header, &img).valid, 1);
+    assert!(node.widened(), "widened while asked");
+    node.on_nav_state(&rowpilot_msgs::NavState::default());
+    assert_eq!(node.process(&header, &img).valid, 1);
+    assert!(
+        !node.widened(),
+        "narrowed once the row is inside the region"
+    );
+}

@@ -77,7 +77,16 @@ pub struct ExgGrid {
     net: Option<Box<crate::rownet::RowNet>>,
     /// The nets of `Evidence::Learned` when not the embedded ones ([`ExgGrid::set_rownet`]).
     nets: Option<std::sync::Arc<crate::rownet::Ensemble>>,
+    /// The region of interest ([`ExgGrid::set_roi`]), and which cells lie inside it for the grid and image
+    /// size in `inside_for` (empty while the region is the whole image).
+    roi: crate::roi::Roi,
+    inside: Vec<bool>,
+    inside_for: (usize, usize, usize, usize, usize),
 }
+
+/// The value of a cell outside the region of interest after [`ExgGrid::evidence`]: below every threshold,
+/// and left out of the threshold's histogram.
+pub const OUTSIDE: i32 = -(1 << 20);
 
 /// The nets of `Evidence::Learned`: the ones given to [`ExgGrid::set_rownet`], else the embedded ones
 /// (`None` should those not parse; they are tested to).
@@ -100,6 +109,55 @@ impl ExgGrid {
         for v in self.data.iter_mut() {
             *v /= n;
         }
+    }
+
+    /// The region of interest of [`ExgGrid::evidence`] (crate::roi): cells whose centre lies outside it get
+    /// [`OUTSIDE`] and take no part in the threshold. [`ExgGrid::compute`] alone ignores it.
+    pub fn set_roi(&mut self, roi: crate::roi::Roi) {
+        if roi != self.roi {
+            self.roi = roi;
+            self.inside_for = (0, 0, 0, 0, 0);
+        }
+    }
+
+    /// The region of interest.
+    pub fn roi(&self) -> crate::roi::Roi {
+        self.roi
+    }
+
+    /// Sets the cells outside the region to [`OUTSIDE`] (nothing to do for the whole image). The inside
+    /// mask is computed once per grid and image size.
+    fn apply_roi(&mut self, img_w: usize, img_h: usize) {
+        if self.roi.is_full() {
+            self.inside.clear();
+            return;
+        }
+        let key = (self.width, self.height, self.cell, img_w, img_h);
+        if self.inside_for != key {
+            self.inside_for = key;
+            self.inside.clear();
+            let (c, w, h) = (self.cell as f64, img_w.max(1) as f64, img_h.max(1) as f64);
+            for gy in 0..self.height {
+                for gx in 0..self.width {
+                    let (fx, fy) = ((gx as f64 + 0.5) * c / w, (gy as f64 + 0.5) * c / h);
+                    self.inside.push(self.roi.contains(fx, fy));
+                }
+            }
+        }
+        for (v, &inside) in self.data.iter_mut().zip(&self.inside) {
+            if !inside {
+                *v = OUTSIDE;
+            }
+        }
+    }
+
+    /// The cells inside the region of interest from cell row `gy0` down (all of them for the whole image).
+    pub fn inside_cells(&self, gy0: usize) -> usize {
+        let from = (gy0 * self.width).min(self.data.len());
+        if self.inside.len() != self.data.len() {
+            return self.data.len() - from;
+        }
+        self.inside[from..].iter().filter(|&&i| i).count()
     }
 
     /// The reference histogram for [`Evidence::Histogram`] (`None` removes it).
@@ -225,6 +283,7 @@ impl ExgGrid {
         match evidence {
             Evidence::Exg | Evidence::Auto | Evidence::ExgOrLearned => {
                 self.compute(img, cell);
+                self.apply_roi(img.width(), img.height());
                 self.otsu_threshold(min_exg)
             }
             Evidence::Histogram => {
@@ -232,6 +291,7 @@ impl ExgGrid {
                     self.data.clear();
                     return None;
                 }
+                self.apply_roi(img.width(), img.height());
                 self.otsu_threshold(MIN_PROBABILITY)
             }
             Evidence::Learned => {
@@ -246,6 +306,7 @@ impl ExgGrid {
                 if !net.run(weights, img, cell, &mut self.data) {
                     return None;
                 }
+                self.apply_roi(img.width(), img.height());
                 self.otsu_threshold(min_exg)
             }
             Evidence::DarkRows => {
@@ -253,17 +314,21 @@ impl ExgGrid {
                 let side = (img.width() / c).min(img.height() / c);
                 let k = ((dark_kernel_frac * side as f64).round() as usize).max(3) | 1;
                 self.compute_dark(img, cell, k, dark_offset);
+                self.apply_roi(img.width(), img.height());
                 Some(0)
             }
         }
     }
 
     /// Otsu's threshold of the cell means, never below `min`; `None` when the cells do not split (one colour).
+    /// Cells outside the region of interest ([`OUTSIDE`]) are left out.
     pub fn otsu_threshold(&mut self, min: i32) -> Option<i32> {
         self.hist.clear();
         self.hist.resize(511, 0);
         for &v in &self.data {
-            self.hist[(v + 255).clamp(0, 510) as usize] += 1;
+            if v != OUTSIDE {
+                self.hist[(v + 255).clamp(0, 510) as usize] += 1;
+            }
         }
         otsu(&self.hist).map(|t| (t as i32 - 255).max(min))
     }

@@ -62,6 +62,9 @@ pub struct ThesisConfig {
     pub dark_kernel_frac: f64,
     /// Dark rows: C_o of (8.1), grey levels a cell must be darker than its surroundings by.
     pub dark_offset: f64,
+    /// The region of interest (`crate::roi`): the mask is cleared outside it (the thesis's crop, 5.5, Fig.
+    /// 5.13 image 3); the whole image by default.
+    pub roi: crate::roi::Roi,
 }
 
 impl Default for ThesisConfig {
@@ -80,6 +83,7 @@ impl Default for ThesisConfig {
             evidence: crate::plants::Evidence::Exg,
             dark_kernel_frac: 0.3,
             dark_offset: 10.0,
+            roi: crate::roi::Roi::FULL,
         }
     }
 }
@@ -168,6 +172,7 @@ impl ThesisDetector {
         out.quality = 0.0;
         let cfg = self.config.clone();
         let cell = (img.width().min(img.height()) / cfg.cells_across.max(1)).max(1);
+        self.grid.set_roi(cfg.roi);
         let Some(t) = self.grid.evidence(
             img,
             cell,

@@ -246,6 +246,9 @@ pub struct VpConfig {
     /// not). Off: on the four blocked CRDLD folds 72.7 % (upright 79.6 %) against 73.7 % (81.3 %) without
     /// (README, session 32).
     pub rectified_exg: bool,
+    /// The region of interest (`crate::roi`): only evidence cells inside it are plants (the thesis's crop of
+    /// the image around the rows, 5.5); `{ x = [0, 1], y = [0, 1] }`, the whole image, by default.
+    pub roi: crate::roi::Roi,
 }
 
 /// `exg_or_learned`'s rule: keep the ExG detection whose comb (score S, tooth share T) has a·S + b·T + c > 0.
@@ -342,6 +345,7 @@ impl Default for VpConfig {
             rectified_blend: 0.0,
             rectified_blend_gate: 0.2,
             rectified_exg: false,
+            roi: crate::roi::Roi::FULL,
         }
     }
 }
@@ -1285,6 +1289,7 @@ impl VpDetector {
         let min_exg = (c.min_exg as f64 * gain).round() as i32;
         // The cap on a plant cell's weight in this detection, scaled by the light as `min_exg`.
         let max_weight = (c.max_weight as f64 * gain) as f32;
+        self.grid.set_roi(self.config.roi);
         // No split between plants and soil (a one-coloured image): nothing to detect.
         let Some(t) = self.grid.evidence(
             img,
@@ -1301,8 +1306,9 @@ impl VpDetector {
         // The far field, where the rows converge into one green band, says little about where they converge:
         // only the lower part of the image votes.
         let gy0 = (self.config.top_skip * gh as f64) as usize;
-        // Plants everywhere is no row structure either (and would make every bin a peak).
-        let voting = (gh - gy0.min(gh)) * gw;
+        // Plants everywhere is no row structure either (and would make every bin a peak). The voting cells
+        // are those inside the region of interest.
+        let voting = self.grid.inside_cells(gy0.min(gh));
         let plants = (self.grid.data.get(gy0.min(gh) * gw..).unwrap_or(&[]))
             .iter()
             .filter(|&&v| v > t)

@@ -2,7 +2,7 @@
 
 use rowpilot_vision::plants::Evidence;
 use rowpilot_vision::{
-    Detection, RgbView, ThesisConfig, ThesisDetector, ThesisMethod, VpConfig, VpDetector,
+    Detection, RgbView, Roi, ThesisConfig, ThesisDetector, ThesisMethod, VpConfig, VpDetector,
 };
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::sync::atomic::{AtomicUsize, Ordering};
@@ -52,20 +52,30 @@ fn frame(w: usize, h: usize, shift: f64) -> Vec<u8> {
 fn no_allocation_per_frame_after_warm_up() {
     let (w, h) = (640, 480);
     let frames: Vec<Vec<u8>> = (0..4).map(|k| frame(w, h, k as f64 * 5.0)).collect();
-    let mut thesis = ThesisDetector::new(ThesisMethod::Method2, ThesisConfig::default());
+    let mut thesis = ThesisDetector::new(
+        ThesisMethod::Method2,
+        ThesisConfig {
+            roi: Roi::rect([0.05, 0.95], [0.0, 1.0]).unwrap(),
+            ..ThesisConfig::default()
+        },
+    );
     let mut out = Detection::default();
     let mut out2 = Detection::default();
     // Our detector with each evidence that has buffers of its own (the learned net's layers; with
     // `exg_center`, the ExG grid of the centre row's crossing).
-    for (evidence, exg_center) in [
-        (Evidence::Exg, 0.0),
-        (Evidence::Learned, 0.0),
-        (Evidence::Learned, 0.17),
-        (Evidence::ExgOrLearned, 0.0),
+    // And with a region of interest (its cell mask is built once per frame size).
+    let roi = Roi::rect([0.1, 0.9], [0.2, 1.0]).unwrap();
+    for (evidence, exg_center, roi) in [
+        (Evidence::Exg, 0.0, Roi::FULL),
+        (Evidence::Learned, 0.0, Roi::FULL),
+        (Evidence::Learned, 0.17, Roi::FULL),
+        (Evidence::ExgOrLearned, 0.0, Roi::FULL),
+        (Evidence::ExgOrLearned, 0.0, roi),
     ] {
         let mut det = VpDetector::new(VpConfig {
             evidence,
             exg_center,
+            roi,
             ..VpConfig::default()
         });
         // Warm up on the workload so every buffer has its final size.
@@ -85,7 +95,7 @@ fn no_allocation_per_frame_after_warm_up() {
         assert_eq!(
             after - before,
             0,
-            "{evidence:?}, exg_center {exg_center}: allocations per 12 frames after warm-up"
+            "{evidence:?}, exg_center {exg_center}, {roi:?}: allocations per 12 frames after warm-up"
         );
     }
     for f in &frames {

@@ -712,3 +712,77 @@ fn exg_thresholds_follow_the_light() {
         full_abs.cover
     );
 }
+
+/// The region of interest (the thesis's crop around the rows, 5.5): evidence outside it takes no part. A field
+/// whose left quarter is buried in green clutter gives, with the region on the rest, exactly the detection of
+/// the same field without the clutter (the same plant cells, threshold and cover); without the region the
+/// clutter changes the detection. A region with no plants in it gives no rows, and the rows come out in the
+/// whole image's coordinates. (`exg_reference_grey = 0`: the light that scales ExG's thresholds is measured
+/// on the whole image, and the clutter changes it.)
+#[test]
+fn a_region_of_interest_ignores_everything_outside_it() {
+    let (w, h) = (512, 512);
+    let clean = field(w, h, [256.0, -120.0], &[86.0, 256.0, 426.0], 0, 0, 7);
+    let mut cluttered = clean.clone();
+    let mut s = 5u64;
+    for y in 0..h {
+        // Up to x = 120: the cells of 4 px whose centres lie left of 0.25 · 512 end at x = 127.
+        for x in 0..120 {
+            s = s
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            let g = 100 + (s >> 58) as u8;
+            let o = (y * w + x) * 3;
+            cluttered[o..o + 3].copy_from_slice(&[40, g, 30]);
+        }
+    }
+    let detect = |px: &[u8], roi: rowpilot_vision::Roi| {
+        VpDetector::new(VpConfig {
+            evidence: Evidence::Exg,
+            exg_reference_grey: 0.0,
+            roi,
+            ..VpConfig::default()
+        })
+        .detect(RgbView::packed(px, w, h).unwrap())
+    };
+    let right = rowpilot_vision::Roi::rect([0.25, 1.0], [0.0, 1.0]).unwrap();
+    let (a, b) = (detect(&clean, right), detect(&cluttered, right));
+    assert_eq!(a, b, "the clutter outside the region changed the detection");
+    let xb = b
+        .center
+        .expect("a centre row")
+        .x_at(h as f64 - 1.0)
+        .unwrap();
+    assert!((xb - 256.0).abs() < 4.0, "centre row at {xb}");
+    let full = rowpilot_vision::Roi::FULL;
+    let (c, d) = (detect(&clean, full), detect(&cluttered, full));
+    assert!(
+        d.cover > c.cover + 0.1,
+        "the clutter must matter without the region: cover {} against {}",
+        d.cover,
+        c.cover
+    );
+    assert_ne!(c, d);
+    // The top strip, above the cells that vote (`top_skip`): nothing to detect.
+    let sky = rowpilot_vision::Roi::rect([0.0, 1.0], [0.0, 0.08]).unwrap();
+    let e = detect(&clean, sky);
+    assert!(e.center.is_none() && e.rows.is_empty(), "{e:?}");
+    // A trapezoid around the centre row only (the image of a strip of ground), with the learned evidence
+    // too: the centre row is found, and no row outside it.
+    let strip =
+        rowpilot_vision::Roi::quad([[0.45, 0.2], [0.55, 0.2], [0.6, 1.0], [0.4, 1.0]]).unwrap();
+    for evidence in [Evidence::Exg, Evidence::Learned] {
+        let mut det = VpDetector::new(VpConfig {
+            evidence,
+            roi: strip,
+            ..VpConfig::default()
+        });
+        let f = det.detect(RgbView::packed(&cluttered, w, h).unwrap());
+        let xb = f
+            .center
+            .expect("a centre row")
+            .x_at(h as f64 - 1.0)
+            .unwrap();
+        assert!((xb - 256.0).abs() < 6.0, "{evidence:?}: centre row at {xb}");
+    }
+}

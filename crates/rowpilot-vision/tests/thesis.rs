@@ -77,3 +77,45 @@ fn fewer_than_three_rows_is_no_row() {
             .is_none()
     );
 }
+
+/// The thesis crops the bird's-eye image around the rows (5.5, Fig. 5.13 image 3): with five rows in view,
+/// "the middle of the three largest classes" is a toss-up; with the region of interest on the middle three it
+/// is the middle row, and every row reported lies inside the region.
+#[test]
+fn the_region_of_interest_crops_the_mask_around_the_rows() {
+    let (w, h) = (320, 320);
+    let img = birdseye(w, h, &[16.0, 80.0, 160.0, 240.0, 304.0], 0.0);
+    let roi = rowpilot_vision::Roi::rect([0.15, 0.85], [0.0, 1.0]).unwrap();
+    for method in [ThesisMethod::Method1, ThesisMethod::Method2] {
+        let mut d = ThesisDetector::new(
+            method,
+            ThesisConfig {
+                roi,
+                ..ThesisConfig::default()
+            },
+        );
+        let det = d.detect(RgbView::packed(&img, w, h).unwrap());
+        let c = det.center.expect("middle row");
+        for y in [0.0, 160.0, 319.0] {
+            let x = c.x_at(y).unwrap();
+            assert!(
+                (x - 160.0).abs() < 8.0,
+                "{method:?}: middle row at {x} (y {y})"
+            );
+        }
+        for r in &det.rows {
+            let mx = (r.x1 + r.x2) / 2.0;
+            assert!(
+                (0.15 * w as f64..=0.85 * w as f64).contains(&mx),
+                "{method:?}: a row outside the region at x {mx}"
+            );
+        }
+        // A region with no rows in it: no rows.
+        d.config.roi = rowpilot_vision::Roi::rect([0.3, 0.45], [0.0, 1.0]).unwrap();
+        assert!(
+            d.detect(RgbView::packed(&img, w, h).unwrap())
+                .center
+                .is_none()
+        );
+    }
+}

@@ -1,0 +1,186 @@
+//! The region of interest: the part of the image in which a detector looks for rows.
+//!
+//! The thesis crops its bird's-eye image around the rows before the backprojection (5.5, Fig. 5.13 image 3):
+//! the headland, the neighbouring beds and the robot's own wheels are not searched. Its state machine widens
+//! the camera's field of view when state 1 finds no rows within a few seconds (5.7), and searches the wider
+//! view before it gives up.
+//!
+//! Here the region is a convex quadrilateral in image fractions (x / width, y / height, x right, y down), so
+//! one region serves every frame size. In a configuration file it is an axis-aligned rectangle,
+//! `roi = { x = [0.2, 0.8], y = [0.3, 1.0] }`; a calibrated camera's node can give the image of a rectangle on
+//! the ground instead ([`Roi::quad`]), which is a trapezoid in the camera image. Both detectors apply it to
+//! their evidence cells ([`crate::plants::ExgGrid::set_roi`]): a cell whose centre lies outside is no plant
+//! and does not take part in the threshold, as if the image had been cropped; the rows are still reported in
+//! the whole image's coordinates. The learned evidence still sees the whole image (its context reaches past
+//! the region's edge), and only its cells inside count.
+
+/// A convex quadrilateral in image fractions; the whole image by default.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Deserialize)]
+#[serde(try_from = "RoiRect")]
+pub struct Roi {
+    corners: [[f64; 2]; 4],
+}
+
+/// The file form of a region: an axis-aligned rectangle in image fractions.
+#[derive(Clone, Copy, Debug, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RoiRect {
+    x: [f64; 2],
+    y: [f64; 2],
+}
+
+impl TryFrom<RoiRect> for Roi {
+    type Error = String;
+    fn try_from(r: RoiRect) -> Result<Self, String> {
+        Roi::rect(r.x, r.y)
+    }
+}
+
+impl Default for Roi {
+    fn default() -> Self {
+        Roi::FULL
+    }
+}
+
+impl Roi {
+    /// The whole image.
+    pub const FULL: Roi = Roi {
+        corners: [[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]],
+    };
+
+    /// The rectangle `x[0] ≤ x/width ≤ x[1]`, `y[0] ≤ y/height ≤ y[1]`; the bounds must be finite, ordered
+    /// (`x[0] < x[1]`, `y[0] < y[1]`) and within [0, 1].
+    pub fn rect(x: [f64; 2], y: [f64; 2]) -> Result<Roi, String> {
+        for (name, [a, b]) in [("x", x), ("y", y)] {
+            if !(a.is_finite()
+                && b.is_finite()
+                && (0.0..=1.0).contains(&a)
+                && (0.0..=1.0).contains(&b))
+            {
+                return Err(format!(
+                    "{name} = [{a}, {b}]: the bounds are fractions of the image, in [0, 1]"
+                ));
+            }
+            if a >= b {
+                return Err(format!(
+                    "{name} = [{a}, {b}]: the first bound must be below the second"
+                ));
+            }
+        }
+        Ok(Roi {
+            corners: [[x[0], y[0]], [x[1], y[0]], [x[1], y[1]], [x[0], y[1]]],
+        })
+    }
+
+    /// The quadrilateral with these corners in order around it (either way round), in image fractions; they
+    /// may lie outside [0, 1] (a region reaching past the image's edge). It must be convex, with an area.
+    pub fn quad(corners: [[f64; 2]; 4]) -> Result<Roi, String> {
+        if corners.iter().flatten().any(|v| !v.is_finite()) {
+            return Err(format!("{corners:?}: corners must be finite"));
+        }
+        let turns = (0..4).map(|i| {
+            let (a, b, c) = (corners[i], corners[(i + 1) % 4], corners[(i + 2) % 4]);
+            (b[0] - a[0]) * (c[1] - b[1]) - (b[1] - a[1]) * (c[0] - b[0])
+        });
+        let (mut pos, mut neg) = (0, 0);
+        for t in turns {
+            if t > 1e-12 {
+                pos += 1;
+            } else if t < -1e-12 {
+                neg += 1;
+            }
+        }
+        if !(pos == 4 || neg == 4) {
+            return Err(format!(
+                "{corners:?}: the corners must go round a convex region with an area"
+            ));
+        }
+        Ok(Roi { corners })
+    }
+
+    /// The corners, in image fractions.
+    pub fn corners(&self) -> [[f64; 2]; 4] {
+        self.corners
+    }
+
+    /// Whether this is the whole image (or more): nothing is masked.
+    pub fn is_full(&self) -> bool {
+        [[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]]
+            .iter()
+            .all(|&[x, y]| self.contains(x, y))
+    }
+
+    /// Whether the point (x / width, y / height) lies inside or on the border.
+    pub fn contains(&self, fx: f64, fy: f64) -> bool {
+        let (mut pos, mut neg) = (false, false);
+        for i in 0..4 {
+            let (a, b) = (self.corners[i], self.corners[(i + 1) % 4]);
+            let s = (b[0] - a[0]) * (fy - a[1]) - (b[1] - a[1]) * (fx - a[0]);
+            pos |= s > 1e-12;
+            neg |= s < -1e-12;
+        }
+        !(pos && neg)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_rectangle_contains_its_inside_and_border_only() {
+        let r = Roi::rect([0.2, 0.6], [0.5, 1.0]).unwrap();
+        assert!(r.contains(0.4, 0.7) && r.contains(0.2, 0.5) && r.contains(0.6, 1.0));
+        assert!(!r.contains(0.1, 0.7) && !r.contains(0.7, 0.7) && !r.contains(0.4, 0.4));
+        assert!(!r.is_full());
+        assert!(Roi::FULL.is_full() && Roi::default().is_full());
+    }
+
+    #[test]
+    fn a_quadrilateral_works_either_way_round_and_past_the_edges() {
+        let cw = [[0.4, 0.3], [0.6, 0.3], [1.2, 1.1], [-0.2, 1.1]];
+        let mut ccw = cw;
+        ccw.reverse();
+        for c in [cw, ccw] {
+            let q = Roi::quad(c).unwrap();
+            assert!(q.contains(0.5, 0.5) && q.contains(0.0, 1.0) && q.contains(1.0, 1.0));
+            assert!(!q.contains(0.1, 0.35) && !q.contains(0.5, 0.2));
+            assert!(!q.is_full());
+        }
+        let big = Roi::quad([[-1.0, -1.0], [2.0, -1.0], [2.0, 2.0], [-1.0, 2.0]]).unwrap();
+        assert!(big.is_full());
+    }
+
+    #[test]
+    fn bad_regions_are_errors() {
+        assert!(Roi::rect([0.6, 0.2], [0.0, 1.0]).is_err());
+        assert!(Roi::rect([0.2, 0.2], [0.0, 1.0]).is_err());
+        assert!(Roi::rect([0.0, 1.5], [0.0, 1.0]).is_err());
+        assert!(Roi::rect([0.0, 1.0], [f64::NAN, 1.0]).is_err());
+        // A bow tie, a line, a non-convex quadrilateral.
+        assert!(Roi::quad([[0.0, 0.0], [1.0, 1.0], [1.0, 0.0], [0.0, 1.0]]).is_err());
+        assert!(Roi::quad([[0.0, 0.0], [0.5, 0.5], [1.0, 1.0], [0.2, 0.2]]).is_err());
+        assert!(Roi::quad([[0.0, 0.0], [1.0, 0.0], [0.3, 0.3], [0.0, 1.0]]).is_err());
+        assert!(Roi::quad([[0.0, 0.0], [1.0, 0.0], [1.0, f64::INFINITY], [0.0, 1.0]]).is_err());
+    }
+
+    #[test]
+    fn the_file_form_is_a_rectangle_with_checked_bounds() {
+        #[derive(serde::Deserialize)]
+        struct C {
+            roi: Roi,
+        }
+        let c: C = toml::from_str("roi = { x = [0.25, 0.75], y = [0.5, 1.0] }").unwrap();
+        assert_eq!(c.roi, Roi::rect([0.25, 0.75], [0.5, 1.0]).unwrap());
+        let e = toml::from_str::<C>("roi = { x = [0.75, 0.25], y = [0.5, 1.0] }")
+            .err()
+            .unwrap()
+            .to_string();
+        assert!(e.contains("first bound must be below"), "{e}");
+        let e = toml::from_str::<C>("roi = { x = [0.2, 0.8], z = [0.5, 1.0] }")
+            .err()
+            .unwrap()
+            .to_string();
+        assert!(e.contains("unknown field `z`"), "{e}");
+    }
+}
