@@ -246,6 +246,13 @@ fn detect_one(
                 &mut buf,
             ),
         };
+        // The region of interest on the last tile (the detection's), where the thesis's Fig. 5.13 shows
+        // its crop.
+        let roi = match &*det {
+            Detector::Ours(vp) => vp.config.roi,
+            Detector::Thesis(t) => t.config.roi,
+        };
+        rowpilot_vision::mosaic::outline_roi(&mut buf, mw, w, mh, mw / w - 1, &roi);
         let png = out.join(format!("{stem}.mosaic.png"));
         image::save_buffer(&png, &buf, mw as u32, mh as u32, image::ColorType::Rgb8)
             .map_err(|e| format!("{}: {e}", png.display()))?;

@@ -64,6 +64,42 @@ pub fn compose(
     (total_w, h)
 }
 
+/// Outlines the region of interest `roi` (yellow) on tile `tile` of a mosaic of `total_w × h` made by
+/// [`compose`] with tiles `w` wide; nothing is drawn for the whole image.
+pub fn outline_roi(
+    out: &mut [u8],
+    total_w: usize,
+    w: usize,
+    h: usize,
+    tile: usize,
+    roi: &crate::roi::Roi,
+) {
+    if roi.is_full() {
+        return;
+    }
+    let c = roi.corners();
+    let x0 = (tile * w) as f64;
+    for k in 0..4 {
+        let (a, b) = (c[k], c[(k + 1) % 4]);
+        // Clipped to the tile, so a region past the image's edge does not draw on the next tile.
+        let px = |p: [f64; 2]| {
+            [
+                x0 + (p[0] * w as f64).clamp(0.0, w as f64 - 1.0),
+                p[1] * h as f64,
+            ]
+        };
+        let (pa, pb) = (px(a), px(b));
+        draw::line(
+            out,
+            total_w,
+            h,
+            [pa[0], pa[1], pb[0], pb[1]],
+            [250, 220, 0],
+            1,
+        );
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -109,5 +145,24 @@ mod tests {
         assert_eq!(px(4, 0), [0, 0, 0]);
         assert_eq!(px(6, 0), [255, 255, 255]);
         assert_eq!(px(9, 2), [255, 40, 20]);
+    }
+
+    #[test]
+    fn the_region_is_outlined_on_its_tile_only() {
+        let (w, h, n) = (20, 10, 3);
+        let mut out = vec![0u8; n * w * h * 3];
+        let full = crate::roi::Roi::FULL;
+        outline_roi(&mut out, n * w, w, h, 2, &full);
+        assert!(out.iter().all(|&v| v == 0), "the whole image: no outline");
+        let roi = crate::roi::Roi::rect([0.25, 0.75], [0.5, 1.0]).unwrap();
+        outline_roi(&mut out, n * w, w, h, 2, &roi);
+        let px = |x: usize, y: usize| &out[(y * n * w + x) * 3..(y * n * w + x) * 3 + 3];
+        assert_eq!(
+            px(2 * w + 5, 7),
+            [250, 220, 0],
+            "left edge at x = 5 of tile 2"
+        );
+        assert_eq!(px(2 * w + 10, 7), [0, 0, 0], "inside");
+        assert!((0..2 * w).all(|x| (0..h).all(|y| px(x, y) == [0, 0, 0])));
     }
 }
