@@ -10,7 +10,7 @@ moves only the bottom crossing), OUT/N.json is A's with the centre row through V
 the bottom image row (only where |x_B - x_A| <= PX with --gate); elsewhere A's. Images whose fold folder is
 missing are skipped. Score OUT with `crdld_eval.py --per-image` and `crdld_halves.py`.
 
-Session 25 (README): W = 0.5 between the default with `exg_center` 0 and 0.17 scored 71.3 % (upright 78.8 %)
+Session 25 (crates/rowpilot-vision/JOURNAL.md): W = 0.5 between the default with `exg_center` 0 and 0.17 scored 71.3 % (upright 78.8 %)
 on the four blocked folds against 70.0 / 70.7 % for W = 0 / 1, and 71.8 % (upright 78.8 %) on interleaved
 quarters 0 and 1 against 72.1 / 70.2 %.
 """

@@ -24,7 +24,7 @@ Always: the share of upright images with the angle within 5 deg and the bottom w
 With --pred also: of the upright misses, on how many the labelled centre row is among the detected rows (then
 the rule that picks the centre row is at fault, not the rows), and the upright success by the evidence kept.
 
-Only numpy is needed. Session 18's numbers (README) came from ExG's table and JSON files (`evidence = "exg"`), the
+Only numpy is needed. Session 18's numbers (crates/rowpilot-vision/JOURNAL.md) came from ExG's table and JSON files (`evidence = "exg"`), the
 default's blocked table (`crdld_select.py ... --out`) and the blocked net's table as --other.
 """
 import argparse

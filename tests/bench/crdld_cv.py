@@ -11,7 +11,7 @@ that net run through `--rownet` (one net alone; absolute paths, since crdld.sh r
 root). Do not embed a fold's net in place of a shipped file: the embedded net (rownet_context.bin since session
 27) and the earlier ones (rownet_student.bin, rownet.bin, rownet_seed1.bin) were trained on all images. So was
 the rectified pass's net (rownet_rectified.bin, on by default since session 29): a fold also needs its own
-rectified net (`train_rownet.py --context --rectified GT DET --leave-out-block B`, README session 29) given as
+rectified net (`train_rownet.py --context --rectified GT DET --leave-out-block B`, crates/rowpilot-vision/JOURNAL.md, session 29) given as
 `--rownet-rectified`, or the pass switched off (`rectified = false` in the configuration) to score the plain net.
 
     printf 'evidence = "learned"\n' > /tmp/learned.toml

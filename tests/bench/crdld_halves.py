@@ -4,7 +4,7 @@
 The even-indexed images are the tuning half, the odd-indexed ones the validation half (the issue asks to keep a
 validation part; tune only on the even half from now on). Also splits the images by |gt angle| (upright crops
 vs the ±45° rotated augmentations), which is where the detector is weakest, and last how the upright misses
-miss (the angle, the bottom crossing or both; README, session 22).
+miss (the angle, the bottom crossing or both; crates/rowpilot-vision/JOURNAL.md, session 22).
 
     python3 tests/bench/crdld_halves.py per_image.csv
 """

@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""How far apart in index are CRDLD images that look alike? (Why the README's cross-validation also uses
+"""How far apart in index are CRDLD images that look alike? (Why the vision journal's cross-validation also uses
 blocked folds.)
 
 For every image, the nearest other image by the L1 distance of its HSV colour histogram (12 x 8 x 8 bins, on a

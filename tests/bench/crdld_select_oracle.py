@@ -14,7 +14,7 @@ how far the two centre rows are apart at the bottom and in angle), fitted on thr
 applied to the fourth (blocked, like the nets). The chooser sees both detections, so it would cost the time
 of both; it is an upper bound for choosing from these numbers. Only numpy is needed.
 
-Session 25 (README): ExG 67.6 %, the seed-0 net 66.5 %, the default 70.0 %, the oracle 78.7 % (upright 86.1
+Session 25 (crates/rowpilot-vision/JOURNAL.md): ExG 67.6 %, the seed-0 net 66.5 %, the default 70.0 %, the oracle 78.7 % (upright 86.1
 %), the logistic chooser 68.7 % (upright 75.8 %): what decides which is right is not in these numbers.
 """
 import csv

@@ -7,7 +7,7 @@ x = 57), each run starts a track; from the next row on both tracks claim the sam
 for converging lines, so every point of both is flagged as shared and left out of the fit, and both tracks are
 dropped as too short. The line is gone from the ground truth, and the centre row becomes another row (on
 label 1 the diagonal one, which crosses the bottom image row at x = 550, outside the image). Session 11 saw
-the effect (README: "label lines the tracer loses") and put it on lines meeting near the top; this is the
+the effect (crates/rowpilot-vision/JOURNAL.md: "label lines the tracer loses") and put it on lines meeting near the top; this is the
 mechanism.
 
 This script loads the evaluator, applies one change to a copy of its tracer in memory (where two or more

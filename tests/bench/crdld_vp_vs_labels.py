@@ -10,7 +10,7 @@ the median angle between the detected V and the labelled rows' common point (the
 of their lines, images with >= 3 labelled rows) as seen from the bottom centre, and the median |log| ratio of
 their distances from it; then how many misses have the line from the detected V to the labelled bottom
 crossing within 2 deg of the labelled centre line (V right, the bottom crossing wrong). Only numpy is needed.
-Session 24's numbers (README) came from the default's detections of the 750 training images.
+Session 24's numbers (crates/rowpilot-vision/JOURNAL.md) came from the default's detections of the 750 training images.
 """
 import csv
 import json

@@ -1,11 +1,11 @@
 #!/usr/bin/env python3
-"""Session 29's first recipe of the rectified pass's net (README, "Session 29"; not shipped: the shipped one is
+"""Session 29's first recipe of the rectified pass's net (crates/rowpilot-vision/JOURNAL.md, "Session 29"; not shipped: the shipped one is
 `train_rownet.py --context --rectified GT DET`). The context net (RWN5) trained on full-resolution images warped
 with cv2.remap about the labelled rows' vanishing point only (every line through V vertical, rows magnified more
 than 8x grey), the labels warped alike, then area-resized to the 128 x 128 cell grid; each crop mirrored half the
 time and sheared about the bottom row by up to +-0.03 (a small V error). rownet.rs warps cells, not pixels, so
 these nets run with a slightly different input than they were trained on; the blocked folds' 74.4 % / upright
-82.1 % in the README come from these nets run that way (`rowpilot detect --rownet-rectified OUT`).
+82.1 % in crates/rowpilot-vision/JOURNAL.md come from these nets run that way (`rowpilot detect --rownet-rectified OUT`).
 
     python3 tests/bench/train_rectified_first.py ../shared/data/crdld-train GT_DIR BLOCK OUT.bin [EPOCHS]
 

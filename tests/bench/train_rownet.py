@@ -14,7 +14,7 @@ The net sees the cell means of the image (4 x 4 px cells of a 512 x 512 CRDLD im
 weights file `RWN1`) and predicts, per cell, whether a labelled crop-row centre line passes through it (the
 label image's lines, area-resized to the cell grid, as soft targets). The shipped weights are trained on **all 750 images** (the
 default, `--half all`, since session 15); the recipe is judged only by cross-validation, on images the net
-being scored has not seen (README, "cross-validated"; `crdld_cv.py`):
+being scored has not seen (crates/rowpilot-vision/JOURNAL.md, "cross-validated"; `crdld_cv.py`):
 
     python3 tests/bench/train_rownet.py ../shared/data/crdld-train [--epochs 150] [--seed 0] [--out PATH]
         [--half all|even|odd | --leave-out-quarter Q | --leave-out-block B] [--rotate P] [--gain LO HI] [--norm]
@@ -31,7 +31,7 @@ B` leaves out the B-th of four contiguous blocks of indices instead (blocked cro
 the net has not seen).
 
 `--rotate P`, `--gain LO HI`, `--norm`, `--zoom Z` and `--shear P K` were tried against the blocked folds and
-not shipped (README, sessions 17–20): rotating a share P of the crops by up to ±45° (zoomed in, no empty
+not shipped (crates/rowpilot-vision/JOURNAL.md, sessions 17–20): rotating a share P of the crops by up to ±45° (zoomed in, no empty
 corners) traded upright crops for rotated ones; a wider brightness range (0.55–1.3 against the default
 0.85–1.15) did not gain; each colour over its image mean (`--norm`, writes `RWN2`, which rownet.rs also reads)
 gained rotated crops and lost upright ones and shadows; zooming each crop in by up to Z = 1.3 (session 18)
@@ -40,28 +40,28 @@ half the crops sideways (`--shear 0.5 0.12`, session 20, so the centre row leans
 gained rotated crops and lost upright ones, like `--rotate`; but a second seed of the shipped recipe moves the
 score as far (2 points overall, up to 7 on a block), so none of these is a clear loss or gain either.
 Session 22: `--coords` (each position's x and y as two more input channels, weights file RWN3) and `--fine`
-(2 x 2 px sub-cells, 48 input channels, RWN4) lost upright crops on the blocked folds (README).
+(2 x 2 px sub-cells, 48 input channels, RWN4) lost upright crops on the blocked folds (crates/rowpilot-vision/JOURNAL.md).
 Session 24: `--upright-from TABLE` (train on the upright images of an evaluator's per-image table only) lost
-upright crops on the blocked folds too (README). Session 25: `--color J S` (per-channel gains and a
+upright crops on the blocked folds too (crates/rowpilot-vision/JOURNAL.md). Session 25: `--color J S` (per-channel gains and a
 saturation factor per crop) scored as the default recipe on the blocked folds, and `--teacher FILE ...`
 (distillation: the targets mixed with the mean probability of given nets, here the two seeds trained without
 the same block) gave one net as good as the two averaged on the blocked folds, at half their time, but 2
-points worse on its own training images (shipped in session 26, after the interleaved folds; README).
+points worse on its own training images (shipped in session 26, after the interleaved folds; crates/rowpilot-vision/JOURNAL.md).
 Session 27: `--context` (two more layers at 16 x 16, dilated 4 and 8, RWN5) beat the plain recipe and the
-student on both kinds of folds and ships (README). Session 28, against it on the blocked folds (README):
+student on both kinds of folds and ships (crates/rowpilot-vision/JOURNAL.md). Session 28, against it on the blocked folds (crates/rowpilot-vision/JOURNAL.md):
 `--context-layers 4` (four layers there, dilated 4, 8, 4, 8, RWN6), `--no-mirror` (no left-right mirroring)
 and `--centre-weight` (the scored centre row's cells weigh more) did not gain. Session 31: `--shadow P` (cast
 shadows on a share P of the crops, `cast_shadow`) did not gain either, not even on the shadowed images.
 Session 34: `--color 0.1 0.3` (session 25's colour jitter) with `--context`, for both nets, against photos
 in another white balance (red x 1.15 and blue x 0.85, or the reverse): the shipped nets lost 5.9 and 3.9
 points there on the blocked folds, the jittered ones 1.6 and 1.9, and they score as well on the photos as
-they are (README); both embedded nets are trained so since. The defaults draw the same random numbers as
+they are (crates/rowpilot-vision/JOURNAL.md); both embedded nets are trained so since. The defaults draw the same random numbers as
 before these options existed.
 
 Needs numpy, opencv-python-headless and torch (CPU). Deterministic for a given torch build, thread count (two)
 and `--seed` (0 by default; another seed shows how far a score moves between trainings of one recipe). The
 architecture must match rownet.rs: a small U-Net-like net at 64 x 64 / 32 x 32 / 16 x 16 (16 channels, or
-`--channels 24` / `32`, which rownet.rs also runs: tried in session 21, not shipped, README),
+`--channels 24` / `32`, which rownet.rs also runs: tried in session 21, not shipped, crates/rowpilot-vision/JOURNAL.md),
 pixel-unshuffled input, pixel-shuffled output.
 """
 import argparse, json, math, os, time

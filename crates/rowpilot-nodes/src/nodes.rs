@@ -90,8 +90,9 @@ pub struct VisionConfig {
     pub histogram_data: Option<rowpilot_vision::histogram::HsHistogram>,
     /// The region of interest once state 1 has widened the field of view (thesis 5.7: no rows within
     /// `nav.widen_fov_after_s`; [`NavState::fov_widened`]), in image fractions like the detector's own
-    /// `roi` (`[vision.vp] roi` or `[vision.thesis] roi`, the normal view), which it replaces until the
-    /// rows are found. The whole image by default.
+    /// `roi` (`[vision.vp] roi` or `[vision.thesis] roi`, the normal view), which it replaces while state 1
+    /// asks for it and then until the centre row is back inside the normal region
+    /// ([`VisionNode::request_widened`]). The whole image by default.
     pub roi_widened: rowpilot_vision::Roi,
 }
 

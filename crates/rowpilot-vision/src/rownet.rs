@@ -4,7 +4,7 @@
 //! rows. Big sugar-beet leaves spread to one side, weeds between the rows are as green as the crop, and the
 //! row's line is drawn through the plants' stems. The CRDLD labels say where the lines are; a net trained on
 //! them (`tests/bench/train_rownet.py`, on all 750 CRDLD training images; the recipe cross-validated on images
-//! each scoring net has not seen, README) learns that mapping from the colours around a cell. Its output
+//! each scoring net has not seen, JOURNAL.md) learns that mapping from the colours around a cell. Its output
 //! replaces the ExG cell means as the evidence of the vanishing-point detector (`evidence = "learned"`), which
 //! then models the rows as before (all rows through one V, a comb of common spacing; nothing of the geometry is
 //! learned).
@@ -15,7 +15,7 @@
 //! coarsest level, dilated 4 and 8 (`RWN5`, `train_rownet.py --context`, seed 0), so that the coarsest level
 //! sees a row whole: the nets without them place a leaning centre row's near end as if it ran straight down
 //! from V, even on their own training images. It scores above the nets shipped before on images it has not
-//! seen (blocked and interleaved folds, README, session 27) at about a tenth more multiply-adds. The nets
+//! seen (blocked and interleaved folds, JOURNAL.md, session 27) at about a tenth more multiply-adds. The nets
 //! shipped before stay in the source tree and still run, as does any other weight file (e.g. nets trained on
 //! one's own fields): `rowpilot detect --rownet rownet_student.bin` (session 26: distilled from the two
 //! below), `--rownet rownet.bin --rownet rownet_seed1.bin` (sessions 19–25: two trainings of one recipe that
@@ -34,7 +34,7 @@
 //! Each net (12 740 weights at the shipped width, 17 380 with the two context layers) works on the grid of
 //! cell means, RGB / 255 − 0.5 (weights file `RWN1`, or `RWN5` with the context layers; a `RWN2` file's net
 //! sees each colour divided by its mean over the grid, minus 1, which cancels a gain per colour: tried in
-//! session 17, `train_rownet.py --norm`, and not shipped, README), with the cell a 128th of the image side
+//! session 17, `train_rownet.py --norm`, and not shipped, JOURNAL.md), with the cell a 128th of the image side
 //! (4 px on a 512 × 512 image, as trained):
 //!
 //! ```text
@@ -59,7 +59,7 @@
 //! 9·C² + C more per context layer, two for `RWN5` and four for `RWN6`, `train_rownet.py --context
 //! --context-layers 4`; every kernel is compiled for the three widths).
 //!
-//! Two more inputs were tried in session 22 and not shipped (README): a `RWN3` file's net
+//! Two more inputs were tried in session 22 and not shipped (JOURNAL.md): a `RWN3` file's net
 //! (`train_rownet.py --coords`) also sees where each position is, two more input channels at the 1 × 1 layer,
 //! x and y from −1 to +1 across the grid (2·C weights more; not fed as planes: their share of that layer,
 //! `wx·X + wy·Y` per channel, is added to its output before the ReLU; the colours are those of `RWN1`, so
@@ -93,11 +93,11 @@ pub const CHANNELS: [usize; 3] = [C16, 24, 32];
 /// The dilations of the context layers at the coarsest level, in order: `RWN5` has the first two, `RWN6`
 /// all four.
 const CONTEXT_DILATIONS: [usize; 4] = [4, 8, 4, 8];
-/// The embedded net, by file name (`tests/bench/train_rownet.py --context` writes it; session 27, README). A
+/// The embedded net, by file name (`tests/bench/train_rownet.py --context` writes it; session 27, JOURNAL.md). A
 /// list, so that an ensemble can be shipped again without touching the callers.
 static MEMBERS: [(&str, &[u8]); 1] = [("rownet_context.bin", include_bytes!("rownet_context.bin"))];
 /// The embedded net of the rectified pass (`train_rownet.py --context --rectified GT_DIR`, all 750 images;
-/// session 29, README): the same architecture as the embedded net (`RWN5`), trained on images warped about
+/// session 29, JOURNAL.md): the same architecture as the embedded net (`RWN5`), trained on images warped about
 /// their labelled rows' vanishing point so that the rows are vertical.
 static RECTIFIED: (&str, &[u8]) = (
     "rownet_rectified.bin",
@@ -293,7 +293,7 @@ impl Weights {
 
 /// Nets whose logits are averaged cell by cell before the probability is taken (all members see the same
 /// input, so it is computed once). Independent trainings err in different places: two seeds of the shipped
-/// recipe averaged score above either alone on images none of them has seen (README, session 19).
+/// recipe averaged score above either alone on images none of them has seen (JOURNAL.md, session 19).
 #[derive(Clone, Debug)]
 pub struct Ensemble {
     members: Vec<Weights>,

@@ -43,18 +43,18 @@
 //!    a calibrated camera's horizon the cells weigh their ExG instead: measured better in the simulator).
 //!    Optionally (`exg_center`, off by default) with the learned evidence the crossing then moves to the
 //!    same median of the *green plants'* cells (ExG) near it: the net says which row it is and where V
-//!    lies, the plants where the row runs (better on new fields, worse on fields the net has seen: README).
+//!    lies, the plants where the row runs (better on new fields, worse on fields the net has seen: JOURNAL.md).
 //!    With the learned evidence (`rectified`, the default since session 29) the crossing then moves once
 //!    more, to the same median of a second net's evidence in the *rectified* frame: the cells warped about
 //!    V so that every line through V is vertical (`RowNet::run_rectified`; t as above, each cell row keeps
 //!    its y and is stretched by t about V_x), where a row is one column whatever its lean and the net was
 //!    trained on rows that are columns. The plain net, which sees rows at every lean, places a leaning row's
-//!    near end as if it leaned less (README, sessions 20 and 28); in the rectified frame no row leans
-//!    (measured: 2.1 points more upright centre rows on the blocked folds, README, session 29). Only for
+//!    near end as if it leaned less (JOURNAL.md, sessions 20 and 28); in the rectified frame no row leans
+//!    (measured: 2.1 points more upright centre rows on the blocked folds, JOURNAL.md, session 29). Only for
 //!    centre rows within `rectified_max_deg` (20°) of the vertical. Since session 30 (`rectified_fit`) the
 //!    centre row is then the weighted least-squares line through that pass's cells near the crossing, mapped
 //!    back into the image, rather than the line from V: a V a little off turns the line from V about V,
-//!    which is most of the upright misses whose angle is right (README, session 30).
+//!    which is most of the upright misses whose angle is right (JOURNAL.md, session 30).
 //!    (With a calibrated camera's ground homography, `set_ground`, the row nearest the robot on the ground
 //!    instead.) Optionally (`refine_center`,
 //!    `refine_with_horizon`) it is then refined by a weighted total least squares fit of the plant cells in a
@@ -150,7 +150,7 @@ pub struct VpConfig {
     /// The plane search refines V from this many local maxima of the coarse grid (best first) and keeps the
     /// best; one start can be caught by a false maximum (weeds, a headland edge). 3 since session 32 (5
     /// before): on CRDLD's 750 images one detection in 750 differs, the same scores on the four blocked
-    /// folds (73.7 %; 2 starts: 73.5 %), 4 % fewer instructions (README).
+    /// folds (73.7 %; 2 starts: 73.5 %), 4 % fewer instructions (JOURNAL.md).
     pub starts: usize,
     /// Half-width n of the (2n + 1)² local grids of the refinements on the fine cells (1: 3 × 3; 2 scored
     /// one CRDLD tuning image more and took 1.35× as long).
@@ -193,7 +193,7 @@ pub struct VpConfig {
     /// the net's (at most 1), V kept; 0 (the default) keeps the net's. The net tells which row and where V is (robust
     /// to weeds and dense cover); the green plants where the row runs: around the labelled CRDLD rows the
     /// plants lie within about 3 px of the line, the nets' probability 4–5 px to the side of less lean
-    /// (README, session 20). Measured in session 24 (README) with 0.17 and one net per fold: on images of
+    /// (JOURNAL.md, session 20). Measured in session 24 (JOURNAL.md) with 0.17 and one net per fold: on images of
     /// fields the net has not seen (blocked folds) the default's upright score 77.1 → 78.6 %, the net alone
     /// 75.4 → 77.5 %; on unseen images of fields it has seen (two interleaved folds) 79.2 → 77.5 % upright;
     /// on its training images 84.0 → 81.5 %. Off until a choice between the two is measured.
@@ -208,14 +208,14 @@ pub struct VpConfig {
     pub rectified: bool,
     /// `rectified` only for a centre row within this many degrees of the image's vertical (the line from V
     /// to its crossing): the rotated crops' rows (CRDLD's ±45° augmentations) warp into views the rectified
-    /// net places worse than the plain one (README, session 29: any limit from 10° to 25° gave the same
+    /// net places worse than the plain one (JOURNAL.md, session 29: any limit from 10° to 25° gave the same
     /// scores on the blocked folds, 90° lost 2 points overall).
     pub rectified_max_deg: f64,
     /// `rectified`: zoom the rectified frame out about the image centre by the detected row spacing at the
     /// bottom row over this fraction of the image width, when that is more than 1, and at most
     /// `rectified_max_scale` ([`crate::rownet::Rectification`]; the rectified net must be trained so:
     /// `train_rownet.py --rectified-scale`, S = this × 512). 0 (the default): the bottom row as it is (the
-    /// embedded net's frame). Tried in session 30 with 0.5 and 2.5 (README): on the blocked folds the upright
+    /// embedded net's frame). Tried in session 30 with 0.5 and 2.5 (JOURNAL.md): on the blocked folds the upright
     /// images whose rows lie 400 px or more apart at the bottom scored 68.2 % against 71.2 % without the zoom,
     /// 81.3 % against 81.9 % over all upright images; so off.
     pub rectified_spacing: f64,
@@ -224,14 +224,14 @@ pub struct VpConfig {
     /// `rectified`: the centre row becomes the weighted least-squares line x = a y + b through the image
     /// positions of the rectified pass's cells near its crossing (within this fraction of the row spacing,
     /// above `RECTIFIED_MIN_LEVEL`, weighted probability / t) instead of the line from V: the net marks the
-    /// row where it runs, and a V a little off (most of the upright misses with the angle right, README,
+    /// row where it runs, and a V a little off (most of the upright misses with the angle right, JOURNAL.md,
     /// session 30) turns the line from V about V. 0: the line from V.
     pub rectified_fit: f64,
     /// `rectified`: the centre row becomes this × the line from V through the median crossing (the row as
     /// the plain pass sees it) + (1 − this) × the rectified pass's line (x at the bottom and at the top of
     /// both, mixed), when their bottom crossings lie within `rectified_blend_gate` of the row spacing of each
     /// other: two readings of one row whose errors are partly independent. 0 (the default): the rectified
-    /// line alone. Measured in session 35 (README) and left off: on the blocked CRDLD folds 0.5 gives 75.2 %
+    /// line alone. Measured in session 35 (JOURNAL.md) and left off: on the blocked CRDLD folds 0.5 gives 75.2 %
     /// / 83.6 % upright against 74.4 / 82.4 % with the rectified line alone (a second seed's nets 73.5 / 80.3
     /// against 72.8 / 79.2 %), but on the same images darkened (× 0.6) 71.7 / 79.0 against 73.1 / 81.1 %,
     /// and under a warm cast 72.4 against 72.8 %: the plain pass's crossing is the one that suffers from
@@ -244,7 +244,7 @@ pub struct VpConfig {
     /// `exg_or_learned`: the rectified pass (and `rectified_fit`) also where ExG's detection is kept, about
     /// ExG's V and from its centre crossing (the rectified net runs on the image's cells; the plain net does
     /// not). Off: on the four blocked CRDLD folds 72.7 % (upright 79.6 %) against 73.7 % (81.3 %) without
-    /// (README, session 32).
+    /// (JOURNAL.md, session 32).
     pub rectified_exg: bool,
     /// The region of interest (`crate::roi`): only evidence cells inside it are plants (the thesis's crop of
     /// the image around the rows, 5.5); `{ x = [0, 1], y = [0, 1] }`, the whole image, by default.

@@ -408,7 +408,7 @@ mod avx2 {
                     }
                     let (ta, tb, ba, bb) = {
                         // Plain 8-byte loads, not AVX2 gathers: the whole warp 15-20 % faster on an AMD EPYC
-                        // (Zen 3) in `rowpilot bench-vision` than the gathers of commit c38f4db (README).
+                        // (Zen 3) in `rowpilot bench-vision` than the gathers of commit c38f4db (JOURNAL.md).
                         // Lanes outside `inner` load at offset 0 (rows 0 and 1 hold at least 9 bytes: w >= 3,
                         // h >= 2, `fits`) and are zeroed by the mask.
                         let mut o = [0i32; 8];

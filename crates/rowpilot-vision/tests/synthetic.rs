@@ -233,7 +233,7 @@ fn learned_evidence_takes_the_centre_crossing_from_the_plants() {
 /// The rectified pass (`rectified`, on by default) on rendered rows (green discs on brown soil, which the
 /// nets have never been trained on), with the learned evidence. Beyond `rectified_max_deg` (here 1°) the
 /// plain crossing stays exactly. How far the crossings are off on these drawings is the embedded nets'
-/// luck out of their domain, pinned here so that a change shows (README, sessions 29 and 34): with session
+/// luck out of their domain, pinned here so that a change shows (JOURNAL.md, sessions 29 and 34): with session
 /// 34's nets (trained with colour jitter, better on real photos) the centre row leaning by −6° is 5.0 px off
 /// with the plain net and 0.5 px with the pass (asserted: within 3.5 px and closer), the one leaning by +6°
 /// 9.3 and 9.7 px (asserted within 11), the straight one 1.7 and 9.5 px (asserted within 2 and 11; session
