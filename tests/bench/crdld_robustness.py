@@ -15,13 +15,16 @@ labels; the others against the original labels, since the evaluator rescales by 
     warm           red x 1.15, blue x 0.85 (another white balance: low sun, a camera's auto white balance)
     cool           red x 0.85, blue x 1.15
     jpeg q40       re-encoded at JPEG quality 40
+    bottom 3/4     the top quarter cut away (512 x 384: a camera pitched further down, no far field and no
+                   headland); the detections are moved back into the whole frame before scoring
 
-    python3 tests/bench/crdld_robustness.py [--release-bin target/release/rowpilot]
+    python3 tests/bench/crdld_robustness.py [--release-bin target/release/rowpilot] [--variant NAME]... [--config C]
 
 Needs numpy and opencv-python-headless (measurement tooling only) and a release build of `rowpilot`.
 """
 import argparse
 import csv
+import json
 import os
 import subprocess
 import sys
@@ -37,15 +40,29 @@ EVAL = HERE / "../../../shared/bench/crdld_eval.py"
 
 
 def variants():
-    yield "as is", None, False
-    yield "256x256", lambda im: cv2.resize(im, (256, 256), interpolation=cv2.INTER_AREA), False
-    yield "640x480", lambda im: cv2.resize(im, (640, 480), interpolation=cv2.INTER_LINEAR), False
-    yield "mirrored", lambda im: cv2.flip(im, 1), True
-    yield "darker", lambda im: np.clip(im.astype(np.float32) * 0.6, 0, 255).astype(np.uint8), False
+    """(name, image transform, mirror the labels, rows cut off at the top)."""
+    yield "as is", None, False, 0
+    yield "256x256", lambda im: cv2.resize(im, (256, 256), interpolation=cv2.INTER_AREA), False, 0
+    yield "640x480", lambda im: cv2.resize(im, (640, 480), interpolation=cv2.INTER_LINEAR), False, 0
+    yield "mirrored", lambda im: cv2.flip(im, 1), True, 0
+    yield "darker", lambda im: np.clip(im.astype(np.float32) * 0.6, 0, 255).astype(np.uint8), False, 0
     # OpenCV's images are BGR.
-    yield "warm", lambda im: np.clip(im.astype(np.float32) * [0.85, 1.0, 1.15] + 0.5, 0, 255).astype(np.uint8), False
-    yield "cool", lambda im: np.clip(im.astype(np.float32) * [1.15, 1.0, 0.85] + 0.5, 0, 255).astype(np.uint8), False
-    yield "jpeg q40", None, False
+    yield "warm", lambda im: np.clip(im.astype(np.float32) * [0.85, 1.0, 1.15] + 0.5, 0, 255).astype(np.uint8), False, 0
+    yield "cool", lambda im: np.clip(im.astype(np.float32) * [1.15, 1.0, 0.85] + 0.5, 0, 255).astype(np.uint8), False, 0
+    yield "jpeg q40", None, False, 0
+    # CRDLD's images are 512 x 512: the top 128 rows go.
+    yield "bottom 3/4", lambda im: im[im.shape[0] // 4:], False, 128
+
+
+def uncrop(pred, top, height):
+    """Moves the detections of images cut `top` rows from the top back into the whole frame of `height` rows."""
+    for p in pred.glob("*.json"):
+        d = json.loads(p.read_text())
+        move = lambda l: None if l is None else [v + top if i % 2 else v for i, v in enumerate(l)]
+        d["rows"] = [move(r) for r in d.get("rows") or []]
+        d["center"] = move(d.get("center"))
+        d["height"] = height
+        p.write_text(json.dumps(d))
 
 
 def success(per_image):
@@ -63,10 +80,15 @@ def success(per_image):
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--release-bin", default=str(HERE / "../../target/release/rowpilot"))
+    ap.add_argument("--variant", action="append", default=[], metavar="NAME",
+                    help="run only this variant (repeatable; default: all)")
+    ap.add_argument("--config", default=None, help="passed to `rowpilot detect --config`")
     args = ap.parse_args()
     images = sorted((DATA / "image").glob("*.jpg"), key=lambda p: int(p.stem))
     print(f"{'variant':10s} {'success':>8s} {'upright':>8s} {'ms/image':>9s}")
-    for name, f, mirror_labels in variants():
+    for name, f, mirror_labels, top in variants():
+        if args.variant and name not in args.variant:
+            continue
         with tempfile.TemporaryDirectory() as tmp:
             tmp = Path(tmp)
             img_dir, lab_dir, pred = tmp / "image", tmp / "label", tmp / "pred"
@@ -84,8 +106,11 @@ def main():
                 for p in sorted(labels.glob("*.jpg")):
                     cv2.imwrite(str(lab_dir / p.name), cv2.flip(cv2.imread(str(p)), 1), [cv2.IMWRITE_JPEG_QUALITY, 98])
                 labels = lab_dir
-            subprocess.run([args.release_bin, "detect", str(img_dir), "--out", str(pred)], check=True,
+            config = ["--config", args.config] if args.config else []
+            subprocess.run([args.release_bin, "detect", str(img_dir), "--out", str(pred), *config], check=True,
                            stdout=subprocess.DEVNULL)
+            if top:
+                uncrop(pred, top, 512)
             subprocess.run([sys.executable, str(EVAL), "--labels", str(labels), "--pred", str(pred), "--split", "none",
                             "--per-image", str(pred / "per_image.csv")], check=True, stdout=subprocess.DEVNULL)
             s, u, t = success(pred / "per_image.csv")
