@@ -9,6 +9,8 @@ labels; the others against the original labels, since the evaluator rescales by 
 
     as is          the 750 images
     256x256        downscaled by pixel area (the other CRDLD size)
+    384x384        downscaled by pixel area
+    1024x1024      upscaled (bilinear): a sharper camera's resolution, the same content
     640x480        stretched to a camera's 4:3 frame (non-square pixels: rows change their angles)
     mirrored       left-right flipped images and labels (a bias to one side would show here)
     darker         pixel values x 0.6 (an overcast day)
@@ -43,6 +45,8 @@ def variants():
     """(name, image transform, mirror the labels, rows cut off at the top)."""
     yield "as is", None, False, 0
     yield "256x256", lambda im: cv2.resize(im, (256, 256), interpolation=cv2.INTER_AREA), False, 0
+    yield "384x384", lambda im: cv2.resize(im, (384, 384), interpolation=cv2.INTER_AREA), False, 0
+    yield "1024x1024", lambda im: cv2.resize(im, (1024, 1024), interpolation=cv2.INTER_LINEAR), False, 0
     yield "640x480", lambda im: cv2.resize(im, (640, 480), interpolation=cv2.INTER_LINEAR), False, 0
     yield "mirrored", lambda im: cv2.flip(im, 1), True, 0
     yield "darker", lambda im: np.clip(im.astype(np.float32) * 0.6, 0, 255).astype(np.uint8), False, 0
