@@ -42,7 +42,7 @@ EVAL = HERE / "../../../shared/bench/crdld_eval.py"
 
 
 def variants():
-    """(name, image transform, mirror the labels, rows cut off at the top)."""
+    """(name, image transform, mirror the labels, the fraction of the rows cut off at the top)."""
     yield "as is", None, False, 0
     yield "256x256", lambda im: cv2.resize(im, (256, 256), interpolation=cv2.INTER_AREA), False, 0
     yield "384x384", lambda im: cv2.resize(im, (384, 384), interpolation=cv2.INTER_AREA), False, 0
@@ -54,15 +54,19 @@ def variants():
     yield "warm", lambda im: np.clip(im.astype(np.float32) * [0.85, 1.0, 1.15] + 0.5, 0, 255).astype(np.uint8), False, 0
     yield "cool", lambda im: np.clip(im.astype(np.float32) * [1.15, 1.0, 0.85] + 0.5, 0, 255).astype(np.uint8), False, 0
     yield "jpeg q40", None, False, 0
-    # CRDLD's images are 512 x 512: the top 128 rows go.
-    yield "bottom 3/4", lambda im: im[im.shape[0] // 4:], False, 128
+    yield "bottom 3/4", lambda im: im[round(0.25 * im.shape[0]):], False, 0.25
 
 
-def uncrop(pred, top, height):
-    """Moves the detections of images cut `top` rows from the top back into the whole frame of `height` rows."""
+def uncrop(pred, cut):
+    """Moves the detections of images whose top fraction `cut` was cut away back into the whole frame."""
     for p in pred.glob("*.json"):
         d = json.loads(p.read_text())
-        move = lambda l: None if l is None else [v + top if i % 2 else v for i, v in enumerate(l)]
+        height = round(d["height"] / (1.0 - cut))
+        top = height - d["height"]
+
+        def move(line):
+            return None if line is None else [v + top if i % 2 else v for i, v in enumerate(line)]
+
         d["rows"] = [move(r) for r in d.get("rows") or []]
         d["center"] = move(d.get("center"))
         d["height"] = height
@@ -90,7 +94,7 @@ def main():
     args = ap.parse_args()
     images = sorted((DATA / "image").glob("*.jpg"), key=lambda p: int(p.stem))
     print(f"{'variant':10s} {'success':>8s} {'upright':>8s} {'ms/image':>9s}")
-    for name, f, mirror_labels, top in variants():
+    for name, f, mirror_labels, cut in variants():
         if args.variant and name not in args.variant:
             continue
         with tempfile.TemporaryDirectory() as tmp:
@@ -113,8 +117,8 @@ def main():
             config = ["--config", args.config] if args.config else []
             subprocess.run([args.release_bin, "detect", str(img_dir), "--out", str(pred), *config], check=True,
                            stdout=subprocess.DEVNULL)
-            if top:
-                uncrop(pred, top, 512)
+            if cut:
+                uncrop(pred, cut)
             subprocess.run([sys.executable, str(EVAL), "--labels", str(labels), "--pred", str(pred), "--split", "none",
                             "--per-image", str(pred / "per_image.csv")], check=True, stdout=subprocess.DEVNULL)
             s, u, t = success(pred / "per_image.csv")
