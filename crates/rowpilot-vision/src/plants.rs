@@ -348,6 +348,35 @@ pub fn mean_grey(img: RgbView<'_>) -> f64 {
     crate::simd::dispatch_avx2!(mean_grey_impl, (img: RgbView<'_>) -> f64)
 }
 
+/// [`mean_grey`] of the pixels inside `roi` (every fourth row, each over the region's span): the light of
+/// what the detector searches, not of a sky or a headland outside it. The whole image's for [`Roi::FULL`]
+/// (the same number), 0 where the region holds no sampled pixel.
+///
+/// [`Roi::FULL`]: crate::roi::Roi::FULL
+pub fn mean_grey_in(img: RgbView<'_>, roi: &crate::roi::Roi) -> f64 {
+    if roi.is_full() {
+        return mean_grey(img);
+    }
+    let (w, h) = (img.width(), img.height());
+    let (mut total, mut n) = (0u64, 0u64);
+    for y in (0..h).step_by(4) {
+        let Some([x0, x1]) = roi.span((y as f64 + 0.5) / h as f64) else {
+            continue;
+        };
+        // The pixels whose centres lie in the span.
+        let a = ((x0 * w as f64 - 0.5).ceil().max(0.0) as usize).min(w);
+        let b = (((x1 * w as f64 - 0.5).floor() + 1.0).max(0.0) as usize).min(w);
+        if a < b {
+            total += img.row(y)[3 * a..3 * b]
+                .iter()
+                .map(|&v| v as u64)
+                .sum::<u64>();
+            n += 3 * (b - a) as u64;
+        }
+    }
+    if n == 0 { 0.0 } else { total as f64 / n as f64 }
+}
+
 #[inline(always)]
 fn mean_grey_impl(img: RgbView<'_>) -> f64 {
     let (w, h) = (img.width(), img.height());

@@ -121,6 +121,31 @@ impl Roi {
         }
         !(pos && neg)
     }
+
+    /// The region's extent along the image row at `fy` (y / height): `[x0, x1]` in fractions of the width,
+    /// `None` where the row misses it. A horizontal line meets a convex region in one interval, whose ends
+    /// are the crossings of its edges.
+    pub fn span(&self, fy: f64) -> Option<[f64; 2]> {
+        let (mut x0, mut x1) = (f64::INFINITY, f64::NEG_INFINITY);
+        for i in 0..4 {
+            let (a, b) = (self.corners[i], self.corners[(i + 1) % 4]);
+            let (lo, hi) = (a[1].min(b[1]), a[1].max(b[1]));
+            // The same tolerance as `contains`: a row a rounding error past a horizontal edge still meets it.
+            if fy < lo - 1e-12 || fy > hi + 1e-12 {
+                continue;
+            }
+            let xs = if hi > lo {
+                let t = ((fy - a[1]) / (b[1] - a[1])).clamp(0.0, 1.0);
+                let x = a[0] + (b[0] - a[0]) * t;
+                [x, x]
+            } else {
+                [a[0].min(b[0]), a[0].max(b[0])]
+            };
+            x0 = x0.min(xs[0]);
+            x1 = x1.max(xs[1]);
+        }
+        (x0 <= x1).then_some([x0, x1])
+    }
 }
 
 #[cfg(test)]
@@ -149,6 +174,39 @@ mod tests {
         }
         let big = Roi::quad([[-1.0, -1.0], [2.0, -1.0], [2.0, 2.0], [-1.0, 2.0]]).unwrap();
         assert!(big.is_full());
+    }
+
+    #[test]
+    fn a_rows_span_is_where_the_region_contains_the_row() {
+        let trapezoid = Roi::quad([[0.4, 0.2], [0.6, 0.2], [0.9, 1.0], [0.1, 1.0]]).unwrap();
+        for roi in [
+            Roi::FULL,
+            Roi::rect([0.25, 0.75], [0.5, 1.0]).unwrap(),
+            trapezoid,
+        ] {
+            for k in 0..=40 {
+                let fy = k as f64 / 40.0 - 0.1;
+                let inside: Vec<f64> = (0..=400)
+                    .map(|i| i as f64 / 400.0)
+                    .filter(|&fx| roi.contains(fx, fy))
+                    .collect();
+                match roi.span(fy) {
+                    None => assert!(inside.is_empty(), "{roi:?} at {fy}: {inside:?}"),
+                    Some([x0, x1]) => {
+                        let (first, last) = (inside[0], inside[inside.len() - 1]);
+                        assert!(
+                            first - x0 < 1.0 / 400.0 + 1e-9 && first >= x0 - 1e-9,
+                            "{roi:?} at {fy}: span from {x0}, first inside {first}"
+                        );
+                        assert!(
+                            x1 - last < 1.0 / 400.0 + 1e-9 && last <= x1 + 1e-9,
+                            "{roi:?} at {fy}: span to {x1}, last inside {last}"
+                        );
+                    }
+                }
+            }
+        }
+        assert_eq!(trapezoid.span(0.6), Some([0.25, 0.75]));
     }
 
     #[test]

@@ -84,7 +84,8 @@ pub struct VpConfig {
     /// The mean grey level (0–255, R, G and B averaged) of an image for which `min_exg` and `max_weight`
     /// hold as they are: ExG = 2G − R − B scales with the light, so with ExG evidence both are scaled by the
     /// image's mean grey over this (within [¼, 2]), which makes the ExG detection the same on a darker or
-    /// brighter copy of an image (up to rounding). 0 keeps them absolute (as before session 34). The default
+    /// brighter copy of an image (up to rounding). The mean is taken inside the region of interest (`roi`;
+    /// `plants::mean_grey_in`), so a sky or headland outside it does not set the light. 0 keeps them absolute (as before session 34). The default
     /// is the mean of the CRDLD photos (113; 5–95 % of them 98–123).
     pub exg_reference_grey: f64,
     /// Fraction of the image height at the top whose cells do not vote.
@@ -1282,7 +1283,7 @@ impl VpDetector {
             Evidence::Exg | Evidence::Auto | Evidence::ExgOrLearned
                 if c.exg_reference_grey > 0.0 =>
             {
-                (crate::plants::mean_grey(img) / c.exg_reference_grey).clamp(0.25, 2.0)
+                (crate::plants::mean_grey_in(img, &c.roi) / c.exg_reference_grey).clamp(0.25, 2.0)
             }
             _ => 1.0,
         };

@@ -719,6 +719,35 @@ fn exg_thresholds_follow_the_light() {
 /// clutter changes the detection. A region with no plants in it gives no rows, and the rows come out in the
 /// whole image's coordinates. (`exg_reference_grey = 0`: the light that scales ExG's thresholds is measured
 /// on the whole image, and the clutter changes it.)
+/// With the light scaling on (the default `exg_reference_grey`), the light is that of the region: a white
+/// sky above it leaves the detection in the region as it is, while over the whole image the same sky
+/// changes the light and so the detection.
+#[test]
+fn the_light_of_a_region_of_interest_is_measured_inside_it() {
+    let (w, h) = (512, 512);
+    let clean = field(w, h, [256.0, -120.0], &[86.0, 256.0, 426.0], 0, 0, 7);
+    let mut sky = clean.clone();
+    sky[..(0.3 * h as f64) as usize * w * 3].fill(255);
+    let detect = |px: &[u8], roi: rowpilot_vision::Roi| {
+        VpDetector::new(VpConfig {
+            evidence: Evidence::Exg,
+            roi,
+            ..VpConfig::default()
+        })
+        .detect(RgbView::packed(px, w, h).unwrap())
+    };
+    let ground = rowpilot_vision::Roi::rect([0.0, 1.0], [0.35, 1.0]).unwrap();
+    let (a, b) = (detect(&clean, ground), detect(&sky, ground));
+    assert!(a.center.is_some(), "{a:?}");
+    assert_eq!(a, b, "the sky outside the region changed the detection");
+    let full = rowpilot_vision::Roi::FULL;
+    assert_ne!(
+        detect(&clean, full),
+        detect(&sky, full),
+        "over the whole image the sky must change the light"
+    );
+}
+
 #[test]
 fn a_region_of_interest_ignores_everything_outside_it() {
     let (w, h) = (512, 512);
