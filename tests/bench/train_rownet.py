@@ -410,6 +410,8 @@ def main():
     ap.add_argument("--upright-from", default=None, metavar="CSV",
                     help="train only on the upright images (|gt_theta| <= 15 deg, as crdld_halves.py) of this "
                          "crdld_eval.py --per-image table; the rotated crops are left out of training")
+    ap.add_argument("--threads", type=int, default=2,
+                    help="torch's CPU threads (1 to train two nets side by side on two cores)")
     ap.add_argument("--out", default=os.path.join(os.path.dirname(__file__),
                                                   "../../crates/rowpilot-vision/src/rownet.bin"))
     a = ap.parse_args()
@@ -433,7 +435,7 @@ def main():
         ap.error(f"--zoom {a.zoom}: the largest zoom factor must be at least 1 (1: no zoom)")
     torch.manual_seed(a.seed)
     np.random.seed(a.seed)
-    torch.set_num_threads(2)
+    torch.set_num_threads(a.threads)
     xs, ys, ws, vps, sps = [], [], [], [], []
     n = len([f for f in os.listdir(os.path.join(a.data, "image")) if f.endswith(".jpg")])
     if a.leave_out_quarter is not None:

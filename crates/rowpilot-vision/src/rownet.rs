@@ -75,7 +75,10 @@
 //! level) go through the same blocks as the interior, and on CPUs with AVX-512F the 3 × 3 and finest-level
 //! layers take 16 channels per vector (session 35: 0.44 → 0.29–0.31 ms per plain run and per rectified
 //! pass, `ROWNET_REPS=1000 target/release/examples/rownet_dump IMAGE OUT.pgm`; AVX2 alone 0.37–0.43 ms;
-//! same outputs).
+//! same outputs). Since session 38 the vector kernels' 3 × 3 layers run Winograd's F(2 × 2, 3 × 3)
+//! (`wino_layer`: 16 channel mixes per 2 × 2 outputs instead of 36, the transformed weights made once when
+//! the file is read) wherever whole tiles fit, and the direct sums on the rows and columns left over; the
+//! logits move by rounding only (detections on the 750 CRDLD images within 0.004 px).
 //!
 //! Numbers: the hot loops are compiled a second time with AVX2 and FMA (and a third with AVX-512F as well)
 //! and chosen at run time; the fused multiply-adds round differently from the baseline build's separate
@@ -117,6 +120,9 @@ static TEACHERS: [(&str, &[u8]); 2] = [
 struct Layer {
     w: Vec<f32>,
     b: Vec<f32>,
+    /// A 3 × 3 layer's weights transformed for Winograd's F(2 × 2, 3 × 3) ([`winograd_weights`], made by
+    /// [`Weights::transform`]); empty for the other layers.
+    u: Vec<f32>,
 }
 
 /// The net's weights.
@@ -182,7 +188,11 @@ impl Reader<'_> {
                 }
             }
         }
-        Ok(Layer { w, b })
+        Ok(Layer {
+            w,
+            b,
+            u: Vec::new(),
+        })
     }
 
     /// A depthwise 3 × 3 convolution, `[c][1][ky][kx]` → `[tap][c]`.
@@ -195,7 +205,11 @@ impl Reader<'_> {
                 w[t * c + ch] = src[ch * 9 + t];
             }
         }
-        Ok(Layer { w, b })
+        Ok(Layer {
+            w,
+            b,
+            u: Vec::new(),
+        })
     }
 }
 
@@ -250,7 +264,7 @@ impl Weights {
         } else {
             Vec::new()
         };
-        let w = Weights {
+        let mut w = Weights {
             normalise,
             fine,
             channels: c,
@@ -287,7 +301,25 @@ impl Weights {
         {
             return Err("rownet weights: not finite".into());
         }
+        w.transform();
         Ok(w)
+    }
+
+    /// Makes the 3 × 3 layers' Winograd weights from their weights (again after they changed).
+    fn transform(&mut self) {
+        let c = self.channels;
+        for l in [
+            &mut self.c3,
+            &mut self.c4,
+            &mut self.c5,
+            &mut self.c6,
+            &mut self.c7,
+        ]
+        .into_iter()
+        .chain(&mut self.context)
+        {
+            l.u = winograd_weights(&l.w, c);
+        }
     }
 }
 
@@ -377,6 +409,8 @@ pub struct RowNet {
     row2: Vec<f32>,
     /// A 3 × 3 layer's input with its zero padding (the vector kernels' `conv3`).
     pad: Vec<f32>,
+    /// The Winograd buffers of the vector kernels' `conv3`.
+    wino: Wino,
     /// The rectified pass's warp: per column of the grid, `x_b − V_x` (px), and per cell of the row being
     /// warped, the source column u (cells).
     warp_dx: Vec<f64>,
@@ -1051,20 +1085,74 @@ fn forward_impl<
     }
     // Level 2 (W/4).
     avg_pool::<C>(&net.a, w, h, &mut net.tb);
-    conv3::<F, W, C, K, K2, NP>(&net.tb, w2, h2, 1, &wt.c3, &mut net.b, &mut net.pad);
-    conv3::<F, W, C, K, K2, NP>(&net.b, w2, h2, 2, &wt.c4, &mut net.tb, &mut net.pad);
+    conv3::<F, W, C, K, K2, NP>(
+        &net.tb,
+        w2,
+        h2,
+        1,
+        &wt.c3,
+        &mut net.b,
+        &mut net.pad,
+        &mut net.wino,
+    );
+    conv3::<F, W, C, K, K2, NP>(
+        &net.b,
+        w2,
+        h2,
+        2,
+        &wt.c4,
+        &mut net.tb,
+        &mut net.pad,
+        &mut net.wino,
+    );
     std::mem::swap(&mut net.b, &mut net.tb);
     // Level 3 (W/8).
     avg_pool::<C>(&net.b, w2, h2, &mut net.tc);
-    conv3::<F, W, C, K, K2, NP>(&net.tc, w4, h4, 1, &wt.c5, &mut net.c, &mut net.pad);
-    conv3::<F, W, C, K, K2, NP>(&net.c, w4, h4, 2, &wt.c6, &mut net.tc, &mut net.pad);
+    conv3::<F, W, C, K, K2, NP>(
+        &net.tc,
+        w4,
+        h4,
+        1,
+        &wt.c5,
+        &mut net.c,
+        &mut net.pad,
+        &mut net.wino,
+    );
+    conv3::<F, W, C, K, K2, NP>(
+        &net.c,
+        w4,
+        h4,
+        2,
+        &wt.c6,
+        &mut net.tc,
+        &mut net.pad,
+        &mut net.wino,
+    );
     for (l, &dil) in wt.context.iter().zip(&CONTEXT_DILATIONS) {
-        conv3::<F, W, C, K, K2, NP>(&net.tc, w4, h4, dil, l, &mut net.c, &mut net.pad);
+        conv3::<F, W, C, K, K2, NP>(
+            &net.tc,
+            w4,
+            h4,
+            dil,
+            l,
+            &mut net.c,
+            &mut net.pad,
+            &mut net.wino,
+        );
         std::mem::swap(&mut net.c, &mut net.tc);
     }
     // Up to level 2, then 1.
     upsample_add::<C>(&net.tc, w4, h4, &net.b, &mut net.tb);
-    conv3::<F, W, C, K, K2, NP>(&net.tb, w2, h2, 1, &wt.c7, &mut net.b, &mut net.pad);
+    conv3::<F, W, C, K, K2, NP>(
+        &net.tb,
+        w2,
+        h2,
+        1,
+        &wt.c7,
+        &mut net.b,
+        &mut net.pad,
+        &mut net.wino,
+    );
     upsample_add::<C>(&net.b, w2, h2, &net.a, &mut net.t);
     for (y, out) in net.o.chunks_exact_mut(w * 4).enumerate().take(h) {
         depthwise_row::<F, W, C, K, K2, NP>(&net.t, w, h, &wt.c8dw, y, &mut net.row);
@@ -1381,6 +1469,7 @@ fn conv3<
     l: &Layer,
     out: &mut [f32],
     pad: &mut Vec<f32>,
+    wino: &mut Wino,
 ) {
     #[cfg(target_arch = "x86_64")]
     if F {
@@ -1403,8 +1492,37 @@ fn conv3<
             right.fill(0.0);
         }
         let pad: &[f32] = pad;
+        // Whole Winograd tiles: 2 × 2 outputs `dil` apart, in groups of 2·dil rows and columns.
+        let (gy, gx) = (h / (2 * dil), w / (2 * dil));
+        let (wy, wx) = if gy > 0 && gx > 0 {
+            let n = 8 * 16 * C;
+            for v in [&mut wino.v, &mut wino.m] {
+                if v.len() < n {
+                    v.resize(n, 0.0);
+                }
+            }
+            let tiles = WinoTiles { pw, w, dil, gy, gx };
+            // SAFETY: F (and W) are true only inside `forward`'s copies compiled for AVX2 + FMA (and
+            // AVX-512F), which run only on CPUs with them; every slice is cut and checked in the kernels.
+            unsafe {
+                use std::arch::x86_64::{__m256, __m512};
+                if W && K2 == 1 {
+                    wino_layer::<__m512, C, K2, 8>(pad, &tiles, l, wino, out);
+                } else if W && K2 > 1 {
+                    wino_layer::<__m512, C, K2, 4>(pad, &tiles, l, wino, out);
+                } else if K == 2 {
+                    wino_layer::<__m256, C, K, 4>(pad, &tiles, l, wino, out);
+                } else {
+                    wino_layer::<__m256, C, K, 2>(pad, &tiles, l, wino, out);
+                }
+            }
+            (gy * 2 * dil, gx * 2 * dil)
+        } else {
+            (0, 0)
+        };
+        // The rest (rows and columns that make no whole tile) directly.
         for (y, orow) in out.chunks_exact_mut(w * C).take(h).enumerate() {
-            let mut x = 0;
+            let mut x = if y < wy { wx } else { 0 };
             if W && K2 > 0 {
                 while x + NP <= w {
                     // SAFETY: W is true only inside `forward`'s AVX-512 copy, which runs only on CPUs with
@@ -1447,7 +1565,7 @@ fn conv3<
         }
         return;
     }
-    let _ = pad;
+    let _ = (pad, wino);
     for (y, orow) in out.chunks_exact_mut(w * C).take(h).enumerate() {
         let inner_y = y >= dil && y + dil < h;
         let mut x = 0;
@@ -1529,6 +1647,10 @@ trait Lanes: Copy {
     unsafe fn splat(v: f32) -> Self;
     /// `a · b + c`, rounded once.
     unsafe fn fmadd(a: Self, b: Self, c: Self) -> Self;
+    /// `a + b`.
+    unsafe fn add(a: Self, b: Self) -> Self;
+    /// `a − b`.
+    unsafe fn sub(a: Self, b: Self) -> Self;
     /// Into `o[..N]` (panics if shorter), through ReLU with `relu`.
     unsafe fn store(self, o: &mut [f32], relu: bool);
 }
@@ -1536,7 +1658,8 @@ trait Lanes: Copy {
 /// [`Lanes`] for one vector type from its intrinsics.
 #[cfg(target_arch = "x86_64")]
 macro_rules! impl_lanes {
-    ($t:ident, $n:literal, $zero:ident, $load:ident, $splat:ident, $fmadd:ident, $max:ident, $store:ident) => {
+    ($t:ident, $n:literal, $zero:ident, $load:ident, $splat:ident, $fmadd:ident, $add:ident, $sub:ident,
+     $max:ident, $store:ident) => {
         impl Lanes for std::arch::x86_64::$t {
             const N: usize = $n;
             #[inline(always)]
@@ -1558,6 +1681,16 @@ macro_rules! impl_lanes {
             unsafe fn fmadd(a: Self, b: Self, c: Self) -> Self {
                 // SAFETY: the instruction set (the caller).
                 unsafe { std::arch::x86_64::$fmadd(a, b, c) }
+            }
+            #[inline(always)]
+            unsafe fn add(a: Self, b: Self) -> Self {
+                // SAFETY: the instruction set (the caller).
+                unsafe { std::arch::x86_64::$add(a, b) }
+            }
+            #[inline(always)]
+            unsafe fn sub(a: Self, b: Self) -> Self {
+                // SAFETY: the instruction set (the caller).
+                unsafe { std::arch::x86_64::$sub(a, b) }
             }
             #[inline(always)]
             unsafe fn store(self, o: &mut [f32], relu: bool) {
@@ -1584,6 +1717,8 @@ impl_lanes!(
     _mm256_loadu_ps,
     _mm256_set1_ps,
     _mm256_fmadd_ps,
+    _mm256_add_ps,
+    _mm256_sub_ps,
     _mm256_max_ps,
     _mm256_storeu_ps
 );
@@ -1596,6 +1731,8 @@ impl_lanes!(
     _mm512_loadu_ps,
     _mm512_set1_ps,
     _mm512_fmadd_ps,
+    _mm512_add_ps,
+    _mm512_sub_ps,
     _mm512_max_ps,
     _mm512_storeu_ps
 );
@@ -1773,6 +1910,197 @@ unsafe fn conv3_block_v<V: Lanes, const C: usize, const KV: usize, const NP: usi
             }
         }
         store_v::<V, C, KV, NP>(&acc, o, true);
+    }
+}
+
+/// The buffers of the Winograd 3 × 3 layers (see [`wino_layer`]): one batch of tiles' transformed inputs
+/// `v[tile][p][ci]` and channel mixes `m[tile][p][co]`.
+#[derive(Clone, Debug, Default)]
+struct Wino {
+    v: Vec<f32>,
+    m: Vec<f32>,
+}
+
+/// Where [`wino_layer`]'s tiles lie: `gy × gx` groups of 2·`dil` × 2·`dil` outputs of a `w`-wide layer whose
+/// zero-padded input is `pw` wide. A group holds `dil²` tiles, each 2 × 2 outputs `dil` apart.
+struct WinoTiles {
+    pw: usize,
+    w: usize,
+    dil: usize,
+    gy: usize,
+    gx: usize,
+}
+
+/// A 3 × 3 layer's weights (`w[tap][ci][co]`, `c` channels in and out) transformed for Winograd's
+/// F(2 × 2, 3 × 3) (Lavin and Gray 2016): per input and output channel the 4 × 4 `G g Gᵀ` of its kernel g,
+/// G = [1 0 0; ½ ½ ½; ½ −½ ½; 0 0 1], as `u[p][ci][co]` (p = 4·row + column).
+fn winograd_weights(w: &[f32], c: usize) -> Vec<f32> {
+    let mut u = vec![0.0; 16 * c * c];
+    let g = |tap: usize, i: usize| w[tap * c * c + i];
+    for i in 0..c * c {
+        // G g: 4 rows × 3 columns.
+        let mut gg = [[0.0f32; 3]; 4];
+        for kx in 0..3 {
+            let (g0, g1, g2) = (g(kx, i), g(3 + kx, i), g(6 + kx, i));
+            gg[0][kx] = g0;
+            gg[1][kx] = 0.5 * (g0 + g1 + g2);
+            gg[2][kx] = 0.5 * (g0 - g1 + g2);
+            gg[3][kx] = g2;
+        }
+        // (G g) Gᵀ.
+        for (r, [t0, t1, t2]) in gg.into_iter().enumerate() {
+            let at = |col: usize| (r * 4 + col) * c * c + i;
+            u[at(0)] = t0;
+            u[at(1)] = 0.5 * (t0 + t1 + t2);
+            u[at(2)] = 0.5 * (t0 - t1 + t2);
+            u[at(3)] = t2;
+        }
+    }
+    u
+}
+
+/// The whole tiles of a 3 × 3 layer of dilation `dil` (ReLU after it) by Winograd's F(2 × 2, 3 × 3): a
+/// tile's 2 × 2 outputs come from its 4 × 4 inputs d as Aᵀ [U ⊙ (Bᵀ d B)] A, with Bᵀ = [1 0 −1 0; 0 1 1 0;
+/// 0 −1 1 0; 0 1 0 −1] and Aᵀ = [1 1 1 0; 0 1 −1 −1] (U: `l.u`, [`winograd_weights`]): 16 channel mixes of
+/// C × C per four outputs instead of 36. The sums over the input channels run in the same order with fused
+/// multiply-adds for every vector type, so AVX2 and AVX-512 give the same outputs. A dilated layer tiles
+/// its `dil × dil` interleaved sub-grids (a tile's outputs and inputs `dil` apart). `NT` tiles of a row
+/// share each weight row's loads. `inp` is the zero-padded input (`conv3`), `out` the layer's output.
+///
+/// # Safety
+/// As [`Lanes`].
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+unsafe fn wino_layer<V: Lanes, const C: usize, const KV: usize, const NT: usize>(
+    inp: &[f32],
+    t: &WinoTiles,
+    l: &Layer,
+    wino: &mut Wino,
+    out: &mut [f32],
+) {
+    let d = t.dil;
+    let n = NT * 16 * C;
+    let (v, m) = (&mut wino.v[..n], &mut wino.m[..n]);
+    // SAFETY: as the caller's.
+    unsafe {
+        for g in 0..t.gy {
+            for r in 0..d {
+                let y = g * 2 * d + r;
+                // The row's tiles in order, their left outputs at (group)·2·dil + (0..dil).
+                let mut batch = [0usize; NT];
+                let mut k = 0;
+                for gx in 0..t.gx {
+                    for s in 0..d {
+                        batch[k] = gx * 2 * d + s;
+                        k += 1;
+                        if k == NT {
+                            wino_batch::<V, C, KV, NT>(inp, t, l, v, m, y, &batch, out);
+                            k = 0;
+                        }
+                    }
+                }
+                for &x in &batch[..k] {
+                    wino_batch::<V, C, KV, 1>(inp, t, l, v, m, y, &[x], out);
+                }
+            }
+        }
+    }
+}
+
+/// `NT` tiles of [`wino_layer`] in output row `y`, their left outputs at `xs`; `v` and `m` hold at least
+/// `NT · 16 · C` floats.
+///
+/// # Safety
+/// As [`Lanes`].
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+unsafe fn wino_batch<V: Lanes, const C: usize, const KV: usize, const NT: usize>(
+    inp: &[f32],
+    t: &WinoTiles,
+    l: &Layer,
+    v: &mut [f32],
+    m: &mut [f32],
+    y: usize,
+    xs: &[usize; NT],
+    out: &mut [f32],
+) {
+    let (d, pw) = (t.dil, t.pw);
+    let u = &l.u[..16 * C * C];
+    // SAFETY: as the caller's; every load and store is of a slice cut to hold it.
+    unsafe {
+        // Bᵀ d B of each tile, per vector of channels (no closures here: they would not inherit the
+        // caller's target features, and every vector operation in them would become a call).
+        for (j, &x) in xs.iter().enumerate() {
+            let vj = &mut v[j * 16 * C..][..16 * C];
+            for kv in 0..KV {
+                let mut dd = [[V::zero(); 4]; 4];
+                for (a, ra) in dd.iter_mut().enumerate() {
+                    let src = &inp[((y + a * d) * pw + x) * C + kv * V::N..];
+                    for (b, e) in ra.iter_mut().enumerate() {
+                        *e = V::load(&src[b * d * C..]);
+                    }
+                }
+                for a in 0..4 {
+                    let mut bd = [V::zero(); 4];
+                    for (b, e) in bd.iter_mut().enumerate() {
+                        *e = match a {
+                            0 => V::sub(dd[0][b], dd[2][b]),
+                            1 => V::add(dd[1][b], dd[2][b]),
+                            2 => V::sub(dd[2][b], dd[1][b]),
+                            _ => V::sub(dd[1][b], dd[3][b]),
+                        };
+                    }
+                    let o = &mut vj[a * 4 * C + kv * V::N..];
+                    V::sub(bd[0], bd[2]).store(&mut o[..], false);
+                    V::add(bd[1], bd[2]).store(&mut o[C..], false);
+                    V::sub(bd[2], bd[1]).store(&mut o[2 * C..], false);
+                    V::sub(bd[1], bd[3]).store(&mut o[3 * C..], false);
+                }
+            }
+        }
+        // The channel mixes: m[j][p] = Σ_ci v[j][p][ci] · u[p][ci].
+        for p in 0..16 {
+            let up = &u[p * C * C..][..C * C];
+            let mut vp: [&[f32]; NT] = [&[]; NT];
+            for (j, e) in vp.iter_mut().enumerate() {
+                *e = &v[(j * 16 + p) * C..][..C];
+            }
+            let mut acc = [[V::zero(); KV]; NT];
+            for ci in 0..C {
+                let wr = load_row::<V, C, KV>(&up[ci * C..]);
+                for (aj, vj) in acc.iter_mut().zip(&vp) {
+                    let s = V::splat(vj[ci]);
+                    for kv in 0..KV {
+                        aj[kv] = V::fmadd(s, wr[kv], aj[kv]);
+                    }
+                }
+            }
+            for (j, aj) in acc.iter().enumerate() {
+                store_v::<V, C, KV, 1>(&[*aj], &mut m[(j * 16 + p) * C..], false);
+            }
+        }
+        // Aᵀ m A, the bias and ReLU, into the tile's four outputs.
+        for (j, &x) in xs.iter().enumerate() {
+            let mj = &m[j * 16 * C..][..16 * C];
+            for kv in 0..KV {
+                let bias = V::load(&l.b[kv * V::N..]);
+                let mut mm = [V::zero(); 16];
+                for (p, e) in mm.iter_mut().enumerate() {
+                    *e = V::load(&mj[p * C + kv * V::N..]);
+                }
+                let mut am = [[V::zero(); 4]; 2];
+                for c in 0..4 {
+                    am[0][c] = V::add(V::add(mm[c], mm[4 + c]), mm[8 + c]);
+                    am[1][c] = V::sub(V::sub(mm[4 + c], mm[8 + c]), mm[12 + c]);
+                }
+                for (r, [a0, a1, a2, a3]) in am.into_iter().enumerate() {
+                    let o = &mut out[((y + r * d) * t.w + x) * C + kv * V::N..];
+                    V::add(V::add(V::add(a0, a1), a2), bias).store(&mut o[..], true);
+                    V::add(V::sub(V::sub(a1, a2), a3), bias).store(&mut o[d * C..], true);
+                }
+            }
+        }
     }
 }
 
@@ -2223,6 +2551,83 @@ mod tests {
         }
     }
 
+    /// The vector kernels' 3 × 3 layers (Winograd tiles where whole ones fit, the rest directly) equal the
+    /// baseline build's direct sums, at every dilation the net uses and on sizes that leave rows and columns
+    /// outside the tiles; AVX-512 and AVX2 give the same outputs.
+    #[test]
+    #[cfg(target_arch = "x86_64")]
+    fn winograd_layers_equal_the_direct_sums() {
+        #[target_feature(enable = "avx2,fma")]
+        fn fma(inp: &[f32], w: usize, h: usize, dil: usize, l: &Layer, out: &mut [f32]) {
+            conv3::<true, false, C16, 2, 1, 8>(
+                inp,
+                w,
+                h,
+                dil,
+                l,
+                out,
+                &mut Vec::new(),
+                &mut Wino::default(),
+            )
+        }
+        #[target_feature(enable = "avx512f,avx2,fma")]
+        fn avx512(inp: &[f32], w: usize, h: usize, dil: usize, l: &Layer, out: &mut [f32]) {
+            conv3::<true, true, C16, 2, 1, 8>(
+                inp,
+                w,
+                h,
+                dil,
+                l,
+                out,
+                &mut Vec::new(),
+                &mut Wino::default(),
+            )
+        }
+        use std::arch::is_x86_feature_detected as has;
+        if !(has!("avx2") && has!("fma")) {
+            return;
+        }
+        let mut seed = 11u64;
+        let c = C16;
+        let w: Vec<f32> = (0..9 * c * c).map(|_| lcg(&mut seed) * 0.5).collect();
+        let l = Layer {
+            u: winograd_weights(&w, c),
+            w,
+            b: (0..c).map(|_| lcg(&mut seed) * 0.2).collect(),
+        };
+        for (wd, ht) in [(16, 16), (10, 7), (9, 13), (32, 24), (5, 4)] {
+            let inp: Vec<f32> = (0..wd * ht * c).map(|_| lcg(&mut seed)).collect();
+            for dil in [1, 2, 4, 8] {
+                let mut want = vec![0.0; wd * ht * c];
+                conv3::<false, false, C16, 2, 1, 8>(
+                    &inp,
+                    wd,
+                    ht,
+                    dil,
+                    &l,
+                    &mut want,
+                    &mut Vec::new(),
+                    &mut Wino::default(),
+                );
+                let mut got = vec![f32::NAN; wd * ht * c];
+                // SAFETY: the CPU has AVX2 and FMA (checked above).
+                unsafe { fma(&inp, wd, ht, dil, &l, &mut got) };
+                let worst = max_abs_diff(&got, &want);
+                assert!(
+                    got.iter().all(|v| v.is_finite()) && worst < 1e-5,
+                    "{wd} x {ht}, dilation {dil}: worst difference {worst}"
+                );
+                assert!(want.iter().any(|&v| v > 0.5), "the layer did something");
+                if has!("avx512f") {
+                    let mut wide = vec![f32::NAN; wd * ht * c];
+                    // SAFETY: the CPU has AVX-512F, AVX2 and FMA (checked).
+                    unsafe { avx512(&inp, wd, ht, dil, &l, &mut wide) };
+                    assert_eq!(wide, got, "{wd} x {ht}, dilation {dil}: AVX-512 differs");
+                }
+            }
+        }
+    }
+
     /// Whether a `w × h` input's coarsest level (a quarter of each side) is large enough for the taps 8 cells
     /// away to lie inside.
     fn w4_has_inner_taps(w: usize, h: usize) -> bool {
@@ -2270,6 +2675,8 @@ mod tests {
             l.b.iter_mut().for_each(|v| *v = lcg(seed) * 0.2);
         }
         w.pos.iter_mut().for_each(|v| *v = lcg(seed) * 2.0);
+        // The Winograd weights follow the new ones (stale, the fast layers would differ from the reference).
+        w.transform();
         w
     }
 
