@@ -1938,18 +1938,15 @@ fn winograd_weights(w: &[f32], c: usize) -> Vec<f32> {
     let mut u = vec![0.0; 16 * c * c];
     let g = |tap: usize, i: usize| w[tap * c * c + i];
     for i in 0..c * c {
-        // G g: 4 rows × 3 columns.
-        let mut gg = [[0.0f32; 3]; 4];
-        for kx in 0..3 {
+        // G g, by columns (kx): 4 values each.
+        let col = |kx: usize| {
             let (g0, g1, g2) = (g(kx, i), g(3 + kx, i), g(6 + kx, i));
-            gg[0][kx] = g0;
-            gg[1][kx] = 0.5 * (g0 + g1 + g2);
-            gg[2][kx] = 0.5 * (g0 - g1 + g2);
-            gg[3][kx] = g2;
-        }
-        // (G g) Gᵀ.
-        for (r, [t0, t1, t2]) in gg.into_iter().enumerate() {
-            let at = |col: usize| (r * 4 + col) * c * c + i;
+            [g0, 0.5 * (g0 + g1 + g2), 0.5 * (g0 - g1 + g2), g2]
+        };
+        let [c0, c1, c2] = [col(0), col(1), col(2)];
+        // (G g) Gᵀ, row r of G g being (c0[r], c1[r], c2[r]).
+        for (r, ((t0, t1), t2)) in c0.into_iter().zip(c1).zip(c2).enumerate() {
+            let at = |c4: usize| (r * 4 + c4) * c * c + i;
             u[at(0)] = t0;
             u[at(1)] = 0.5 * (t0 + t1 + t2);
             u[at(2)] = 0.5 * (t0 - t1 + t2);

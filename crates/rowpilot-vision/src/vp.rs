@@ -527,7 +527,8 @@ fn strongest(
 }
 
 /// The portable strongest component (the reference of the AVX2 kernel): eight partial sums per spacing over
-/// chunks of eight bins, added lane by lane, then the remainder bins; the first spacing of the largest |Z| wins.
+/// chunks of eight bins (the last chunk's missing bins count as zero), the lanes added as a tree
+/// ([`lane_sum`]); the first spacing of the largest |Z| wins.
 fn strongest_impl(
     cos: &[f32],
     sin: &[f32],
@@ -545,14 +546,17 @@ fn strongest_impl(
         let sn = &sin[k * n + lo..k * n + hi];
         let h = &hist[lo..hi];
         let (mut re8, mut im8) = ([0.0f32; 8], [0.0f32; 8]);
-        let (hc, cc, sc) = (h.chunks_exact(8), c.chunks_exact(8), sn.chunks_exact(8));
-        for ((h8, c8), s8) in hc.zip(cc).zip(sc) {
+        for i in (0..h.len()).step_by(8) {
             for l in 0..8 {
-                re8[l] += h8[l] * c8[l];
-                im8[l] += h8[l] * s8[l];
+                let (hv, cv, sv) = match h.get(i + l) {
+                    Some(&hv) => (hv, c[i + l], sn[i + l]),
+                    None => (0.0, 0.0, 0.0),
+                };
+                re8[l] += hv * cv;
+                im8[l] += hv * sv;
             }
         }
-        let (re, im) = lane_total(re8, im8, h, c, sn);
+        let (re, im) = (lane_sum(re8), lane_sum(im8));
         let z2 = re * re + im * im;
         if z2 > best.0 {
             best = (z2, k, re, im);
@@ -561,22 +565,19 @@ fn strongest_impl(
     (best.0.sqrt(), best.1, best.3.atan2(best.2))
 }
 
-/// Re and Im of one spacing's sum from its eight lane sums (added in lane order) and the bins past the last
-/// whole chunk of eight.
+/// The eight lane sums of one spacing added as the AVX2 kernel adds them: the upper half onto the lower,
+/// then lanes 2, 3 onto 0, 1, then lane 1 onto 0 (three dependent additions instead of seven).
 #[inline(always)]
-fn lane_total(re8: [f32; 8], im8: [f32; 8], h: &[f32], c: &[f32], sn: &[f32]) -> (f32, f32) {
-    let (mut re, mut im) = (re8.iter().sum::<f32>(), im8.iter().sum::<f32>());
-    for i in h.len() / 8 * 8..h.len() {
-        re += h[i] * c[i];
-        im += h[i] * sn[i];
-    }
-    (re, im)
+fn lane_sum(v: [f32; 8]) -> f32 {
+    let a = [v[0] + v[4], v[1] + v[5], v[2] + v[6], v[3] + v[7]];
+    (a[0] + a[2]) + (a[1] + a[3])
 }
 
 /// [`strongest_impl`] with four spacings at a time: each load of the histogram serves four spacings and
-/// their eight sums are independent (one spacing alone waits on the latency of its two additions). Every
-/// spacing's sums are formed in the same order as in the portable loop (multiply, then add, lane by lane;
-/// lanes summed in order), so the result is bit for bit the same.
+/// their eight sums are independent (one spacing alone waits on the latency of its two additions). The last
+/// chunk of fewer than eight bins is read with masked loads (zeros past the end). Every spacing's sums are
+/// formed in the same order as in the portable loop (multiply, then add, lane by lane; the lanes added as
+/// [`lane_sum`] does), so the result is bit for bit the same.
 ///
 /// # Safety
 /// The CPU must support AVX2, `lo <= hi <= hist.len()` and `cos.len() == sin.len()`.
@@ -595,22 +596,11 @@ unsafe fn strongest_avx2(
     let spacings = cos.len().checked_div(n).unwrap_or(0);
     let stride = stride.max(1);
     let h = &hist[lo..hi];
-    let chunks = h.len() / 8;
+    let (chunks, rest) = (h.len() / 8, h.len() % 8);
+    // Lanes below `rest` loaded, the others zero.
+    let lane = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
+    let mask = _mm256_cmpgt_epi32(_mm256_set1_epi32(rest as i32), lane);
     let mut best = (0.0f32, 0usize, 0.0f32, 0.0f32);
-    let mut keep = |k: usize, re8: [f32; 8], im8: [f32; 8]| {
-        let (c, sn) = (&cos[k * n + lo..k * n + hi], &sin[k * n + lo..k * n + hi]);
-        let (re, im) = lane_total(re8, im8, h, c, sn);
-        let z2 = re * re + im * im;
-        if z2 > best.0 {
-            best = (z2, k, re, im);
-        }
-    };
-    let lanes = |v: __m256| {
-        let mut a = [0.0f32; 8];
-        // SAFETY: `a` holds eight f32.
-        unsafe { _mm256_storeu_ps(a.as_mut_ptr(), v) };
-        a
-    };
     let mut k = 0;
     while k < spacings {
         let group = if k + 3 * stride < spacings { 4 } else { 1 };
@@ -630,26 +620,52 @@ unsafe fn strongest_avx2(
         let z = _mm256_setzero_ps();
         let (mut re0, mut re1, mut re2, mut re3) = (z, z, z, z);
         let (mut im0, mut im1, mut im2, mut im3) = (z, z, z, z);
-        for i in 0..chunks {
+        for i in 0..chunks + (rest > 0) as usize {
             let o = 8 * i;
-            // SAFETY: o + 8 <= h.len(), and every row start r has r + h.len() <= cos.len() = sin.len().
+            // SAFETY: o + 8 <= h.len() for the whole chunks, and every row start r has r + h.len() <=
+            // cos.len() = sin.len(); the last, partial chunk reads only its lanes below `rest` (masked).
             unsafe {
-                let h8 = _mm256_loadu_ps(hp.add(o));
-                re0 = _mm256_add_ps(re0, _mm256_mul_ps(h8, _mm256_loadu_ps(c.add(r0 + o))));
-                im0 = _mm256_add_ps(im0, _mm256_mul_ps(h8, _mm256_loadu_ps(sn.add(r0 + o))));
-                re1 = _mm256_add_ps(re1, _mm256_mul_ps(h8, _mm256_loadu_ps(c.add(r1 + o))));
-                im1 = _mm256_add_ps(im1, _mm256_mul_ps(h8, _mm256_loadu_ps(sn.add(r1 + o))));
-                re2 = _mm256_add_ps(re2, _mm256_mul_ps(h8, _mm256_loadu_ps(c.add(r2 + o))));
-                im2 = _mm256_add_ps(im2, _mm256_mul_ps(h8, _mm256_loadu_ps(sn.add(r2 + o))));
-                re3 = _mm256_add_ps(re3, _mm256_mul_ps(h8, _mm256_loadu_ps(c.add(r3 + o))));
-                im3 = _mm256_add_ps(im3, _mm256_mul_ps(h8, _mm256_loadu_ps(sn.add(r3 + o))));
+                // (Macros, not closures: the vector operations stay in this AVX2 function.)
+                macro_rules! ld {
+                    ($p:expr) => {
+                        if i < chunks {
+                            _mm256_loadu_ps($p)
+                        } else {
+                            _mm256_maskload_ps($p, mask)
+                        }
+                    };
+                }
+                let h8 = ld!(hp.add(o));
+                re0 = _mm256_add_ps(re0, _mm256_mul_ps(h8, ld!(c.add(r0 + o))));
+                im0 = _mm256_add_ps(im0, _mm256_mul_ps(h8, ld!(sn.add(r0 + o))));
+                re1 = _mm256_add_ps(re1, _mm256_mul_ps(h8, ld!(c.add(r1 + o))));
+                im1 = _mm256_add_ps(im1, _mm256_mul_ps(h8, ld!(sn.add(r1 + o))));
+                re2 = _mm256_add_ps(re2, _mm256_mul_ps(h8, ld!(c.add(r2 + o))));
+                im2 = _mm256_add_ps(im2, _mm256_mul_ps(h8, ld!(sn.add(r2 + o))));
+                re3 = _mm256_add_ps(re3, _mm256_mul_ps(h8, ld!(c.add(r3 + o))));
+                im3 = _mm256_add_ps(im3, _mm256_mul_ps(h8, ld!(sn.add(r3 + o))));
             }
         }
-        keep(ks[0], lanes(re0), lanes(im0));
-        if group == 4 {
-            keep(ks[1], lanes(re1), lanes(im1));
-            keep(ks[2], lanes(re2), lanes(im2));
-            keep(ks[3], lanes(re3), lanes(im3));
+        // lane_sum in registers: halves, then lanes 2, 3 onto 0, 1, then lane 1 onto 0.
+        macro_rules! sum {
+            ($v:expr) => {{
+                let v = $v;
+                let a = _mm_add_ps(_mm256_castps256_ps128(v), _mm256_extractf128_ps::<1>(v));
+                let b = _mm_add_ps(a, _mm_movehl_ps(a, a));
+                _mm_cvtss_f32(_mm_add_ss(b, _mm_shuffle_ps::<1>(b, b)))
+            }};
+        }
+        let sums = [
+            (sum!(re0), sum!(im0)),
+            (sum!(re1), sum!(im1)),
+            (sum!(re2), sum!(im2)),
+            (sum!(re3), sum!(im3)),
+        ];
+        for (g, &(re, im)) in sums.iter().enumerate().take(group) {
+            let z2 = re * re + im * im;
+            if z2 > best.0 {
+                best = (z2, ks[g], re, im);
+            }
         }
         k += group * stride;
     }
@@ -2138,6 +2154,26 @@ mod tests {
             assert_eq!(
                 (a.0.to_bits(), a.1, a.2.to_bits()),
                 (b.0.to_bits(), b.1, b.2.to_bits())
+            );
+            // And both are the strongest component, as sums in f64 over the bins give it.
+            let n = fr.nbins;
+            let naive = (0..table.cos.len() / n)
+                .step_by(stride)
+                .map(|k| {
+                    let (re, im) = (lo..hi).fold((0.0f64, 0.0f64), |(re, im), i| {
+                        let hv = hist[i] as f64;
+                        (
+                            re + hv * table.cos[k * n + i] as f64,
+                            im + hv * table.sin[k * n + i] as f64,
+                        )
+                    });
+                    re.hypot(im)
+                })
+                .fold(0.0f64, f64::max);
+            assert!(
+                (b.0 as f64 - naive).abs() <= 1e-4 * naive.max(1.0),
+                "bins {lo}..{hi}, stride {stride}: {} against {naive}",
+                b.0
             );
         }
     }
