@@ -1451,7 +1451,9 @@ fn store_relu<const C: usize>(o: &mut [f32], acc: &[f32; C]) {
 /// four in AVX2, the rest one by one): at the coarsest level the border is most of the image (16 × 16 cells
 /// with dilation 8 have no interior at all), and a window's taps in the padding add products of zero,
 /// which leave every sum as the taps skipped would (session 35: the scalar border pixels were a third of
-/// the net's time). Without them, the border pixels skip the taps outside.
+/// the net's time). On the padded copy the whole tiles of Winograd's F(2 × 2, 3 × 3) run first (`wino_layer`,
+/// since session 38), and only the rows and columns that make no whole tile go through those blocks. Without
+/// the vector kernels, the border pixels skip the taps outside.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
 fn conv3<
