@@ -22,6 +22,24 @@ pub enum ImageError {
         /// Bytes of one row.
         row: usize,
     },
+    /// A window reaches outside its image.
+    #[error(
+        "window {width}x{height} at ({x}, {y}) does not fit a {image_width}x{image_height} image"
+    )]
+    Window {
+        /// Left column of the window.
+        x: usize,
+        /// Top row of the window.
+        y: usize,
+        /// Window width.
+        width: usize,
+        /// Window height.
+        height: usize,
+        /// Image width.
+        image_width: usize,
+        /// Image height.
+        image_height: usize,
+    },
     /// The buffer is shorter than the image.
     #[error("buffer of {len} bytes is too short for {need} bytes")]
     Short {
@@ -119,6 +137,33 @@ impl<'a> RgbView<'a> {
     #[inline]
     pub(crate) fn data(&self) -> &'a [u8] {
         self.data
+    }
+
+    /// The `width × height` pixels from `(x, y)` on, as a view of the same bytes (no copy); `Err` when that
+    /// window does not lie inside the image or is empty.
+    pub fn window(
+        &self,
+        x: usize,
+        y: usize,
+        width: usize,
+        height: usize,
+    ) -> Result<RgbView<'a>, ImageError> {
+        if x.saturating_add(width) > self.width || y.saturating_add(height) > self.height {
+            return Err(ImageError::Window {
+                x,
+                y,
+                width,
+                height,
+                image_width: self.width,
+                image_height: self.height,
+            });
+        }
+        let start = if width == 0 || height == 0 {
+            0
+        } else {
+            y * self.stride + 3 * x
+        };
+        RgbView::new(&self.data[start..], width, height, self.stride)
     }
 
     /// Pixel `(x, y)` as `[r, g, b]`.
@@ -244,5 +289,29 @@ mod tests {
         let v = RgbView::new(&padded, 10, 4, 32).unwrap();
         assert_eq!(v.row(3).len(), 30);
         assert!(GrayView::new(&buf, usize::MAX, 2, usize::MAX).is_err());
+    }
+
+    #[test]
+    fn windows_are_the_same_pixels_and_stay_inside() {
+        let buf: Vec<u8> = (0..7 * 5 * 3).map(|k| k as u8).collect();
+        let v = RgbView::packed(&buf, 7, 5).unwrap();
+        let w = v.window(2, 1, 4, 3).unwrap();
+        assert_eq!((w.width(), w.height(), w.stride()), (4, 3, 21));
+        for y in 0..3 {
+            for x in 0..4 {
+                assert_eq!(w.pixel(x, y), v.pixel(x + 2, y + 1));
+            }
+        }
+        // The last pixel of the image, and the whole image.
+        assert_eq!(v.window(6, 4, 1, 1).unwrap().pixel(0, 0), v.pixel(6, 4));
+        assert_eq!(v.window(0, 0, 7, 5).unwrap().row(4), v.row(4));
+        for (x, y, ww, hh) in [
+            (4, 0, 4, 1),
+            (0, 3, 1, 3),
+            (usize::MAX, 0, 2, 1),
+            (0, 0, 0, 2),
+        ] {
+            assert!(v.window(x, y, ww, hh).is_err(), "{x} {y} {ww} {hh}");
+        }
     }
 }

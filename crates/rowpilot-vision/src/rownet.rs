@@ -52,7 +52,9 @@
 //! those are many, so of the 1.2 million more about 0.7 million are computed); the cell value is the
 //! probability in 0–255 (by comparing the mean logit with the 255 logits of the level boundaries: no
 //! exponential per cell). A grid whose sides are not multiples of 8 is cropped to the largest that is (the
-//! rest of its cells: 0).
+//! rest of its cells: 0), keeping its bottom rows and its middle columns (`net_grid`; until session 39 it
+//! kept the top-left corner, so that a 540 × 540 photo lost its 7 bottom cell rows, 28 px, the part of the
+//! image where the centre row's crossing is read).
 //!
 //! The shipped nets are 16 channels wide; a weight file may hold a net of 24 or 32 channels per hidden layer
 //! instead (`train_rownet.py --channels C`; the width follows from the file's size, 47·C² + 44·C + 4 floats,
@@ -424,6 +426,18 @@ pub struct RowNet {
     cells: Vec<f32>,
     /// The grid of `cells` (`nw`, `nh`, cell side in px).
     cells_grid: (usize, usize, usize),
+    /// Where that grid lies in the image's grid of whole cells: its first column and row ([`net_grid`]).
+    cells_at: (usize, usize),
+}
+
+/// The net's grid in an image's `gw × gh` whole cells: the largest multiples of 8 (the net halves its grid
+/// three times), as `(nw, nh, first column, first row)`. A grid that does not divide loses its top rows and
+/// both sides' outer columns evenly, never its bottom rows: the bottom of a forward-looking photo is where
+/// the rows are nearest and where the detector reads the centre row's crossing, the top its far field,
+/// which does not vote (`[vp] top_skip`).
+fn net_grid(gw: usize, gh: usize) -> (usize, usize, usize, usize) {
+    let (nw, nh) = (gw & !7, gh & !7);
+    (nw, nh, (gw - nw) / 2, gh - nh)
 }
 
 /// The rectified pass ([`RowNet::run_rectified`]) leaves the image rows whose magnification t exceeds this
@@ -488,8 +502,8 @@ impl Rectification {
 
 impl RowNet {
     /// Runs the nets on `img` with `cell`-pixel cells: `out` (row-major, `gw × gh` = the image's whole cells)
-    /// gets each cell's row probability in 0–255, from the mean of the members' logits. Returns `false`, with
-    /// every cell 0, when there is nothing to see: a grid too small for the net, or cells all of one colour
+    /// gets each cell's row probability in 0–255, from the mean of the members' logits (on the net's grid,
+    /// [`net_grid`]; any cells outside it 0). Returns `false`, with every cell 0, when there is nothing to see: a grid too small for the net, or cells all of one colour
     /// (then the net's output would only be its zero padding's border pattern).
     pub fn run(
         &mut self,
@@ -506,7 +520,8 @@ impl RowNet {
             return false;
         }
         let (nw, nh, _) = self.cells_grid;
-        self.members_into(nets, gw, nw, nh, out);
+        let (ox, oy) = self.cells_at;
+        self.members_into(nets, gw, nw, nh, &mut out[oy * gw + ox..]);
         true
     }
 
@@ -514,17 +529,22 @@ impl RowNet {
     /// image whose rows another evidence found (`[vp] rectified_exg`). `false` as `run`.
     pub fn prepare(&mut self, nets: &Ensemble, img: RgbView<'_>, cell: usize) -> bool {
         let cell = cell.max(1);
-        let (nw, nh) = ((img.width() / cell) & !7, (img.height() / cell) & !7);
+        let (nw, nh, ox, oy) = net_grid(img.width() / cell, img.height() / cell);
         let [first, ..] = nets.members() else {
             return false;
         };
         self.cells.clear();
-        if nw == 0 || nh == 0 || !self.input(img, cell, nw, nh, first.normalise, first.fine) {
+        let Ok(win) = img.window(ox * cell, oy * cell, nw * cell, nh * cell) else {
+            // An empty grid (too small for the net).
+            return false;
+        };
+        if !self.input(win, cell, nw, nh, first.normalise, first.fine) {
             // No pass on cells that showed nothing.
             self.cells.clear();
             return false;
         }
         self.cells_grid = (nw, nh, cell);
+        self.cells_at = (ox, oy);
         true
     }
 
@@ -554,8 +574,8 @@ impl RowNet {
         };
         if self.cells.len() != nw * nh * 3
             || nw < 2
-            || nw > gw
-            || nh > gh
+            || self.cells_at.0 + nw > gw
+            || self.cells_at.1 + nh > gh
             || first.normalise
             || first.fine
             || !first.pos.is_empty()
@@ -567,16 +587,19 @@ impl RowNet {
         self.x0.resize(hw * (nh / 2) * k, 0.0);
         let cs = cell as f64;
         let vx = r.vp[0];
-        let (lo, hi) = (-0.5, nw as f64 - 0.5);
+        // The net's grid starts at image cell (ox, oy): the warp maps image positions, then reads the cells
+        // `ox` columns to the left.
+        let (ox, oy) = self.cells_at;
+        let (lo, hi) = (ox as f64 - 0.5, (ox + nw) as f64 - 0.5);
         let last = (nw - 1) as f64;
         self.warp_dx.clear();
         self.warp_dx
-            .extend((0..nw).map(|sx| r.bottom_crossing((sx as f64 + 0.5) * cs - 0.5) - vx));
+            .extend((ox..ox + nw).map(|gx| r.bottom_crossing((gx as f64 + 0.5) * cs - 0.5) - vx));
         self.warp_u.resize(nw, 0.0);
         for sy in 0..nh {
             let (yy, i) = (sy / 2, sy % 2);
             let dst_row = &mut self.x0[yy * hw * k..][..hw * k];
-            let Some(t) = r.magnification((sy as f64 + 0.5) * cs - 0.5) else {
+            let Some(t) = r.magnification(((sy + oy) as f64 + 0.5) * cs - 0.5) else {
                 // Above V or too far: mid-grey (0) across the row.
                 for px in dst_row.chunks_exact_mut(k) {
                     for ch in 0..3 {
@@ -592,7 +615,7 @@ impl RowNet {
                 let j = sx % 2;
                 let mut v = [0f32; 3];
                 if (lo..=hi).contains(&u) {
-                    let uc = u.clamp(0.0, last);
+                    let uc = (u - ox as f64).clamp(0.0, last);
                     // uc ≥ 0, so truncation is the floor (without SSE4.1 `floor` is a library call).
                     let i0 = (uc as usize).min(nw - 2);
                     let f = (uc - i0 as f64) as f32;
@@ -607,7 +630,7 @@ impl RowNet {
                 }
             }
         }
-        self.members_into(nets, gw, nw, nh, out);
+        self.members_into(nets, gw, nw, nh, &mut out[oy * gw + ox..]);
         true
     }
 
@@ -2852,13 +2875,87 @@ mod tests {
         let img = RgbView::new(&px, 37, 35, 111).unwrap();
         assert!(!net.run(wt, img, 1, &mut out));
         assert!(out.iter().all(|&v| v == 0));
-        // Odd sizes crop to multiples of 8 cells.
+        // Odd sizes crop to multiples of 8 cells: 37 × 35 to 32 × 32, without the top 3 rows and the 2
+        // left and 3 right columns.
         let px: Vec<u8> = (0..37 * 35 * 3).map(|k| (k * 7 % 251) as u8).collect();
         let img = RgbView::new(&px, 37, 35, 111).unwrap();
         assert!(net.run(wt, img, 1, &mut out));
         assert_eq!(out.len(), 37 * 35);
         assert!(out.iter().all(|&v| (0..=255).contains(&v)));
-        assert!(out[32..37].iter().all(|&v| v == 0) && out[32 * 37..].iter().all(|&v| v == 0));
+        for (k, &v) in out.iter().enumerate() {
+            let (x, y) = (k % 37, k / 37);
+            if y < 3 || !(2..34).contains(&x) {
+                assert_eq!(v, 0, "cell ({x}, {y}) is outside the net's grid");
+            }
+        }
+        assert!(out[34 * 37 + 2..34 * 37 + 34].iter().any(|&v| v > 0));
+    }
+
+    /// A grid that is not a multiple of 8 cells runs the net on its bottom rows and middle columns
+    /// (`net_grid`): the same levels as the net on that window alone, in the plain run bit for bit and in
+    /// the rectified pass (its frame moved with the window) within rounding, on random pixels.
+    #[test]
+    fn an_odd_grid_runs_the_net_on_its_bottom_middle_window() {
+        let cell = 2usize;
+        // The window: 32 × 24 cells. The image: 37 × 30 cells, the window 2 cells from the left (3 from the
+        // right) and 6 from the top (none from the bottom), and 1 px more than whole cells each way.
+        let (ww, wh) = (32 * cell, 24 * cell);
+        let (w, h, dx, dy) = (37 * cell + 1, 30 * cell + 1, 2 * cell, 6 * cell);
+        assert_eq!(net_grid(37, 30), (32, 24, 2, 6));
+        let mut seed = 23u64;
+        let px: Vec<u8> = (0..w * h * 3)
+            .map(|_| ((lcg(&mut seed) + 0.5) * 255.0) as u8)
+            .collect();
+        let img = RgbView::new(&px, w, h, w * 3).unwrap();
+        let win = img.window(dx, dy, ww, wh).unwrap();
+        let (plain, rect) = (
+            Ensemble::embedded().unwrap(),
+            Ensemble::embedded_rectified().unwrap(),
+        );
+        let (mut a, mut b) = (RowNet::default(), RowNet::default());
+        let (mut out_a, mut out_b) = (Vec::new(), Vec::new());
+        assert!(a.run(plain, win, cell, &mut out_a));
+        assert!(b.run(plain, img, cell, &mut out_b));
+        let (gw, gh) = (37, 30);
+        assert_eq!(out_b.len(), gw * gh);
+        for (k, &v) in out_b.iter().enumerate() {
+            let (x, y) = (k % gw, k / gw);
+            let want = if (2..34).contains(&x) && y >= 6 {
+                out_a[(y - 6) * 32 + x - 2]
+            } else {
+                0
+            };
+            assert_eq!(v, want, "plain run, cell ({x}, {y})");
+        }
+        assert!(out_a.iter().any(|&v| v > 0));
+        // The same rectification in both frames: V, the bottom row and the zoom's centre moved by the window.
+        let (vp, bottom, centre) = ([21.0, -35.0], wh as f64 - 1.0, 30.0);
+        let ra = Rectification::new(vp, bottom).zoomed(centre, 1.4);
+        let rb = Rectification::new([vp[0] + dx as f64, vp[1] + dy as f64], bottom + dy as f64)
+            .zoomed(centre + dx as f64, 1.4);
+        assert!(a.run_rectified(rect, &ra, 32, 24, &mut out_a));
+        assert!(b.run_rectified(rect, &rb, gw, gh, &mut out_b));
+        let mut differ = 0;
+        for (k, &v) in out_b.iter().enumerate() {
+            let (x, y) = (k % gw, k / gw);
+            if (2..34).contains(&x) && y >= 6 {
+                let want = out_a[(y - 6) * 32 + x - 2];
+                assert!(
+                    (v - want).abs() <= 1,
+                    "rectified pass, cell ({x}, {y}): {v} against {want}"
+                );
+                differ += usize::from(v != want);
+            } else {
+                assert_eq!(
+                    v, 0,
+                    "rectified pass, cell ({x}, {y}) is outside the net's grid"
+                );
+            }
+        }
+        assert!(differ <= 8, "{differ} levels differ");
+        assert!(out_a.iter().any(|&v| v > 0));
+        // A grid narrower than the net's window is refused, not read past its end.
+        assert!(!b.run_rectified(rect, &rb, 33, gh, &mut out_b));
     }
 
     /// `prepare` (the cells only, for `[vp] rectified_exg`) leaves the rectified pass exactly what it is
