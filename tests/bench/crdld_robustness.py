@@ -11,6 +11,8 @@ labels; the others against the original labels, since the evaluator rescales by 
     256x256        downscaled by pixel area (the other CRDLD size)
     384x384        downscaled by pixel area
     1024x1024      upscaled (bilinear): a sharper camera's resolution, the same content
+    540x540        upscaled (bilinear) to a size whose grid of 4-px cells (135) is not a multiple of 8: the
+                   nets run on 128 x 128 of those cells (session 39: the bottom rows, not the top ones)
     640x480        stretched to a camera's 4:3 frame (non-square pixels: rows change their angles)
     mirrored       left-right flipped images and labels (a bias to one side would show here)
     darker         pixel values x 0.6 (an overcast day)
@@ -47,6 +49,7 @@ def variants():
     yield "256x256", lambda im: cv2.resize(im, (256, 256), interpolation=cv2.INTER_AREA), False, 0
     yield "384x384", lambda im: cv2.resize(im, (384, 384), interpolation=cv2.INTER_AREA), False, 0
     yield "1024x1024", lambda im: cv2.resize(im, (1024, 1024), interpolation=cv2.INTER_LINEAR), False, 0
+    yield "540x540", lambda im: cv2.resize(im, (540, 540), interpolation=cv2.INTER_LINEAR), False, 0
     yield "640x480", lambda im: cv2.resize(im, (640, 480), interpolation=cv2.INTER_LINEAR), False, 0
     yield "mirrored", lambda im: cv2.flip(im, 1), True, 0
     yield "darker", lambda im: np.clip(im.astype(np.float32) * 0.6, 0, 255).astype(np.uint8), False, 0
