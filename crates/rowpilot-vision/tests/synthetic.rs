@@ -430,6 +430,77 @@ fn degenerate_images_give_no_rows_and_never_panic() {
     assert!(d.center.is_none(), "{d:?}");
 }
 
+/// Every evidence on fields of odd sizes, rows padded to a wider stride: grids of cells that are not
+/// multiples of 8 (the nets run on their bottom-middle window), too narrow or too low for the net, a row
+/// or a column of cells, with the rectified pass on the net's and on ExG's detections. No panic, and
+/// whatever is reported is finite and near the image.
+#[test]
+fn odd_sizes_and_strides_never_panic_with_any_evidence() {
+    let configs = [
+        VpConfig::default(),
+        VpConfig {
+            evidence: Evidence::Learned,
+            ..VpConfig::default()
+        },
+        VpConfig {
+            evidence: Evidence::ExgOrLearned,
+            rectified_exg: true,
+            ..VpConfig::default()
+        },
+        VpConfig {
+            evidence: Evidence::DarkRows,
+            ..VpConfig::default()
+        },
+    ];
+    let mut dets: Vec<VpDetector> = configs.into_iter().map(VpDetector::new).collect();
+    for (k, &(w, h)) in [
+        (540usize, 540usize),
+        (541, 539),
+        (517, 300),
+        (300, 517),
+        (33, 700),
+        (700, 33),
+        (36, 36),
+        (28, 400),
+        (131, 67),
+        (640, 4),
+        (5, 640),
+    ]
+    .iter()
+    .enumerate()
+    {
+        let xbs = [0.2 * w as f64, 0.5 * w as f64, 0.8 * w as f64];
+        let px = field(
+            w,
+            h,
+            [0.45 * w as f64, -0.3 * h as f64],
+            &xbs,
+            5,
+            40,
+            k as u64 + 1,
+        );
+        let stride = 3 * w + 5;
+        let mut padded = vec![7u8; stride * h];
+        for y in 0..h {
+            padded[y * stride..y * stride + 3 * w].copy_from_slice(&px[y * 3 * w..][..3 * w]);
+        }
+        let view = RgbView::new(&padded, w, h, stride).unwrap();
+        for det in &mut dets {
+            let d = det.detect(view);
+            let (fw, fh) = (w as f64, h as f64);
+            for s in d.rows.iter().chain(d.center.iter()) {
+                for (x, y) in [(s.x1, s.y1), (s.x2, s.y2)] {
+                    assert!(x.is_finite() && y.is_finite(), "{w}x{h}: {s:?}");
+                    assert!(
+                        (-2.0 * fw..=3.0 * fw).contains(&x) && (-2.0 * fh..=fh).contains(&y),
+                        "{w}x{h}: {s:?}"
+                    );
+                }
+            }
+        }
+    }
+}
+
 /// Soil with speckle and no plants; each row is a darker strip (a furrow) along the line from `vp` through
 /// its bottom intercept, as wide as `width_b` px at the bottom and narrower with distance.
 fn furrows(w: usize, h: usize, vp: [f64; 2], xbs: &[f64], width_b: f64, seed: u64) -> Vec<u8> {
