@@ -89,7 +89,7 @@ pub fn run(a: &BenchArgs) -> Result<(), Box<dyn std::error::Error>> {
     };
     let mut times: [Vec<f64>; STAGES.len()] = Default::default();
     for f in &a.frames {
-        let img = image::open(f)
+        let img = rowpilot_nodes::camera::open_upright(f)
             .map_err(|e| format!("{}: {e}", f.display()))?
             .to_rgb8();
         let img = image::imageops::resize(&img, 640, 480, image::imageops::FilterType::Nearest);

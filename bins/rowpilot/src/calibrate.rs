@@ -65,7 +65,7 @@ pub fn run(a: &CalibrateArgs) -> Result<(), Box<dyn std::error::Error>> {
         )
         .into());
     }
-    let img = image::open(&a.image)
+    let img = rowpilot_nodes::camera::open_upright(&a.image)
         .map_err(|e| format!("{}: {e}", a.image.display()))?
         .to_luma8();
     let (w, h) = (img.width() as usize, img.height() as usize);

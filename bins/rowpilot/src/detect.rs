@@ -199,7 +199,9 @@ fn detect_one(
     overlay: bool,
     mosaic: bool,
 ) -> Result<f64, String> {
-    let img = image::open(file).map_err(|e| e.to_string())?.to_rgb8();
+    let img = rowpilot_nodes::camera::open_upright(file)
+        .map_err(|e| e.to_string())?
+        .to_rgb8();
     let (w, h) = (img.width() as usize, img.height() as usize);
     let view = RgbView::packed(img.as_raw(), w, h).map_err(|e| e.to_string())?;
     let t0 = Instant::now();

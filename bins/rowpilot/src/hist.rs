@@ -54,14 +54,14 @@ pub fn run(a: &HistArgs) -> Result<(), Box<dyn std::error::Error>> {
     if sources != 1 {
         return Err("give exactly one of --seed X,Y (repeatable), --mask FILE or --auto".into());
     }
-    let img = image::open(&a.image)
+    let img = rowpilot_nodes::camera::open_upright(&a.image)
         .map_err(|e| format!("{}: {e}", a.image.display()))?
         .to_rgb8();
     let (w, h) = (img.width() as usize, img.height() as usize);
     let view = RgbView::packed(img.as_raw(), w, h)?;
     let mut mask = GrayImage::new(w, h);
     if let Some(m) = &a.mask {
-        let mi = image::open(m)
+        let mi = rowpilot_nodes::camera::open_upright(m)
             .map_err(|e| format!("{}: {e}", m.display()))?
             .to_luma8();
         if (mi.width() as usize, mi.height() as usize) != (w, h) {

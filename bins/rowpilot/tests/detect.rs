@@ -67,6 +67,52 @@ fn writes_rows_center_and_time_in_the_evaluator_format() {
     );
 }
 
+/// A phone's portrait photo is stored sideways with an EXIF orientation tag; `rowpilot detect` reads it the
+/// way up a viewer shows it, so the rows come out in the coordinates the user sees.
+#[test]
+fn photos_are_detected_the_way_up_their_exif_orientation_shows_them() {
+    use image::ImageEncoder;
+    let dir = tempfile::tempdir().unwrap();
+    let input = dir.path().join("in");
+    std::fs::create_dir(&input).unwrap();
+    write_field(&input.join("upright.png"));
+    // The same field stored turned 90° counter-clockwise, tagged "turn 90° clockwise to show" (EXIF 6).
+    let upright = image::open(input.join("upright.png")).unwrap().to_rgb8();
+    let stored = image::imageops::rotate270(&upright);
+    let f = std::io::BufWriter::new(std::fs::File::create(input.join("sideways.png")).unwrap());
+    let mut enc = image::codecs::png::PngEncoder::new(f);
+    let mut exif = b"II\x2a\0\x08\0\0\0\x01\0\x12\x01\x03\0\x01\0\0\0".to_vec();
+    exif.extend_from_slice(&[6, 0, 0, 0, 0, 0, 0, 0]);
+    enc.set_exif_metadata(exif).unwrap();
+    enc.write_image(
+        stored.as_raw(),
+        stored.width(),
+        stored.height(),
+        image::ExtendedColorType::Rgb8,
+    )
+    .unwrap();
+    let out = dir.path().join("out");
+    let r = Command::new(ROWPILOT)
+        .arg("detect")
+        .arg(&input)
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    let read = |name: &str| -> serde_json::Value {
+        serde_json::from_slice(&std::fs::read(out.join(name)).unwrap()).unwrap()
+    };
+    let (a, b) = (read("upright.json"), read("sideways.json"));
+    assert_eq!(
+        (b["width"].as_u64(), b["height"].as_u64()),
+        (Some(400), Some(300))
+    );
+    assert!(a["center"].is_array());
+    assert_eq!(a["center"], b["center"]);
+    assert_eq!(a["rows"], b["rows"]);
+}
+
 #[test]
 fn unreadable_inputs_are_named_and_fail_when_nothing_is_readable() {
     let dir = tempfile::tempdir().unwrap();

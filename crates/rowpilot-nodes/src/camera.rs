@@ -58,6 +58,23 @@ pub struct FrameMeta {
     pub stamp_ns: Option<u64>,
 }
 
+/// Decodes an image file (PNG or JPEG, the format from its content) the way up a viewer shows it: its
+/// EXIF orientation (a phone's portrait photo is stored sideways with a tag saying so) applied to the
+/// pixels, so that rows, seeds and corners are in the coordinates the user sees. A missing or unreadable
+/// orientation tag leaves the pixels as stored.
+pub fn open_upright(path: &Path) -> image::ImageResult<image::DynamicImage> {
+    use image::ImageDecoder;
+    let mut decoder = image::ImageReader::open(path)?
+        .with_guessed_format()?
+        .into_decoder()?;
+    let orientation = decoder
+        .orientation()
+        .unwrap_or(image::metadata::Orientation::NoTransforms);
+    let mut img = image::DynamicImage::from_decoder(decoder)?;
+    img.apply_orientation(orientation);
+    Ok(img)
+}
+
 fn err(m: String) -> RunError {
     RunError::Camera(m)
 }
@@ -218,7 +235,7 @@ impl FrameSource {
             FrameSource::Folder { files, next } => {
                 let p = &files[*next % files.len()];
                 *next += 1;
-                let img = image::open(p)
+                let img = open_upright(p)
                     .map_err(|e| err(format!("{}: {e}", p.display())))?
                     .to_rgb8();
                 buf.clear();
@@ -339,5 +356,65 @@ fn sleep_unless(d: Duration, stop: &dyn Fn() -> bool, bus: &rowpilot_bus::Bus<ro
     let end = std::time::Instant::now() + d;
     while std::time::Instant::now() < end && !stop() && !bus.shutdown_requested() {
         std::thread::sleep(Duration::from_millis(10));
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use image::ImageEncoder;
+
+    /// A little-endian EXIF block with one entry: the orientation tag (0x0112, a SHORT) = `o`.
+    fn exif_orientation(o: u8) -> Vec<u8> {
+        let mut e = b"II\x2a\0\x08\0\0\0\x01\0\x12\x01\x03\0\x01\0\0\0".to_vec();
+        e.extend_from_slice(&[o, 0, 0, 0, 0, 0, 0, 0]);
+        e
+    }
+
+    /// 3 × 2 pixels, each its own grey level, stored with the EXIF orientation `o` (none when 0).
+    fn write(path: &Path, o: u8) {
+        let px: Vec<u8> = [0u8, 40, 80, 120, 160, 200]
+            .iter()
+            .flat_map(|&v| [v, v, v])
+            .collect();
+        let f = std::io::BufWriter::new(std::fs::File::create(path).unwrap());
+        let mut enc = image::codecs::png::PngEncoder::new(f);
+        if o > 0 {
+            enc.set_exif_metadata(exif_orientation(o)).unwrap();
+        }
+        enc.write_image(&px, 3, 2, image::ExtendedColorType::Rgb8)
+            .unwrap();
+    }
+
+    #[test]
+    fn files_are_read_the_way_up_their_exif_orientation_says() {
+        let dir = tempfile::tempdir().unwrap();
+        let grey = |img: &image::DynamicImage| -> (u32, u32, Vec<u8>) {
+            let g = img.to_luma8();
+            (g.width(), g.height(), g.into_raw())
+        };
+        // Stored:  0  40  80 / 120 160 200.
+        for (o, want) in [
+            (0u8, (3, 2, vec![0, 40, 80, 120, 160, 200])),
+            (1, (3, 2, vec![0, 40, 80, 120, 160, 200])),
+            // 3: turned by 180°.
+            (3, (3, 2, vec![200, 160, 120, 80, 40, 0])),
+            // 6: turned 90° clockwise to be shown (a phone held upright).
+            (6, (2, 3, vec![120, 0, 160, 40, 200, 80])),
+            // 8: turned 90° counter-clockwise.
+            (8, (2, 3, vec![80, 200, 40, 160, 0, 120])),
+        ] {
+            let p = dir.path().join(format!("o{o}.png"));
+            write(&p, o);
+            assert_eq!(grey(&open_upright(&p).unwrap()), want, "orientation {o}");
+        }
+        // The format comes from the content, not the name; a file that is no image is an error.
+        let renamed = dir.path().join("really_a_png.jpg");
+        std::fs::copy(dir.path().join("o6.png"), &renamed).unwrap();
+        assert_eq!(grey(&open_upright(&renamed).unwrap()).0, 2);
+        let junk = dir.path().join("junk.png");
+        std::fs::write(&junk, b"not an image").unwrap();
+        assert!(open_upright(&junk).is_err());
+        assert!(open_upright(&dir.path().join("missing.png")).is_err());
     }
 }
