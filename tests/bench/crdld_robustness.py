@@ -21,6 +21,8 @@ labels; the others against the original labels, since the evaluator rescales by 
     jpeg q40       re-encoded at JPEG quality 40
     bottom 3/4     the top quarter cut away (512 x 384: a camera pitched further down, no far field and no
                    headland); the detections are moved back into the whole frame before scoring
+    sky above      a band of sky a third of the photo's height added on top (512 x 683), the detections
+                   moved back into the photo's frame before scoring
 
     python3 tests/bench/crdld_robustness.py [--release-bin target/release/rowpilot] [--variant NAME]... [--config C]
 
@@ -58,10 +60,26 @@ def variants():
     yield "cool", lambda im: np.clip(im.astype(np.float32) * [1.15, 1.0, 0.85] + 0.5, 0, 255).astype(np.uint8), False, 0
     yield "jpeg q40", None, False, 0
     yield "bottom 3/4", lambda im: im[round(0.25 * im.shape[0]):], False, 0.25
+    yield "sky above", with_sky, False, -SKY
+
+
+SKY = 1.0 / 3.0
+
+
+def with_sky(im):
+    """The photo below a band of sky a third of its height (blue at the top, whitish at the horizon, a little
+    noise): a camera pitched up far enough to see the sky over the field's far end."""
+    h, w = im.shape[:2]
+    n = round(SKY * h)
+    t = np.linspace(0.0, 1.0, n)[:, None, None]
+    top, horizon = np.array([235.0, 200.0, 150.0]), np.array([232.0, 228.0, 222.0])  # BGR
+    sky = top * (1 - t) + horizon * t + np.random.default_rng(0).normal(0, 3, (n, w, 3))
+    return np.vstack([np.clip(sky, 0, 255).astype(np.uint8), im])
 
 
 def uncrop(pred, cut):
-    """Moves the detections of images whose top fraction `cut` was cut away back into the whole frame."""
+    """Moves the detections of images whose top fraction `cut` was cut away back into the whole frame (a
+    negative `cut`: rows added on top, −cut of the photo's height)."""
     for p in pred.glob("*.json"):
         d = json.loads(p.read_text())
         height = round(d["height"] / (1.0 - cut))

@@ -5,6 +5,10 @@
 //! so in the camera image they are lines through one vanishing point V (2.3.6). This detector fits that model
 //! to the whole image at once:
 //!
+//! 0. **Sky.** On a photo of an unknown camera whose top is sky for more than `top_skip` of its height
+//!    (`sky_rows`: bright, not warm or green, smooth rows; `sky_cut`), the steps below run on the image
+//!    under the sky, so that the parameters that are fractions of the image measure the field, and the
+//!    rows are moved back into the whole image.
 //! 1. **Plants.** The image is reduced to cells of `cell × cell` pixels; a cell's excess green ExG = 2G − R − B
 //!    (colour.rs) is its mean. Cells above the Otsu threshold of the ExG histogram (never below
 //!    `min_exg`) are plant evidence, weighted by how far above (capped at `max_weight`); ExG scales with
@@ -250,6 +254,46 @@ pub struct VpConfig {
     /// The region of interest (`crate::roi`): only evidence cells inside it are plants (the thesis's crop of
     /// the image around the rows, 5.5); `{ x = [0, 1], y = [0, 1] }`, the whole image, by default.
     pub roi: crate::roi::Roi,
+    /// On a photo of an unknown camera (no horizon set) and without a region of interest: when more of the
+    /// image's top than `top_skip` is sky ([`sky_rows`]), detect in the image below the sky, so that the
+    /// parameters that are fractions of the image (`top_skip`, `vp_max_y`, `r_min`, the light of ExG's
+    /// thresholds) apply to the field, and the nets, which never saw sky, do not see it. A band of sky
+    /// that `top_skip` already keeps from voting is left alone. Rows are still reported in the whole
+    /// image. With a band of sky a third of the photo's height added above each CRDLD photo
+    /// (`crdld_robustness.py`, `sky above`): 66.4 % without, 78.1 % with (the photos as they are:
+    /// 78.7 %); JOURNAL.md, session 39.
+    pub sky_cut: bool,
+}
+
+/// The rows at the top of `img` that are sky: the longest run from the top row down in which, of every
+/// fourth pixel of a row, at least 90 % are bright and not warm or green (max(R, G, B) ≥ 130, B ≥ R − 8,
+/// G ≤ B + 30: blue sky and an overcast sky's grey-white; soil is warmer, plants greener) and the row is
+/// smooth (the mean grey step between those pixels below 12 levels: on CRDLD's photos with sky 0–6 in the
+/// sky, 16–34 on pale stony soil that passes the colour test). Never more than 60 % of the height.
+pub fn sky_rows(img: RgbView<'_>) -> usize {
+    const MAX_STEP: i32 = 12;
+    let h = img.height();
+    let max = h * 3 / 5;
+    let mut k = 0;
+    while k < max {
+        let (mut n, mut sky, mut steps) = (0i32, 0i32, 0i32);
+        let mut last = None;
+        for p in img.row(k).chunks_exact(3).step_by(4) {
+            let (r, g, b) = (p[0] as i32, p[1] as i32, p[2] as i32);
+            n += 1;
+            sky += i32::from(r.max(g).max(b) >= 130 && b >= r - 8 && g <= b + 30);
+            let grey = r + g + b;
+            if let Some(l) = last.replace(grey) {
+                steps += (grey - l).abs();
+            }
+        }
+        // steps / 3 over n − 1 steps below MAX_STEP, in integers.
+        if sky * 10 < n * 9 || steps >= 3 * MAX_STEP * (n - 1).max(1) {
+            break;
+        }
+        k += 1;
+    }
+    k
 }
 
 /// `exg_or_learned`'s rule: keep the ExG detection whose comb (score S, tooth share T) has a·S + b·T + c > 0.
@@ -347,6 +391,7 @@ impl Default for VpConfig {
             rectified_blend_gate: 0.2,
             rectified_exg: false,
             roi: crate::roi::Roi::FULL,
+            sky_cut: true,
         }
     }
 }
@@ -372,6 +417,25 @@ pub struct Detection {
     /// With a centre row (our detector only): [S, T] of `VpConfig::exg_trust` for this detection's evidence,
     /// the unclamped periodicity score and the centre row's tooth mass over the strongest tooth's.
     pub comb: Option<[f64; 2]>,
+}
+
+impl Detection {
+    /// The same detection in an image with `dy` more rows above (a detection in a window moved back).
+    fn shift_down(&mut self, dy: f64) {
+        let move_seg = |s: &mut Segment| {
+            s.y1 += dy;
+            s.y2 += dy;
+        };
+        self.rows.iter_mut().for_each(move_seg);
+        self.center.iter_mut().for_each(move_seg);
+        if let Some(v) = &mut self.vanishing_point {
+            v[1] += dy;
+        }
+        if let Some(e) = &mut self.center_extent {
+            e[0] += dy;
+            e[1] += dy;
+        }
+    }
 }
 
 #[derive(Clone, Copy, Debug, Default)]
@@ -911,6 +975,31 @@ impl VpDetector {
     /// Detects the rows in `img` into `out`, reusing its row buffer: after the first frame of a size this
     /// allocates nothing.
     pub fn detect_into(&mut self, img: RgbView<'_>, out: &mut Detection) {
+        let sky = if self.config.sky_cut
+            && self.horizon.is_none()
+            && self.ground.is_none()
+            && self.config.roi.is_full()
+        {
+            let k = sky_rows(img);
+            if k as f64 > self.config.top_skip * img.height() as f64 {
+                k
+            } else {
+                0
+            }
+        } else {
+            0
+        };
+        match img.window(0, sky, img.width(), img.height() - sky) {
+            Ok(field) if sky > 0 => {
+                self.detect_field(field, out);
+                out.shift_down(sky as f64);
+            }
+            _ => self.detect_field(img, out),
+        }
+    }
+
+    /// [`VpDetector::detect_into`] on the image as it is.
+    fn detect_field(&mut self, img: RgbView<'_>, out: &mut Detection) {
         match self.resolved_evidence() {
             Evidence::ExgOrLearned => {
                 let trust = self.config.exg_trust;

@@ -430,6 +430,103 @@ fn degenerate_images_give_no_rows_and_never_panic() {
     assert!(d.center.is_none(), "{d:?}");
 }
 
+/// `sky` rows of sky (blue at the top, whitish at the horizon, ±3 levels of noise) above `field` (`w` wide).
+fn with_sky(field: &[u8], w: usize, sky: usize) -> Vec<u8> {
+    let mut s = 99u64;
+    let mut out = Vec::with_capacity(field.len() + sky * w * 3);
+    for y in 0..sky {
+        let t = y as f64 / sky.max(2) as f64;
+        for _ in 0..w {
+            s ^= s << 13;
+            s ^= s >> 7;
+            s ^= s << 17;
+            let n = (s % 7) as f64 - 3.0;
+            for (top, horizon) in [(150.0, 222.0), (200.0, 228.0), (235.0, 232.0)] {
+                out.push((top + (horizon - top) * t + n) as u8);
+            }
+        }
+    }
+    out.extend_from_slice(field);
+    out
+}
+
+/// A photo whose top third is sky is detected in the field below it (`sky_cut`): exactly the detection of
+/// the field alone, moved down by the sky's rows, with ExG and with the nets. A sky that `top_skip` already
+/// hides is left alone, and so are soil and plants at the top.
+#[test]
+fn the_sky_above_a_field_is_cut_off() {
+    use rowpilot_vision::vp::sky_rows;
+    let (w, h, sky) = (512usize, 512usize, 171usize);
+    let (vp, xbs) = ([256.0, -120.0], [86.0, 256.0, 426.0]);
+    let plain = field(w, h, vp, &xbs, 0, 0, 7);
+    let photo = with_sky(&plain, w, sky);
+    let (pv, fv) = (
+        RgbView::packed(&photo, w, h + sky).unwrap(),
+        RgbView::packed(&plain, w, h).unwrap(),
+    );
+    assert_eq!(sky_rows(pv), sky);
+    assert_eq!(sky_rows(fv), 0);
+    // Pale stony soil passes the colour test but not the smoothness one; an overcast white sky over
+    // everything is cut at 60 % of the height.
+    let mut s = 5u64;
+    let stony: Vec<u8> = (0..64 * 64)
+        .flat_map(|_| {
+            s ^= s << 13;
+            s ^= s >> 7;
+            s ^= s << 17;
+            let v = 160 + (s % 60) as u8;
+            [v, v, v + 2]
+        })
+        .collect();
+    assert_eq!(sky_rows(RgbView::packed(&stony, 64, 64).unwrap()), 0);
+    let white = vec![225u8; 64 * 50 * 3];
+    assert_eq!(sky_rows(RgbView::packed(&white, 64, 50).unwrap()), 30);
+    for evidence in [Evidence::Exg, Evidence::Learned, Evidence::Auto] {
+        let mut det = VpDetector::new(VpConfig {
+            evidence,
+            ..VpConfig::default()
+        });
+        let mut want = det.detect(fv);
+        let got = det.detect(pv);
+        // The centre row, not a neighbour 170 px away (how close each evidence gets is tested above).
+        let c = want.center.expect("centre row found");
+        let xb = c.x_at(h as f64 - 1.0).unwrap();
+        assert!((xb - 256.0).abs() < 12.0, "{evidence:?}: {c:?}");
+        for s in want.rows.iter_mut().chain(want.center.iter_mut()) {
+            s.y1 += sky as f64;
+            s.y2 += sky as f64;
+        }
+        if let Some(v) = &mut want.vanishing_point {
+            v[1] += sky as f64;
+        }
+        if let Some(e) = &mut want.center_extent {
+            e[0] += sky as f64;
+            e[1] += sky as f64;
+        }
+        assert_eq!(got, want, "{evidence:?}");
+        // Off, or a band of sky within `top_skip` (here 0.4 of the height): the photo as it is.
+        for config in [
+            VpConfig {
+                evidence,
+                sky_cut: false,
+                ..VpConfig::default()
+            },
+            VpConfig {
+                evidence,
+                top_skip: 0.4,
+                ..VpConfig::default()
+            },
+        ] {
+            let mut whole = VpDetector::new(config.clone());
+            let mut off = VpDetector::new(VpConfig {
+                sky_cut: false,
+                ..config
+            });
+            assert_eq!(whole.detect(pv), off.detect(pv), "{evidence:?}");
+        }
+    }
+}
+
 /// Every evidence on fields of odd sizes, rows padded to a wider stride: grids of cells that are not
 /// multiples of 8 (the nets run on their bottom-middle window), too narrow or too low for the net, a row
 /// or a column of cells, with the rectified pass on the net's and on ExG's detections. No panic, and
