@@ -502,9 +502,10 @@ impl Rectification {
 
 impl RowNet {
     /// Runs the nets on `img` with `cell`-pixel cells: `out` (row-major, `gw × gh` = the image's whole cells)
-    /// gets each cell's row probability in 0–255, from the mean of the members' logits (on the net's grid,
-    /// [`net_grid`]; any cells outside it 0). Returns `false`, with every cell 0, when there is nothing to see: a grid too small for the net, or cells all of one colour
-    /// (then the net's output would only be its zero padding's border pattern).
+    /// gets each cell's row probability in 0–255, from the mean of the members' logits (on the net's grid:
+    /// the bottom rows and middle columns whose counts are multiples of 8; any cells outside it 0). Returns
+    /// `false`, with every cell 0, when there is nothing to see: a grid too small for the net, or cells all
+    /// of one colour (then the net's output would only be its zero padding's border pattern).
     pub fn run(
         &mut self,
         nets: &Ensemble,
