@@ -23,6 +23,8 @@ labels; the others against the original labels, since the evaluator rescales by 
                    headland); the detections are moved back into the whole frame before scoring
     sky above      a band of sky a third of the photo's height added on top (512 x 683), the detections
                    moved back into the photo's frame before scoring
+    noisy          Gaussian noise of sigma 25 levels on every pixel and channel (a sensor at high gain at
+                   dusk; session 40: what `min_structure` must not take for noise)
 
     python3 tests/bench/crdld_robustness.py [--release-bin target/release/rowpilot] [--variant NAME]... [--config C]
 
@@ -61,6 +63,7 @@ def variants():
     yield "jpeg q40", None, False, 0
     yield "bottom 3/4", lambda im: im[round(0.25 * im.shape[0]):], False, 0.25
     yield "sky above", with_sky, False, -SKY
+    yield "noisy", noisy, False, 0
 
 
 SKY = 1.0 / 3.0
@@ -75,6 +78,12 @@ def with_sky(im):
     top, horizon = np.array([235.0, 200.0, 150.0]), np.array([232.0, 228.0, 222.0])  # BGR
     sky = top * (1 - t) + horizon * t + np.random.default_rng(0).normal(0, 3, (n, w, 3))
     return np.vstack([np.clip(sky, 0, 255).astype(np.uint8), im])
+
+
+def noisy(im):
+    """Gaussian noise of sigma 25 levels per pixel and channel, the same for every run (seeded by the image)."""
+    rng = np.random.default_rng(int(im[:8, :8].sum()))
+    return np.clip(im.astype(np.float32) + rng.normal(0, 25, im.shape), 0, 255).astype(np.uint8)
 
 
 def uncrop(pred, cut):

@@ -219,6 +219,7 @@ fn detect_one(
         "evidence": d.evidence.map(|e| e.name()),
         "comb": d.comb,
         "cover": d.cover,
+        "structure": d.structure,
     });
     let path = out.join(format!("{stem}.json"));
     std::fs::write(&path, json.to_string()).map_err(|e| format!("{}: {e}", path.display()))?;

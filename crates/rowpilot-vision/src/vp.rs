@@ -8,7 +8,11 @@
 //! 0. **Sky.** On a photo of an unknown camera whose top is sky for more than `top_skip` of its height
 //!    (`sky_rows`: bright, not warm or green, smooth rows; `sky_cut`), the steps below run on the image
 //!    under the sky, so that the parameters that are fractions of the image measure the field, and the
-//!    rows are moved back into the whole image.
+//!    rows are moved back into the whole image. Then **structure**: an image whose cell means are as
+//!    independent as noise (`structure`: their lag-one autocorrelation, below `min_structure` in grey and
+//!    three times that in ExG; a real field 0.46 or more in grey even under heavy sensor noise, static
+//!    about 0) is "no rows" at once, since every evidence, the nets' most confidently, would otherwise
+//!    find rows in it.
 //! 1. **Plants.** The image is reduced to cells of `cell × cell` pixels; a cell's excess green ExG = 2G − R − B
 //!    (colour.rs) is its mean. Cells above the Otsu threshold of the ExG histogram (never below
 //!    `min_exg`) are plant evidence, weighted by how far above (capped at `max_weight`); ExG scales with
@@ -263,6 +267,15 @@ pub struct VpConfig {
     /// (`crdld_robustness.py`, `sky above`): 66.4 % without, 78.1 % with (the photos as they are:
     /// 78.7 %); JOURNAL.md, session 39.
     pub sky_cut: bool,
+    /// The least structure an image must show to be searched for rows ([`structure`]): the lag-one
+    /// autocorrelation of its cell means must reach this in grey, or three times this in ExG (whose colour
+    /// JPEG smooths: compressed noise reaches 0.40 there, 0.05 in grey). Below both the image is noise at
+    /// the scale of the cells (a failed sensor, a frame of static) and the detection is "no rows" at once;
+    /// the evidence would otherwise find rows in it, the nets' with the quality of a real field. 0.2 by
+    /// default: CRDLD's 750 photos have 0.49–0.98 in grey (0.46 and more with Gaussian noise of σ = 50
+    /// levels added to every pixel), 0.74 and more in ExG; noise of every kind tried at most 0.05 in grey
+    /// (JOURNAL.md, session 40). 0 turns the test off.
+    pub min_structure: f64,
 }
 
 /// The rows at the top of `img` that are sky: the longest run from the top row down in which, of every
@@ -294,6 +307,111 @@ pub fn sky_rows(img: RgbView<'_>) -> usize {
         k += 1;
     }
     k
+}
+
+/// Pairs of neighbouring cell rows that [`structure`] samples, spread evenly down the image.
+const STRUCTURE_PAIRS: usize = 8;
+
+/// How much `img` looks like a scene rather than noise at the scale of cells of `cell` px: [grey, ExG],
+/// each the lag-one autocorrelation of the cell means (the larger of across and down), on
+/// `STRUCTURE_PAIRS` (8) pairs of neighbouring cell rows spread evenly from the top to the bottom. Near 1
+/// for a smooth scene, near 0 for pixel noise, whose cell means are independent (JPEG's smoothing of
+/// colour gives compressed noise up to 0.40 in ExG, not in grey), and 0 for a channel flat to within half
+/// a level. `None` when the grid is smaller than 2 × 2 cells. What [`VpConfig::min_structure`] tests.
+pub fn structure(img: RgbView<'_>, cell: usize) -> Option<[f32; 2]> {
+    structure_into(img, cell, &mut StructureCells::default())
+}
+
+/// [`structure`]'s buffers: the sampled cells' [grey, ExG] sums, and one cell row's pixels summed down.
+#[derive(Clone, Debug, Default)]
+struct StructureCells {
+    cells: Vec<[i64; 2]>,
+    line: Vec<u32>,
+}
+
+/// [`structure`] in reused buffers; its pixel loops compiled a second time with AVX2 and chosen at run time
+/// (integer sums: the same result either way).
+fn structure_into(img: RgbView<'_>, cell: usize, buf: &mut StructureCells) -> Option<[f32; 2]> {
+    crate::simd::dispatch_avx2!(structure_impl, (img: RgbView<'_>, cell: usize, buf: &mut StructureCells) -> Option<[f32; 2]>)
+}
+
+#[inline(always)]
+fn structure_impl(img: RgbView<'_>, cell: usize, buf: &mut StructureCells) -> Option<[f32; 2]> {
+    let cell = cell.max(1);
+    let (gw, gh) = (img.width() / cell, img.height() / cell);
+    if gw < 2 || gh < 2 {
+        return None;
+    }
+    let pairs = STRUCTURE_PAIRS.min(gh / 2);
+    let StructureCells { cells, line } = buf;
+    cells.clear();
+    cells.resize(2 * pairs * gw, [0, 0]);
+    line.resize(3 * gw * cell, 0);
+    for (k, pair) in cells.chunks_exact_mut(2 * gw).enumerate() {
+        // The pair's upper cell row, from the grid's first to its last but one.
+        let gy = k * (gh - 2) / (pairs - 1).max(1);
+        for (half, sums) in pair.chunks_exact_mut(gw).enumerate() {
+            // The cell row's pixel rows summed down first (a loop the compiler vectorises), then each
+            // cell's columns.
+            line.fill(0);
+            for y in (gy + half) * cell..(gy + half + 1) * cell {
+                for (l, &p) in line.iter_mut().zip(img.row(y)) {
+                    *l += p as u32;
+                }
+            }
+            for (c, block) in sums.iter_mut().zip(line.chunks_exact(3 * cell)) {
+                // At most 255 · cell² each: u32 up to cells of 4096 px (images 524 288 px on a side).
+                let (mut r, mut g, mut b) = (0u32, 0u32, 0u32);
+                for p in block.chunks_exact(3) {
+                    r = r.wrapping_add(p[0]);
+                    g = g.wrapping_add(p[1]);
+                    b = b.wrapping_add(p[2]);
+                }
+                let (r, g, b) = (r as i64, g as i64, b as i64);
+                *c = [r + g + b, 2 * g - r - b];
+            }
+        }
+    }
+    // Moments in integers (exact, and no chain of dependent float adds), then centred in f64:
+    // Σ(x − μ)(y − μ) = Σxy − μ·Σ(x + y) + m·μ² over m pairs.
+    let n = cells.len() as f64;
+    let mut out = [0.0f32; 2];
+    for (ch, o) in out.iter_mut().enumerate() {
+        let (mut sum, mut sq) = (0i128, 0i128);
+        for c in cells.iter() {
+            let x = c[ch] as i128;
+            sum += x;
+            sq += x * x;
+        }
+        // [Σxy, Σ(x + y)] over the pairs across (each row's neighbours) and down (the pair's two rows).
+        let (mut across, mut down) = ([0i128; 2], [0i128; 2]);
+        for pair in cells.chunks_exact(2 * gw) {
+            for row in pair.chunks_exact(gw) {
+                for p in row.windows(2) {
+                    let (x, y) = (p[0][ch] as i128, p[1][ch] as i128);
+                    across[0] += x * y;
+                    across[1] += x + y;
+                }
+            }
+            for (a, b) in pair[..gw].iter().zip(&pair[gw..]) {
+                let (x, y) = (a[ch] as i128, b[ch] as i128);
+                down[0] += x * y;
+                down[1] += x + y;
+            }
+        }
+        let mean = sum as f64 / n;
+        let var = sq as f64 / n - mean * mean;
+        // One level of a cell mean, in the sums' units.
+        let level = ((if ch == 0 { 3 } else { 1 }) * cell * cell) as f64;
+        if var < (0.5 * level).powi(2) {
+            continue;
+        }
+        let cov =
+            |[xy, s]: [i128; 2], m: usize| (xy as f64 - mean * s as f64) / m as f64 + mean * mean;
+        let rho = cov(across, 2 * pairs * (gw - 1)).max(cov(down, pairs * gw)) / var;
+        *o = rho as f32;
+    }
+    Some(out)
 }
 
 /// `exg_or_learned`'s rule: keep the ExG detection whose comb (score S, tooth share T) has a·S + b·T + c > 0.
@@ -392,6 +510,7 @@ impl Default for VpConfig {
             rectified_exg: false,
             roi: crate::roi::Roi::FULL,
             sky_cut: true,
+            min_structure: 0.2,
         }
     }
 }
@@ -417,9 +536,25 @@ pub struct Detection {
     /// With a centre row (our detector only): [S, T] of `VpConfig::exg_trust` for this detection's evidence,
     /// the unclamped periodicity score and the centre row's tooth mass over the strongest tooth's.
     pub comb: Option<[f64; 2]>,
+    /// [grey, ExG] of [`structure`] for the image searched, inside the region of interest's bounding box
+    /// (our detector only, when `min_structure` > 0 and that is at least 2 × 2 cells).
+    pub structure: Option<[f64; 2]>,
 }
 
 impl Detection {
+    /// Nothing found (the row buffer kept for reuse).
+    fn clear(&mut self) {
+        self.rows.clear();
+        self.center = None;
+        self.vanishing_point = None;
+        self.quality = 0.0;
+        self.center_extent = None;
+        self.evidence = None;
+        self.cover = 0.0;
+        self.comb = None;
+        self.structure = None;
+    }
+
     /// The same detection in an image with `dy` more rows above (a detection in a window moved back).
     fn shift_down(&mut self, dy: f64) {
         let move_seg = |s: &mut Segment| {
@@ -521,6 +656,8 @@ pub struct VpDetector {
     grid_scores: Vec<f32>,
     crossings: Crossings,
     starts: Vec<(f32, f64, f64)>,
+    /// The cells [`structure`] samples (`min_structure`).
+    structure_cells: StructureCells,
 }
 
 #[derive(Clone, Debug, Default)]
@@ -1000,6 +1137,35 @@ impl VpDetector {
 
     /// [`VpDetector::detect_into`] on the image as it is.
     fn detect_field(&mut self, img: RgbView<'_>, out: &mut Detection) {
+        out.clear();
+        if self.config.min_structure > 0.0 {
+            let cell = cell_size(img.width(), img.height(), self.config.cells_across);
+            // Inside the region of interest's bounding box, as everything else (the whole image: itself).
+            let c = self.config.roi.corners();
+            let (w, h) = (img.width() as f64, img.height() as f64);
+            let span = |k: usize, side: f64| {
+                let (lo, hi) = c
+                    .iter()
+                    .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), p| {
+                        (lo.min(p[k]), hi.max(p[k]))
+                    });
+                let a = (lo.clamp(0.0, 1.0) * side).floor() as usize;
+                (
+                    a,
+                    ((hi.clamp(0.0, 1.0) * side).ceil() as usize).saturating_sub(a),
+                )
+            };
+            let ((x, bw), (y, bh)) = (span(0, w), span(1, h));
+            let region = img.window(x, y, bw, bh).unwrap_or(img);
+            out.structure = structure_into(region, cell, &mut self.structure_cells)
+                .map(|[g, e]| [g as f64, e as f64]);
+            let m = self.config.min_structure;
+            if let Some([g, e]) = out.structure
+                && !(g >= m || e >= 3.0 * m)
+            {
+                return;
+            }
+        }
         match self.resolved_evidence() {
             Evidence::ExgOrLearned => {
                 let trust = self.config.exg_trust;
@@ -1042,13 +1208,10 @@ impl VpDetector {
         max_cover: f64,
         exg_trust: Option<[f64; 3]>,
     ) -> Option<[f64; 2]> {
+        let structure = out.structure;
+        out.clear();
+        out.structure = structure;
         out.evidence = Some(evidence);
-        out.comb = None;
-        out.rows.clear();
-        out.center = None;
-        out.vanishing_point = None;
-        out.quality = 0.0;
-        out.center_extent = None;
         let (w, h) = (img.width(), img.height());
         let cell = cell_size(w, h, self.config.cells_across);
         out.cover = self.plant_cells(img, cell, evidence, max_cover);

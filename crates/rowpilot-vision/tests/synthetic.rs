@@ -430,6 +430,119 @@ fn degenerate_images_give_no_rows_and_never_panic() {
     assert!(d.center.is_none(), "{d:?}");
 }
 
+/// Pure noise (a failed sensor, a frame of static) is "no rows" with every evidence (`min_structure`),
+/// while the same field with strong sensor noise on every pixel keeps its rows. Without the test each kind
+/// of noise gives rows (checked below), the nets' with the quality of a real field.
+#[test]
+fn pure_noise_gives_no_rows() {
+    use rowpilot_vision::vp::structure;
+    let mut s = 0x9e37_79b9_7f4a_7c15u64;
+    let mut rnd = move || {
+        s ^= s << 13;
+        s ^= s >> 7;
+        s ^= s << 17;
+        (s >> 11) as f64 / (1u64 << 53) as f64
+    };
+    // A normal deviate from twelve uniform ones.
+    let mut normal = move || (0..12).map(|_| rnd()).sum::<f64>() - 6.0;
+    let noise = |w: usize, h: usize, mean: [f64; 3], sd: f64, normal: &mut dyn FnMut() -> f64| {
+        (0..w * h * 3)
+            .map(|i| (mean[i % 3] + sd * normal()).clamp(0.0, 255.0) as u8)
+            .collect::<Vec<u8>>()
+    };
+    let images = [
+        (
+            "uniform static",
+            512,
+            512,
+            noise(512, 512, [128.0; 3], 75.0, &mut normal),
+        ),
+        (
+            "soil and noise",
+            640,
+            480,
+            noise(640, 480, [120.0, 95.0, 70.0], 30.0, &mut normal),
+        ),
+        (
+            "green and noise",
+            512,
+            384,
+            noise(512, 384, [60.0, 140.0, 70.0], 40.0, &mut normal),
+        ),
+        (
+            "night at high gain",
+            512,
+            512,
+            noise(512, 512, [10.0; 3], 8.0, &mut normal),
+        ),
+    ];
+    let evidences = [
+        Evidence::Auto,
+        Evidence::Exg,
+        Evidence::Learned,
+        Evidence::DarkRows,
+    ];
+    for (name, w, h, img) in &images {
+        let view = RgbView::packed(img, *w, *h).unwrap();
+        let [g, e] = structure(view, 4).unwrap();
+        assert!(
+            g.abs() < 0.05 && e.abs() < 0.05,
+            "{name}: structure {g} {e}"
+        );
+        let mut found_without = 0;
+        for evidence in evidences {
+            let config = VpConfig {
+                evidence,
+                ..VpConfig::default()
+            };
+            let d = VpDetector::new(config.clone()).detect(view);
+            assert!(
+                d.rows.is_empty() && d.center.is_none(),
+                "{name}, {evidence:?}: {d:?}"
+            );
+            assert!(d.structure.is_some(), "{name}");
+            let off = VpDetector::new(VpConfig {
+                min_structure: 0.0,
+                ..config
+            })
+            .detect(view);
+            assert!(off.structure.is_none());
+            found_without += usize::from(!off.rows.is_empty());
+        }
+        assert!(
+            found_without >= 2,
+            "{name}: the evidences find rows in noise without the test"
+        );
+    }
+    // A field under strong sensor noise (σ ≈ 40 levels per pixel and channel) is not noise.
+    let (w, h) = (512usize, 512usize);
+    let (vp, xbs) = ([256.0, -120.0], [86.0, 256.0, 426.0]);
+    let mut img = field(w, h, vp, &xbs, 5, 40, 3);
+    for p in img.iter_mut() {
+        *p = (*p as f64 + 40.0 * normal()).clamp(0.0, 255.0) as u8;
+    }
+    let view = RgbView::packed(&img, w, h).unwrap();
+    let [g, e] = structure(view, 4).unwrap();
+    assert!(g > 0.3 || e > 0.6, "structure {g} {e}");
+    for evidence in [Evidence::Auto, Evidence::Exg, Evidence::Learned] {
+        let d = VpDetector::new(VpConfig {
+            evidence,
+            ..VpConfig::default()
+        })
+        .detect(view);
+        let xb = d.center.and_then(|c| c.x_at(h as f64 - 1.0));
+        assert!(
+            xb.is_some_and(|x| (x - 256.0).abs() < 8.0),
+            "{evidence:?}: {xb:?}"
+        );
+    }
+    // A grid smaller than 2 × 2 cells is not measured (the detector's own tests say "no rows" there).
+    assert_eq!(
+        structure(RgbView::packed(&[9u8; 3 * 7 * 3], 7, 3).unwrap(), 4),
+        None
+    );
+}
+
 /// `sky` rows of sky (blue at the top, whitish at the horizon, ±3 levels of noise) above `field` (`w` wide).
 fn with_sky(field: &[u8], w: usize, sky: usize) -> Vec<u8> {
     let mut s = 99u64;
