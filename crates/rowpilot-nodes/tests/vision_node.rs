@@ -1,6 +1,6 @@
 //! The vision node on rendered frames of the simulated robots, against ground truth: the row in base_link,
 //! the three rows of a bed with the field's row spacing, no row update once less than d_c of the row is in
-//! view (5.7), and the lab's tape through the reference histogram.
+//! view (5.7), the lab's tape through the reference histogram, and no row from a frame of static.
 
 use rowpilot_core::Pose2;
 use rowpilot_nodes::nodes::{VisionConfig, VisionNode, rgb_frame_header};
@@ -32,16 +32,7 @@ impl Bench {
     /// The row the vision node reports at `pose` (world): (valid, error of the row's lateral offset in
     /// base_link against ground truth (m), error of its direction (rad, folded to ±π/2), rows seen).
     fn see(&self, pose: Pose2) -> (bool, f64, f64, u32) {
-        let mut sim = Sim::with_options(
-            self.setup.model.clone(),
-            &self.config.field,
-            self.config.seed,
-            self.config.sim.clone(),
-            Some(pose),
-        )
-        .unwrap();
-        let mut img = sim.image_buffer();
-        sim.render(&mut img);
+        let (sim, img) = self.frame(pose);
         let (w, h) = sim.image_size();
         let mut node = VisionNode::new(self.setup.vision.clone(), self.setup.camera);
         let rp = node.process(&rgb_frame_header(1, 0, w as u32, h as u32), &img);
@@ -62,6 +53,21 @@ impl Bench {
             rp.valid, rp.rows_seen
         );
         (rp.valid == 1, e_lat, e_yaw, rp.rows_seen)
+    }
+
+    /// The simulator with the robot at `pose` (world), and its camera's frame there.
+    fn frame(&self, pose: Pose2) -> (Sim, Vec<u8>) {
+        let mut sim = Sim::with_options(
+            self.setup.model.clone(),
+            &self.config.field,
+            self.config.seed,
+            self.config.sim.clone(),
+            Some(pose),
+        )
+        .unwrap();
+        let mut img = sim.image_buffer();
+        sim.render(&mut img);
+        (sim, img)
     }
 }
 
@@ -253,4 +259,37 @@ fn the_widened_field_of_view_finds_the_row_the_normal_one_misses() {
         !node.widened(),
         "narrowed once the row is inside the region"
     );
+}
+
+/// A camera that fails into static (a broken sensor, a cable fault): the vision node reports no row, so the
+/// filter gets no update and the state machine searches, instead of steering at rows the evidence finds in
+/// the noise. Without the detector's structure test (`min_structure = 0`) the same static gives a row.
+#[test]
+fn a_frame_of_static_gives_no_row() {
+    for robot in ["dogmatix", "asterix"] {
+        let b = Bench::new(robot, "carrot", None);
+        let (valid, ..) = b.see(Pose2::new(4.0, 0.0, 0.0));
+        assert!(valid, "{robot}: the rendered frame has its row");
+        let (sim, frame) = b.frame(Pose2::new(4.0, 0.0, 0.0));
+        let (w, h) = sim.image_size();
+        let mut s = 0x2545_f491_4f6c_dd1du64;
+        let noise: Vec<u8> = (0..frame.len())
+            .map(|_| {
+                s ^= s << 13;
+                s ^= s >> 7;
+                s ^= s << 17;
+                (s >> 56) as u8
+            })
+            .collect();
+        let header = rgb_frame_header(2, 0, w as u32, h as u32);
+        let rp = VisionNode::new(b.setup.vision.clone(), b.setup.camera).process(&header, &noise);
+        assert_eq!(rp.valid, 0, "{robot}: a row in static: {rp:?}");
+        let mut off = b.setup.vision.clone();
+        off.vp.min_structure = 0.0;
+        let rp = VisionNode::new(off, b.setup.camera).process(&header, &noise);
+        assert_eq!(
+            rp.valid, 1,
+            "{robot}: without the test the static gives a row"
+        );
+    }
 }
