@@ -12,7 +12,8 @@
 //! mask pixels within `band` of it.
 //!
 //! The thesis ran them on the bird's-eye image; they work on any image in which the rows are roughly straight,
-//! so they are also scored directly on camera images.
+//! so they are also scored directly on camera images. Pure noise is "no rows" before any of it, as for our
+//! detector (`min_structure`).
 
 use crate::hough::{Hough, HoughConfig, HoughSegment};
 use crate::image::{GrayImage, RgbView};
@@ -65,6 +66,9 @@ pub struct ThesisConfig {
     /// The region of interest (`crate::roi`): the mask is cleared outside it (the thesis's crop, 5.5, Fig.
     /// 5.13 image 3); the whole image by default.
     pub roi: crate::roi::Roi,
+    /// Pure noise is "no rows": the image's structure ([`crate::vp::structure`]) must reach this in grey or
+    /// three times this in ExG, as for our detector (`VpConfig::min_structure`, 0.2; 0 turns it off).
+    pub min_structure: f64,
 }
 
 impl Default for ThesisConfig {
@@ -84,6 +88,7 @@ impl Default for ThesisConfig {
             dark_kernel_frac: 0.3,
             dark_offset: 10.0,
             roi: crate::roi::Roi::FULL,
+            min_structure: 0.2,
         }
     }
 }
@@ -103,6 +108,7 @@ pub struct ThesisDetector {
     segs: Vec<HoughSegment>,
     class_of: Vec<usize>,
     classes: Vec<(usize, usize)>,
+    structure: crate::vp::StructureCells,
 }
 
 fn undirected_angle_deg(s: &Segment) -> f64 {
@@ -137,6 +143,7 @@ impl ThesisDetector {
             segs: Vec::new(),
             class_of: Vec::new(),
             classes: Vec::new(),
+            structure: Default::default(),
         }
     }
 
@@ -170,8 +177,15 @@ impl ThesisDetector {
         out.center = None;
         out.vanishing_point = None;
         out.quality = 0.0;
+        out.structure = None;
         let cfg = self.config.clone();
         let cell = (img.width().min(img.height()) / cfg.cells_across.max(1)).max(1);
+        if cfg.min_structure > 0.0 {
+            out.structure = crate::vp::structure_in(img, &cfg.roi, cell, &mut self.structure);
+            if crate::vp::is_static(out.structure, cfg.min_structure) {
+                return;
+            }
+        }
         self.grid.set_roi(cfg.roi);
         let Some(t) = self.grid.evidence(
             img,

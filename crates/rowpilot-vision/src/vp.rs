@@ -322,9 +322,41 @@ pub fn structure(img: RgbView<'_>, cell: usize) -> Option<[f32; 2]> {
     structure_into(img, cell, &mut StructureCells::default())
 }
 
+/// [`structure`] inside the bounding box of the region of interest `roi` (the whole image for the whole
+/// region), as everything else the detectors see, in reused buffers.
+pub(crate) fn structure_in(
+    img: RgbView<'_>,
+    roi: &crate::roi::Roi,
+    cell: usize,
+    buf: &mut StructureCells,
+) -> Option<[f64; 2]> {
+    let c = roi.corners();
+    let span = |k: usize, side: usize| {
+        let (lo, hi) = c
+            .iter()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), p| {
+                (lo.min(p[k]), hi.max(p[k]))
+            });
+        let a = (lo.clamp(0.0, 1.0) * side as f64).floor() as usize;
+        (
+            a,
+            ((hi.clamp(0.0, 1.0) * side as f64).ceil() as usize).saturating_sub(a),
+        )
+    };
+    let ((x, w), (y, h)) = (span(0, img.width()), span(1, img.height()));
+    let region = img.window(x, y, w, h).unwrap_or(img);
+    structure_into(region, cell, buf).map(|[g, e]| [g as f64, e as f64])
+}
+
+/// Whether a measured [`structure`] is static for `min_structure` (below it in grey and below three times
+/// it in ExG). Not measured (`None`): no.
+pub(crate) fn is_static(structure: Option<[f64; 2]>, min_structure: f64) -> bool {
+    matches!(structure, Some([g, e]) if !(g >= min_structure || e >= 3.0 * min_structure))
+}
+
 /// [`structure`]'s buffers: the sampled cells' [grey, ExG] sums, and one cell row's pixels summed down.
 #[derive(Clone, Debug, Default)]
-struct StructureCells {
+pub(crate) struct StructureCells {
     cells: Vec<[i64; 2]>,
     line: Vec<u32>,
 }
@@ -1140,29 +1172,8 @@ impl VpDetector {
         out.clear();
         if self.config.min_structure > 0.0 {
             let cell = cell_size(img.width(), img.height(), self.config.cells_across);
-            // Inside the region of interest's bounding box, as everything else (the whole image: itself).
-            let c = self.config.roi.corners();
-            let (w, h) = (img.width() as f64, img.height() as f64);
-            let span = |k: usize, side: f64| {
-                let (lo, hi) = c
-                    .iter()
-                    .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), p| {
-                        (lo.min(p[k]), hi.max(p[k]))
-                    });
-                let a = (lo.clamp(0.0, 1.0) * side).floor() as usize;
-                (
-                    a,
-                    ((hi.clamp(0.0, 1.0) * side).ceil() as usize).saturating_sub(a),
-                )
-            };
-            let ((x, bw), (y, bh)) = (span(0, w), span(1, h));
-            let region = img.window(x, y, bw, bh).unwrap_or(img);
-            out.structure = structure_into(region, cell, &mut self.structure_cells)
-                .map(|[g, e]| [g as f64, e as f64]);
-            let m = self.config.min_structure;
-            if let Some([g, e]) = out.structure
-                && !(g >= m || e >= 3.0 * m)
-            {
+            out.structure = structure_in(img, &self.config.roi, cell, &mut self.structure_cells);
+            if is_static(out.structure, self.config.min_structure) {
                 return;
             }
         }

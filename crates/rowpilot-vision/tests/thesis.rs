@@ -119,3 +119,44 @@ fn the_region_of_interest_crops_the_mask_around_the_rows() {
         );
     }
 }
+
+/// Pure noise is "no rows" for Methods 1 and 2 too (`min_structure`), while the bird's-eye rows are found.
+/// Without the test, Hough finds segments in the static's plant mask (checked below).
+#[test]
+fn pure_noise_gives_no_rows() {
+    let (w, h) = (320, 320);
+    let mut s = 0x853c_49e6_748f_ea9bu64;
+    let noise: Vec<u8> = (0..w * h * 3)
+        .map(|_| {
+            s ^= s << 13;
+            s ^= s >> 7;
+            s ^= s << 17;
+            (s >> 56) as u8
+        })
+        .collect();
+    let rows = birdseye(w, h, &[80.0, 160.0, 240.0], 0.1);
+    for method in [ThesisMethod::Method1, ThesisMethod::Method2] {
+        let mut d = ThesisDetector::new(method, ThesisConfig::default());
+        let det = d.detect(RgbView::packed(&noise, w, h).unwrap());
+        assert!(det.rows.is_empty() && det.center.is_none(), "{det:?}");
+        let [g, e] = det.structure.expect("measured");
+        assert!(g.abs() < 0.1 && e.abs() < 0.1, "{g} {e}");
+        assert!(
+            d.detect(RgbView::packed(&rows, w, h).unwrap())
+                .center
+                .is_some()
+        );
+        let mut off = ThesisDetector::new(
+            method,
+            ThesisConfig {
+                min_structure: 0.0,
+                ..ThesisConfig::default()
+            },
+        );
+        let det = off.detect(RgbView::packed(&noise, w, h).unwrap());
+        assert!(
+            !det.rows.is_empty(),
+            "{method:?}: rows in static without the test"
+        );
+    }
+}
