@@ -104,6 +104,7 @@ fn detection_dict<'py>(py: Python<'py>, d: &Detection, ms: f64) -> PyResult<Boun
     out.set_item("evidence", d.evidence.map(|e| e.name()))?;
     out.set_item("comb", d.comb)?;
     out.set_item("cover", d.cover)?;
+    out.set_item("structure", d.structure)?;
     out.set_item("time_ms", ms)?;
     Ok(out)
 }

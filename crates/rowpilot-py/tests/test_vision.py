@@ -32,6 +32,8 @@ def test_numpy_detection_equals_the_cli(tmp_path, cli, method):
     assert got["rows"] == ref["rows"]
     assert got["center"] == ref["center"]
     assert got["evidence"] == ref["evidence"] and got["comb"] == ref["comb"]
+    # Its plants are as bright as its soil: the structure is in ExG (grey 0.00-0.09).
+    assert got["structure"] == ref["structure"] and got["structure"][1] > 0.6
     assert (got["evidence"] is None) == (method != "ours")
 
 
@@ -87,6 +89,16 @@ def test_any_image_gives_rows_or_none_never_a_crash(h, w, v, seed):
     d = vision.detect(img)
     assert isinstance(d["rows"], list)
     assert d["center"] is None or len(d["center"]) == 4
+
+
+@pytest.mark.parametrize("method", ["ours", "1", "2"])
+def test_static_gives_no_rows(method):
+    img = np.random.default_rng(4).integers(0, 256, size=(240, 320, 3)).astype(np.uint8)
+    d = vision.detect(img, method=method)
+    assert d["rows"] == [] and d["center"] is None
+    assert abs(d["structure"][0]) < 0.1
+    off = vision.detect(img, method=method, config={"min_structure": 0})
+    assert off["structure"] is None
 
 
 def test_histogram_round_trip_and_backprojection():

@@ -36,9 +36,11 @@ def detect(
     """Detect the crop rows of an (H, W, 3) uint8 RGB image.
 
     Returns ``{"rows": [[x1, y1, x2, y2], ...], "center": [x1, y1, x2, y2] | None, "quality", "vanishing_point",
-    "evidence", "comb", "time_ms"}`` in the image's pixels, the same as ``rowpilot detect`` writes
-    (``evidence``: what the detection used, e.g. ``"exg"`` or ``"learned"``; ``comb``: its periodicity score
-    and centre-row tooth share, the inputs of ``exg_trust``; both ``None`` for the thesis's methods). ``method`` is ``"ours"``
+    "evidence", "comb", "cover", "structure", "time_ms"}`` in the image's pixels, the same as ``rowpilot detect``
+    writes (``evidence``: what the detection used, e.g. ``"exg"`` or ``"learned"``; ``comb``: its periodicity score
+    and centre-row tooth share, the inputs of ``exg_trust``; both ``None`` for the thesis's methods;
+    ``structure``: [grey, ExG] of the image's structure test, ``min_structure``, below which pure noise is no
+    rows). ``method`` is ``"ours"``
     (vanishing-point model), ``"1"`` or ``"2"`` (the thesis's methods); ``config`` is TOML text or a flat dict
     of the detector's keys; ``rownet`` names weight files of the learned evidence to run instead of the
     embedded nets (``train_rownet.py`` writes them; more than one: their logits averaged), as ``rowpilot detect
