@@ -569,7 +569,8 @@ pub struct Detection {
     /// the unclamped periodicity score and the centre row's tooth mass over the strongest tooth's.
     pub comb: Option<[f64; 2]>,
     /// [grey, ExG] of [`structure`] for the image searched, inside the region of interest's bounding box
-    /// (our detector only, when `min_structure` > 0 and that is at least 2 × 2 cells).
+    /// (our detector and Methods 1 and 2, when their `min_structure` > 0 and that box is at least 2 × 2
+    /// cells).
     pub structure: Option<[f64; 2]>,
 }
 
