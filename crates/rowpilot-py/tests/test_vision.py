@@ -33,7 +33,7 @@ def test_numpy_detection_equals_the_cli(tmp_path, cli, method):
     assert got["center"] == ref["center"]
     assert got["evidence"] == ref["evidence"] and got["comb"] == ref["comb"]
     # Its plants are as bright as its soil: the structure is in ExG (grey 0.00-0.09).
-    assert got["structure"] == ref["structure"] and got["structure"][1] > 0.6
+    assert got["structure"] == ref["structure"] and got["structure"][1] > 0.4
     assert (got["evidence"] is None) == (method != "ours")
 
 

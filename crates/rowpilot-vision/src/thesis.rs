@@ -67,7 +67,7 @@ pub struct ThesisConfig {
     /// 5.13 image 3); the whole image by default.
     pub roi: crate::roi::Roi,
     /// Pure noise is "no rows": the image's structure ([`crate::vp::structure`]) must reach this in grey or
-    /// three times this in ExG, as for our detector (`VpConfig::min_structure`, 0.2; 0 turns it off).
+    /// twice this in ExG, as for our detector (`VpConfig::min_structure`, 0.2; 0 turns it off).
     pub min_structure: f64,
 }
 

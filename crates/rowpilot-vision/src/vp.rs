@@ -10,7 +10,7 @@
 //!    under the sky, so that the parameters that are fractions of the image measure the field, and the
 //!    rows are moved back into the whole image. Then **structure**: an image whose cell means are as
 //!    independent as noise (`structure`: their lag-one autocorrelation, below `min_structure` in grey and
-//!    three times that in ExG; a real field 0.46 or more in grey even under heavy sensor noise, static
+//!    twice that in ExG; a real field 0.46 or more in grey even under heavy sensor noise, static
 //!    about 0) is "no rows" at once, since every evidence, the nets' most confidently, would otherwise
 //!    find rows in it.
 //! 1. **Plants.** The image is reduced to cells of `cell × cell` pixels; a cell's excess green ExG = 2G − R − B
@@ -268,12 +268,13 @@ pub struct VpConfig {
     /// 78.7 %); JOURNAL.md, session 39.
     pub sky_cut: bool,
     /// The least structure an image must show to be searched for rows ([`structure`]): the lag-one
-    /// autocorrelation of its cell means must reach this in grey, or three times this in ExG (whose colour
-    /// JPEG smooths: compressed noise reaches 0.40 there, 0.05 in grey). Below both the image is noise at
+    /// autocorrelation of its cell means must reach this in grey, or twice this in ExG (whose colour
+    /// JPEG smooths: compressed noise reaches 0.37 there, 0.05 in grey). Below both the image is noise at
     /// the scale of the cells (a failed sensor, a frame of static) and the detection is "no rows" at once;
     /// the evidence would otherwise find rows in it, the nets' with the quality of a real field. 0.2 by
     /// default: CRDLD's 750 photos have 0.49–0.98 in grey (0.46 and more with Gaussian noise of σ = 50
-    /// levels added to every pixel), 0.74 and more in ExG; noise of every kind tried at most 0.05 in grey
+    /// levels added to every pixel), 0.74 and more in ExG (a drawn field of green squares on soil as
+    /// bright, 0.54 and more); noise of every kind tried at most 0.05 in grey
     /// (JOURNAL.md, session 40). 0 turns the test off.
     pub min_structure: f64,
 }
@@ -316,7 +317,7 @@ const STRUCTURE_PAIRS: usize = 8;
 /// each the lag-one autocorrelation of the cell means (the larger of across and down), on
 /// `STRUCTURE_PAIRS` (8) pairs of neighbouring cell rows spread evenly from the top to the bottom. Near 1
 /// for a smooth scene, near 0 for pixel noise, whose cell means are independent (JPEG's smoothing of
-/// colour gives compressed noise up to 0.40 in ExG, not in grey), and 0 for a channel flat to within half
+/// colour gives compressed noise up to 0.37 in ExG, not in grey), and 0 for a channel flat to within half
 /// a level. `None` when the grid is smaller than 2 × 2 cells. What [`VpConfig::min_structure`] tests.
 pub fn structure(img: RgbView<'_>, cell: usize) -> Option<[f32; 2]> {
     structure_into(img, cell, &mut StructureCells::default())
@@ -348,10 +349,10 @@ pub(crate) fn structure_in(
     structure_into(region, cell, buf).map(|[g, e]| [g as f64, e as f64])
 }
 
-/// Whether a measured [`structure`] is static for `min_structure` (below it in grey and below three times
-/// it in ExG). Not measured (`None`): no.
+/// Whether a measured [`structure`] is static for `min_structure` (below it in grey and below twice it in
+/// ExG). Not measured (`None`): no.
 pub(crate) fn is_static(structure: Option<[f64; 2]>, min_structure: f64) -> bool {
-    matches!(structure, Some([g, e]) if !(g >= min_structure || e >= 3.0 * min_structure))
+    matches!(structure, Some([g, e]) if !(g >= min_structure || e >= 2.0 * min_structure))
 }
 
 /// [`structure`]'s buffers: the sampled cells' [grey, ExG] sums, and one cell row's pixels summed down.
